@@ -1,0 +1,42 @@
+# The front door. `make demo` sets everything up and runs the bundled example;
+# `make test` runs the tests. BLENDER picks the bpy version (one venv per version).
+BLENDER ?= 4.2
+BPY_4.2 := bpy==4.2.23
+BPY_4.5 := bpy==4.5.15
+BPY_5.0 := bpy==5.0.1
+BPY_5.2 := bpy==5.2.*
+PY_4.2 := python3.11
+PY_4.5 := python3.11
+PY_5.0 := python3.11
+PY_5.2 := python3.13
+PYTHON ?= $(PY_$(BLENDER))
+VENV ?= .venv-$(BLENDER)
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install demo test test-all lint clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q "$(BPY_$(BLENDER))" -e ".[dev]"
+	touch $(STAMP)
+
+demo: install
+	$(BIN)/python examples/build_scenes.py --out examples/data
+	$(BIN)/overlap apply examples/chain5_offset.yaml
+	@echo "demo outputs: examples/out/"
+
+test: install
+	$(BIN)/python -m pytest -q
+
+test-all:
+	for v in 4.2 5.2; do $(MAKE) test BLENDER=$$v || exit 1; done
+
+lint: install
+	$(BIN)/ruff check overlap_cli tests examples
+
+clean:
+	rm -rf .venv-* examples/out .pytest_cache

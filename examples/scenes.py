@@ -1,0 +1,112 @@
+"""Build the example and test scenes with bpy (run through build_scenes.py or the test fixtures).
+
+Everything is made in code, so the scenes are reproducible on every Blender version:
+- ``build_chain5``: the paper's 5-bone chain, one action per scenario of its
+  Table 3, each with a hand-keyed reference action ``<name>_ref``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bpy
+
+from overlap_cli.blend import compat
+from overlap_cli.blend.fcurves import write_keys
+from overlap_cli.blend.scene import save_blend
+from overlap_cli.curves import new_keys
+
+CHAIN5 = [f"chain.{i:03d}" for i in range(5)]
+
+# scenario -> (key frames, per-bone values of rotation_euler[0] in radians, one row per bone root-first)
+_w = [(i + 1) / 5 for i in range(5)]
+SCENARIOS = {
+    # walk-cycle arm swing: the whole arm swings back and forth
+    "ArmSwing": ([1, 40, 80, 120], [[0.5 * w, -0.5 * w, 0.5 * w, -0.5 * w] for w in _w]),
+    # quick bow & rise: the spine bends forward, holds, rises
+    "BowRise": ([1, 30, 60, 120], [[0.0, 0.9 * w, 0.9 * w, 0.0] for w in _w]),
+    # abrupt head turn: the neck base holds, the upper bones snap round between 24 and 48
+    "HeadTurn": ([1, 24, 48, 120], [[0.0, 0.0, 0.0, 0.0]] + [[0.0, 0.0, 1.0, 1.0] for _ in range(4)]),
+    # relaxed fingers: slow curl and release over 250 frames
+    "Fingers": ([1, 60, 150, 250], [[0.0, 0.7 * w, 0.2 * w, 0.5 * w] for w in _w]),
+    # impact reaction: rest, sudden hit at frame 100, recovery
+    "Impact": ([1, 100, 106, 250], [[0.0, 0.0, 1.2 * w, 0.3 * w] for w in _w]),
+}
+# How the reference ("an animator's hand-keyed follow-through") is made: each bone's
+# keys drag REF_DRAG_FRAMES * i frames behind the root, and every move of more than
+# 0.05 rad gets one overshoot key REF_OVERSHOOT_FRAMES after the arrival at +12 %.
+REF_DRAG_FRAMES = 2.0
+REF_OVERSHOOT_FRAMES = 4.0
+REF_OVERSHOOT = 0.12
+
+
+def reset_scene() -> None:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps = 24
+    scene.render.fps_base = 1.0
+
+
+def new_chain_armature(name: str, bones: list[str], length: float = 0.5):
+    """An armature object with ``bones`` connected in a line (root first), Euler XYZ rotation."""
+    data = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    parent = None
+    for i, bone in enumerate(bones):
+        eb = data.edit_bones.new(bone)
+        eb.head = (0.0, 0.0, i * length)
+        eb.tail = (0.0, 0.0, (i + 1) * length)
+        if parent is not None:
+            eb.parent = parent
+            eb.use_connect = True
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for pb in obj.pose.bones:
+        pb.rotation_mode = "XYZ"
+    return obj
+
+
+def key_channels(obj, action_name: str, channels: list[tuple[str, str, int, list[float], list[float]]]):
+    """Create ``action_name`` on ``obj`` with Bezier/auto-clamped keys: (bone, prop, index, frames, values)."""
+    action = bpy.data.actions.new(action_name)
+    action.use_fake_user = True
+    writer = compat.ChannelWriter(obj, action)
+    for bone, prop, index, frames, values in channels:
+        fc = writer.new(f'pose.bones["{bone}"].{prop}', index, bone)
+        write_keys(fc, new_keys(frames, values), recalc_handles=True)
+    return action
+
+
+def reference_keys(frames: list[float], values: list[float], index: int) -> tuple[list[float], list[float]]:
+    """The hand-keyed follow-through of one bone's channel (see REF_* above)."""
+    times = [f + REF_DRAG_FRAMES * index for f in frames]
+    out_t, out_v = [times[0]], [values[0]]
+    for j in range(1, len(times)):
+        out_t.append(times[j])
+        out_v.append(values[j])
+        delta = values[j] - values[j - 1]
+        next_t = times[j + 1] if j + 1 < len(times) else math.inf
+        if abs(delta) > 0.05 and times[j] + REF_OVERSHOOT_FRAMES < next_t - 1:
+            out_t.append(times[j] + REF_OVERSHOOT_FRAMES)
+            out_v.append(values[j] + REF_OVERSHOOT * delta)
+    order = sorted(range(len(out_t)), key=out_t.__getitem__)
+    return [out_t[k] for k in order], [out_v[k] for k in order]
+
+
+def build_chain5(path: Path) -> Path:
+    """The paper's 5-bone chain: armature 'Rig', one action per scenario plus '<scenario>_ref'."""
+    reset_scene()
+    rig = new_chain_armature("Rig", CHAIN5)
+    for scenario, (frames, rows) in SCENARIOS.items():
+        key_channels(rig, f"{scenario}_ref", [
+            (bone, "rotation_euler", 0, *reference_keys(frames, row, i)) for i, (bone, row) in enumerate(zip(CHAIN5, rows))
+        ])
+        key_channels(rig, scenario, [(bone, "rotation_euler", 0, frames, row) for bone, row in zip(CHAIN5, rows)])
+    compat.assign_action(rig, bpy.data.actions["HeadTurn"])
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, 120
+    save_blend(path)
+    return path

@@ -1,0 +1,90 @@
+"""The originals of every channel overlap changed, kept inside the .blend, and reset.
+
+Stored as one ID property ``overlap`` on the action: the channels' key arrays
+concatenated per attribute (a handful of bulk arrays rather than one property
+per key, which is what makes it fast on a whole rig) plus each curve's settings.
+Floats are stored as doubles, so float32 key data round-trips exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..curves import KEY_FIELDS
+from .. import __version__
+from . import compat
+from .fcurves import fcurve_index, read_keys, write_keys
+
+PROP = "overlap"
+SCHEMA = "overlap.backup/1"
+STRING_SETTINGS = ("extrapolation", "auto_smoothing", "color_mode")
+BOOL_SETTINGS = ("lock", "mute", "hide", "select")
+
+
+def has_backup(action) -> bool:
+    return PROP in action.keys()
+
+
+def backup_info(action) -> dict | None:
+    if not has_backup(action):
+        return None
+    data = action[PROP]
+    return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
+            "channels": len(data["indices"])}
+
+
+def save_backup(action, slot, fcurves: list) -> None:
+    """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals."""
+    keys = [read_keys(fc) for fc in fcurves]
+    data = {
+        "schema": SCHEMA,
+        "tool_version": __version__,
+        "slot": compat.slot_identifier(slot) or "",
+        "paths": "\n".join(fc.data_path for fc in fcurves),
+        "indices": [fc.array_index for fc in fcurves],
+        "counts": [len(k["co"]) for k in keys],
+        "color": np.array([tuple(fc.color) for fc in fcurves], dtype=np.float64).ravel().tolist(),
+        "keys": {},
+    }
+    for name in STRING_SETTINGS:
+        data[name] = "\n".join(getattr(fc, name) for fc in fcurves)
+    for name in BOOL_SETTINGS:
+        data[name] = [int(getattr(fc, name)) for fc in fcurves]
+    for name, (_width, dtype) in KEY_FIELDS.items():
+        joined = np.concatenate([k[name].ravel() for k in keys]) if keys else np.empty(0)
+        data["keys"][name] = joined.astype(np.float64 if dtype == np.float64 else np.int64).tolist()
+    action[PROP] = data
+
+
+def restore_backup(action) -> list[str]:
+    """Write the stored originals back exactly and remove the backup. Returns the channel ids restored."""
+    data = action[PROP]
+    slot = compat.find_slot(action, data.get("slot") or None)
+    existing = fcurve_index(compat.action_fcurves(action, slot))
+    paths = data["paths"].split("\n")
+    indices = list(data["indices"])
+    counts = np.asarray(list(data["counts"]), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    arrays = {name: np.asarray(data["keys"][name].to_list() if hasattr(data["keys"][name], "to_list")
+                               else list(data["keys"][name])) for name in KEY_FIELDS}
+    settings = {name: data[name].split("\n") for name in STRING_SETTINGS}
+    bools = {name: list(data[name]) for name in BOOL_SETTINGS}
+    colors = np.asarray(list(data["color"]), dtype=np.float64).reshape(-1, 3)
+    restored = []
+    for i, (path, index) in enumerate(zip(paths, indices)):
+        fcurve = existing.get((path, index))
+        if fcurve is None:
+            raise RuntimeError(f"channel {path}[{index}] of the backup is gone from action {action.name!r}")
+        keys = {}
+        for name, (width, dtype) in KEY_FIELDS.items():
+            chunk = arrays[name][starts[i] * width: starts[i + 1] * width].astype(dtype)
+            keys[name] = chunk.reshape(-1, width) if width > 1 else chunk
+        write_keys(fcurve, keys, recalc_handles=False)
+        for name in STRING_SETTINGS:
+            setattr(fcurve, name, settings[name][i])
+        for name in BOOL_SETTINGS:
+            setattr(fcurve, name, bool(bools[name][i]))
+        fcurve.color = colors[i]
+        restored.append(f"{path}[{index}]")
+    del action[PROP]
+    return restored

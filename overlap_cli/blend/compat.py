@@ -1,0 +1,102 @@
+"""Every difference between Blender versions, in one place. Branches on features, not version strings.
+
+- Blender <= 4.3: an Action holds ``fcurves`` directly.
+- Blender >= 4.4: actions are layered; F-Curves live in a channelbag per slot
+  (layers -> strips -> channelbags). 4.4/4.5 still offer ``Action.fcurves`` as a
+  proxy for the first slot; 5.0 removed it.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+LAYERED = "slots" in bpy.types.Action.bl_rna.properties
+
+
+def assigned_slot(anim_data):
+    """The action slot an AnimData plays, or None on Blender without slots."""
+    return getattr(anim_data, "action_slot", None) if LAYERED else None
+
+
+def slot_identifier(slot) -> str | None:
+    return slot.identifier if slot is not None else None
+
+
+def action_slots(action) -> list[str]:
+    return [s.identifier for s in action.slots] if LAYERED else []
+
+
+def find_slot(action, identifier: str | None):
+    if not LAYERED or identifier is None:
+        return None
+    return next((s for s in action.slots if s.identifier == identifier), None)
+
+
+def _channelbag(action, slot, create: bool):
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot)
+            if bag is not None:
+                return bag
+    if not create:
+        return None
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return strip.channelbags.new(slot)
+
+
+def action_fcurves(action, slot=None):
+    """The F-Curves the given slot of ``action`` animates (an empty list when it has none)."""
+    if not LAYERED:
+        return action.fcurves
+    if slot is None:
+        slot = action.slots[0] if len(action.slots) else None
+    if slot is None:
+        return []
+    bag = _channelbag(action, slot, create=False)
+    return bag.fcurves if bag is not None else []
+
+
+def new_scratch_fcurves(name: str):
+    """A fresh action to hold temporary F-Curves, and its F-Curve collection (has ``new(data_path, index=)``)."""
+    action = bpy.data.actions.new(name)
+    if not LAYERED:
+        return action, action.fcurves
+    slot = action.slots.new(id_type="OBJECT", name="scratch")
+    return action, _channelbag(action, slot, create=True).fcurves
+
+
+def assign_action(obj, action, slot_identifier_: str | None = None) -> None:
+    """Make ``obj`` play ``action`` (and the named slot, when the version has slots)."""
+    if obj.animation_data is None:
+        obj.animation_data_create()
+    obj.animation_data.action = action
+    if LAYERED:
+        slot = find_slot(action, slot_identifier_) if slot_identifier_ else None
+        if slot is None and len(action.slots):
+            slot = next((s for s in action.slots if s.target_id_type == "OBJECT"), action.slots[0])
+        if slot is not None:
+            obj.animation_data.action_slot = slot
+
+
+
+class ChannelWriter:
+    """Creates grouped F-Curves on the slot ``obj`` plays: ``action.fcurves`` or the slot's channelbag."""
+
+    def __init__(self, obj, action):
+        assign_action(obj, action)
+        self.bag = None
+        if LAYERED:
+            slot = obj.animation_data.action_slot
+            if slot is None:
+                slot = action.slots.new(id_type="OBJECT", name=obj.name)
+                obj.animation_data.action_slot = slot
+            self.bag = _channelbag(action, slot, create=True)
+        self.action = action
+
+    def new(self, data_path: str, index: int, group: str):
+        if self.bag is None:
+            return self.action.fcurves.new(data_path, index=index, action_group=group)
+        fcurve = self.bag.fcurves.new(data_path, index=index)
+        fcurve.group = self.bag.groups.get(group) or self.bag.groups.new(group)
+        return fcurve

@@ -1,0 +1,177 @@
+"""Open and save .blend files safely; find the armature, its action and its bones."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import bpy
+
+from ..chains import Skeleton
+from ..curves import parse_bone_path
+from ..errors import InputError, OutputError, suggest
+from ..files import commit, temp_path_for
+from . import compat
+
+# First bytes of a .blend: plain, zstd-compressed (Blender >= 3.0), gzip-compressed (older).
+BLEND_MAGICS = (b"BLENDER", b"\x28\xb5\x2f\xfd", b"\x1f\x8b")
+
+
+def check_blend_file(path: Path) -> None:
+    """Refuse what Blender cannot open, before Blender tries (it may print noise or crash on junk)."""
+    if not path.exists():
+        raise InputError("file not found", where=str(path))
+    if path.is_dir():
+        raise InputError("is a directory, not a .blend file", where=str(path))
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(8)
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", where=str(path)) from None
+    if not head:
+        raise InputError("empty file (0 bytes), not a .blend", where=str(path))
+    if not head.startswith(BLEND_MAGICS):
+        raise InputError("not a .blend file (unknown header)", where=str(path))
+
+
+@contextlib.contextmanager
+def captured_blender_output():
+    """Keep Blender's C-level chatter ("Read blend: ...", "Info: Saved ...") off stdout/stderr.
+
+    stdout stays clean for ``--json`` and pipes; the text is kept (``.text``) so a
+    failure can quote what Blender said.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        capture = type("Captured", (), {"text": ""})()
+        try:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            yield capture
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            sink.seek(0)
+            capture.text = sink.read().decode("utf-8", "replace")
+
+
+def _last_error(text: str) -> str:
+    """The most telling line Blender printed: the last one that mentions an error or warning."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    telling = [ln for ln in lines if "error" in ln.lower() or "warning" in ln.lower() or "cannot" in ln.lower()]
+    return (telling or lines or [""])[-1]
+
+
+def open_blend(path: Path) -> None:
+    """Load ``path`` as the current Blender file (read only: the file on disk is never written)."""
+    check_blend_file(path)
+    failure = None
+    with captured_blender_output() as said:
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+        except RuntimeError as exc:
+            failure = str(exc)
+    if failure is not None:
+        message = _last_error(failure) or _last_error(said.text) or "Blender could not read it"
+        raise InputError(f"Blender cannot open it: {message}", where=str(path))
+
+
+def save_blend(target: Path) -> None:
+    """Write the current file to ``target`` atomically: temp file beside it, fsync, rename.
+
+    Blender's own save renames files around and never fsyncs; on failure it may
+    say "Error: Success". Here a failure leaves the target as it was and no
+    temporary file behind.
+    """
+    temp = temp_path_for(target, ".blend")
+    try:
+        failure = None
+        with captured_blender_output():
+            try:
+                bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, check_existing=False)
+            except RuntimeError as exc:
+                failure = exc
+        if failure is not None:
+            raise OutputError(f"Blender could not write the file: {_real_cause(target, failure)}", where=str(target))
+        if not temp.exists() or temp.stat().st_size == 0:
+            raise OutputError(f"Blender wrote nothing: {_real_cause(target, None)}", where=str(target))
+        try:
+            commit(temp, target)
+        except OSError as exc:
+            raise OutputError(f"cannot write: {exc.strerror}", where=str(target)) from None
+    finally:
+        temp.unlink(missing_ok=True)
+        Path(str(temp) + "@").unlink(missing_ok=True)  # Blender's own intermediate name
+
+
+def _real_cause(target: Path, exc: Exception | None) -> str:
+    """Blender reports a full disk as "Error: Success"; say what is really wrong."""
+    folder = target.parent
+    if not os.access(folder, os.W_OK):
+        return "the output folder is not writable"
+    try:
+        free = os.statvfs(folder)
+        if free.f_bavail * free.f_frsize < 1 << 20:
+            return "the disk is full"
+    except OSError:
+        pass
+    text = str(exc).strip() if exc else ""
+    return text.splitlines()[-1] if text else "unknown reason (disk full or file-size limit?)"
+
+
+def find_armature(name: str | None, where: str):
+    armatures = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
+    if name is None:
+        if len(armatures) != 1:
+            names = ", ".join(repr(a.name) for a in armatures) or "none"
+            raise InputError(f"the file has {len(armatures)} armatures ({names}): name one with 'armature:'", where=where)
+        return armatures[0]
+    ob = bpy.data.objects.get(name)
+    if ob is None:
+        raise InputError(f"no object {name!r}{suggest(name, [a.name for a in armatures])}", where=where)
+    if ob.type != "ARMATURE":
+        raise InputError(f"object {name!r} is a {ob.type.lower()}, not an armature", where=where)
+    return ob
+
+
+def find_action(armature, name: str | None, where: str):
+    """The named action, or the armature's active one. Returns (action, slot-or-None)."""
+    anim = armature.animation_data
+    if name is None:
+        if anim is None or anim.action is None:
+            raise InputError(f"armature {armature.name!r} has no active action: name one with 'action:'", where=where)
+        return anim.action, compat.assigned_slot(anim)
+    action = bpy.data.actions.get(name)
+    if action is None:
+        raise InputError(f"no action {name!r}{suggest(name, [a.name for a in bpy.data.actions])}", where=where)
+    slot = compat.assigned_slot(anim) if anim is not None and anim.action == action else None
+    if slot is None and compat.LAYERED:
+        slot = next((s for s in action.slots if s.target_id_type == "OBJECT"), None)
+    return action, slot
+
+
+def skeleton_of(armature) -> Skeleton:
+    bones = armature.data.bones
+    return Skeleton(tuple(b.name for b in bones), {b.name: (b.parent.name if b.parent else None) for b in bones})
+
+
+def keyed_bones(fcurves) -> set[str]:
+    """Bones with at least one key in ``fcurves``."""
+    keyed = set()
+    for fc in fcurves:
+        parsed = parse_bone_path(fc.data_path)
+        if parsed and len(fc.keyframe_points):
+            keyed.add(parsed[0])
+    return keyed
+
+
+def action_frame_range(action) -> tuple[int, int]:
+    start, end = action.frame_range
+    return int(round(start)), int(round(end))

@@ -1,0 +1,199 @@
+"""Command line: parse, call, print. The only place that turns OverlapError into an exit code.
+
+Blender is imported only by the commands that open .blend files, so ``--help``
+and ``overlap presets`` start instantly.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import signal
+import sys
+import traceback
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__
+from .config import load_config, load_presets
+from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError
+
+out = Console(highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived."""
+
+
+def _on_signal(signum, _frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def guarded(command):
+    """Run a command body; map user errors to one line + exit code, bugs to a traceback + EXIT_BUG."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            command(*args, **kwargs)
+            code = EXIT_OK
+        except OverlapError as exc:
+            err.print(f"overlap: error: {exc}", markup=False)
+            code = exc.exit_code
+        except (Interrupted, KeyboardInterrupt) as exc:
+            err.print(f"overlap: interrupted ({exc or 'SIGINT'}): no output was written", markup=False)
+            code = EXIT_INTERRUPTED
+        except click.exceptions.Exit:
+            raise
+        except Exception:  # a bug: keep the traceback
+            traceback.print_exc()
+            err.print("overlap: internal error (a bug in overlap): please report it with the traceback above",
+                      markup=False)
+            code = EXIT_BUG
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        click.get_current_context().exit(code)
+
+    return wrapper
+
+
+def _print_json(data) -> None:
+    click.echo(json.dumps(data, indent=2))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="overlap")
+def cli():
+    """Follow-through and overlapping action on Blender bone chains, from a YAML config."""
+
+
+@cli.command()
+@click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("-i", "--input", "input_", type=click.Path(path_type=Path), help="Input .blend (overrides 'input:').")
+@click.option("-o", "--output", type=click.Path(path_type=Path), help="Output .blend (overrides 'output:').")
+@click.option("--report", type=click.Path(path_type=Path), help="JSON report path (overrides 'report:').")
+@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
+              help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
+@guarded
+def apply(config, input_, output, report, in_place, preset_dirs, as_json, quiet):
+    """Apply CONFIG's pipeline to its input and write a new .blend and a JSON report."""
+    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
+    from . import jobs
+
+    paths = jobs.resolve_paths(cfg, input_, output, report, in_place)
+    result = jobs.apply(cfg, paths)
+    for warning in result["warnings"]:
+        err.print(f"overlap: warning: {warning}", markup=False)
+    if as_json:
+        _print_json(result)
+    elif not quiet:
+        _print_apply_summary(result, paths.report)
+
+
+def _print_apply_summary(report: dict, report_path: Path) -> None:
+    table = Table(title=f"{report['armature']} / {report['action']}  frames {report['frame_range']}", box=None)
+    for column in ("chain", "bones", "keys before", "keys after", "MSDeval"):
+        table.add_column(column, justify="left" if column == "chain" else "right")
+    for name, chain in report["chains"].items():
+        msd = chain["msdeval"]
+        table.add_row(name, str(len(chain["bones"])), str(chain["keys_before"]), str(chain["keys_after"]),
+                      "-" if msd is None else f"{msd:.6f}")
+    out.print(table)
+    t = report["timings_s"]
+    out.print(f"load {t['load']:.3f}s  process {t['process'] * 1000:.1f}ms  save {t['save']:.3f}s  "
+              f"total {t['total']:.3f}s", markup=False)
+    out.print(f"wrote {report['output']['path']}", markup=False)
+    out.print(f"report {report_path}", markup=False)
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path), help="Output .blend (default: <stem>.reset.blend).")
+@click.option("--in-place", is_flag=True, help="Overwrite FILE itself.")
+@click.option("--action", "action_name", help="Reset only this action (default: every processed action).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@guarded
+def reset(file, output, in_place, action_name, as_json):
+    """Restore the original curves of a file overlap processed and remove overlap's data."""
+    from .errors import UsageError
+
+    src = file.resolve()
+    dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
+    if dst == src and not in_place:
+        raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
+    from . import jobs
+
+    result = jobs.reset(src, dst, action_name)
+    if as_json:
+        _print_json(result)
+    else:
+        for action, channels in result["restored"].items():
+            out.print(f"{action}: restored {len(channels)} channels", markup=False)
+        out.print(f"wrote {dst}", markup=False)
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@guarded
+def inspect(file, as_json):
+    """Show armatures, actions, bone chains and keyed channels of FILE (never changes it)."""
+    from . import jobs
+
+    info = jobs.inspect(file.resolve())
+    if as_json:
+        _print_json(info)
+        return
+    out.print(f"[bold]{info['file']}[/]  (Blender {info['blender']}, {info['fps']:g} fps)")
+    actions = Table(title="actions", box=None)
+    for column in ("action", "slots", "frames", "channels", "keys", "overlap"):
+        actions.add_column(column)
+    for a in info["actions"]:
+        state = f"processed ({a['overlap']['channels']} channels kept)" if a["overlap"] else "-"
+        actions.add_row(a["name"], ", ".join(a["slots"]) or "-", f"{a['frame_range'][0]}-{a['frame_range'][1]}",
+                        str(a["channels"]), str(a["keys"]), state)
+    out.print(actions)
+    for arm in info["armatures"]:
+        out.print(f"\n[bold]armature {arm['name']}[/]: {arm['bones']} bones, active action "
+                  f"{arm['active_action'] or '-'}, {len(arm['keyed_bones'])} keyed bones")
+        chains = Table(title="candidate chains (unbranched runs)", box=None)
+        chains.add_column("root")
+        chains.add_column("bones")
+        chains.add_column("keyed")
+        keyed = set(arm["keyed_bones"])
+        for run in arm["candidate_chains"]:
+            chains.add_row(run[0], " > ".join(run), str(sum(b in keyed for b in run)))
+        out.print(chains)
+
+
+@cli.command()
+@click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
+              help="Extra presets folder (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@guarded
+def presets(preset_dirs, as_json):
+    """List the presets (bundled and from --presets folders) with their parameters."""
+    found = load_presets(tuple(p.resolve() for p in preset_dirs))
+    rows = [{"pass": p.pass_name, "name": p.name, "params": p.params, "description": p.description,
+             "source": str(p.source)} for p in found.values()]
+    if as_json:
+        _print_json(rows)
+        return
+    table = Table(box=None)
+    for column in ("pass", "preset", "parameters", "description", "source"):
+        table.add_column(column)
+    for r in rows:
+        params = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
+        table.add_row(r["pass"], r["name"], params, r["description"], r["source"])
+    out.print(table)

@@ -1,0 +1,441 @@
+"""YAML config and presets -> frozen, validated objects. Pure (no bpy).
+
+Every error names the file, the line and the YAML path, e.g.
+``shot.yaml:14 pipeline[1].falloff: 'ease-out' is not one of linear, ease_in, ease_out``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .curves import TRANSFORM_PROPS
+from .errors import ConfigError, suggest
+from .passes.offset import FALLOFFS, OffsetParams
+from .passes.overshoot import OvershootParams
+from .passes.spring import SpringParams, stability_problem
+
+CONFIG_VERSION = 1
+BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"
+
+PASS_PARAMS: dict[str, type] = {"offset": OffsetParams, "overshoot": OvershootParams, "msd": SpringParams}
+# Which channels a pass changes when the config does not say (README "Channels").
+DEFAULT_CHANNELS = {
+    "offset": TRANSFORM_PROPS,  # the whole bone moves in time, or its parts drift apart
+    "overshoot": ("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
+    "msd": ("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
+}
+TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame_range", "chains", "pipeline",
+            "reference", "presets")
+PASS_KEYS = ("pass", "chains", "preset", "channels")
+CHAIN_KEYS = ("root", "end", "exclude")
+
+
+# --------------------------------------------------------------------------- YAML with line numbers
+class _Doc:
+    """A parsed YAML document plus the line of every node, addressed by its path tuple."""
+
+    def __init__(self, path: Path, text: str):
+        self.path = path
+        self.lines: dict[tuple, int] = {}
+        try:
+            loader = yaml.SafeLoader(text)
+            try:
+                node = loader.get_single_node()
+                self.data = loader.construct_document(node) if node is not None else None
+            finally:
+                loader.dispose()
+        except yaml.MarkedYAMLError as exc:
+            mark = exc.problem_mark or exc.context_mark
+            where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
+            raise ConfigError(f"YAML syntax error: {exc.problem or exc.context}", where=where) from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"YAML error: {exc}", where=str(path)) from None
+        if node is not None:
+            self._index(node, ())
+
+    def _index(self, node: yaml.Node, path: tuple) -> None:
+        self.lines[path] = node.start_mark.line + 1
+        if isinstance(node, yaml.MappingNode):
+            for key_node, value_node in node.value:
+                self._index(value_node, path + (key_node.value,))
+                # a key's error is reported on the key's line, not its value's
+                self.lines[path + (key_node.value,)] = key_node.start_mark.line + 1
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                self._index(item, path + (i,))
+
+    def where(self, path: tuple) -> str:
+        probe = path
+        while probe not in self.lines and probe:
+            probe = probe[:-1]
+        line = self.lines.get(probe)
+        loc = f"{self.path}:{line}" if line else str(self.path)
+        return f"{loc} {format_path(path)}" if path else loc
+
+    def error(self, path: tuple, message: str) -> ConfigError:
+        return ConfigError(message, where=self.where(path))
+
+
+def format_path(path: tuple) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _load_doc(path: Path) -> _Doc:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("config file not found", where=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read config: {exc}", where=str(path)) from None
+    return _Doc(path, text)
+
+
+# --------------------------------------------------------------------------- typed value checks
+def _check_keys(doc: _Doc, path: tuple, mapping: dict, allowed: tuple) -> None:
+    for key in mapping:
+        if key not in allowed:
+            raise doc.error(path + (key,), f"unknown key {key!r}{suggest(str(key), allowed)}")
+
+
+def _mapping(doc: _Doc, path: tuple, value: Any) -> dict:
+    if not isinstance(value, dict):
+        raise doc.error(path, f"expected a mapping, got {_describe(value)}")
+    return value
+
+
+def _string(doc: _Doc, path: tuple, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise doc.error(path, f"expected a non-empty string, got {_describe(value)}")
+    return value
+
+
+def _string_list(doc: _Doc, path: tuple, value: Any) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, list) or not value:
+        raise doc.error(path, f"expected a non-empty list of names, got {_describe(value)}")
+    return tuple(_string(doc, path + (i,), v) for i, v in enumerate(value))
+
+
+def _number(doc: _Doc, path: tuple, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise doc.error(path, f"expected a number, got {_describe(value)}")
+    if not math.isfinite(value):
+        raise doc.error(path, f"expected a finite number, got {value}")
+    return float(value)
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "nothing"
+    return f"{type(value).__name__} {value!r}"
+
+
+# --------------------------------------------------------------------------- presets
+@dataclass(frozen=True)
+class Preset:
+    """A named parameter set for one pass, loaded from ``<dir>/<pass>/<name>.yaml``."""
+
+    name: str
+    pass_name: str
+    params: dict
+    description: str
+    source: Path
+
+
+def load_presets(extra_dirs: tuple[Path, ...] = ()) -> dict[tuple[str, str], Preset]:
+    """Bundled presets, then each user folder in order; a later preset of the same name wins."""
+    presets: dict[tuple[str, str], Preset] = {}
+    for folder in (BUNDLED_PRESETS, *extra_dirs):
+        if not folder.is_dir():
+            raise ConfigError("presets folder not found", where=str(folder))
+        for file in sorted(folder.glob("*/*.yaml")):
+            preset = _load_preset(file)
+            presets[(preset.pass_name, preset.name)] = preset
+    return presets
+
+
+def _load_preset(file: Path) -> Preset:
+    doc = _load_doc(file)
+    data = _mapping(doc, (), doc.data)
+    _check_keys(doc, (), data, ("pass", "description", "params"))
+    pass_name = file.parent.name
+    if data.get("pass", pass_name) != pass_name:
+        raise doc.error(("pass",), f"preset is in folder {pass_name!r} but says pass {data['pass']!r}")
+    if pass_name not in PASS_PARAMS:
+        raise doc.error((), f"folder {pass_name!r} is not a pass{suggest(pass_name, PASS_PARAMS)}")
+    params = _mapping(doc, ("params",), data.get("params"))
+    built = _build_params(doc, ("params",), pass_name, params)
+    return Preset(file.stem, pass_name, _params_dict(built), str(data.get("description", "")), file)
+
+
+def _params_dict(params: Any) -> dict:
+    return {f.name: getattr(params, f.name) for f in fields(params)}
+
+
+def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict) -> Any:
+    """Check types and ranges of one pass's parameters and build its frozen params object."""
+    cls = PASS_PARAMS[pass_name]
+    names = tuple(f.name for f in fields(cls))
+    _check_keys(doc, path, values, names)
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        if key == "falloff":
+            if value not in FALLOFFS:
+                raise doc.error(path + (key,), f"{value!r} is not one of {', '.join(FALLOFFS)}{suggest(str(value), FALLOFFS)}")
+            kwargs[key] = value
+        else:
+            kwargs[key] = _number(doc, path + (key,), value)
+    params = cls(**kwargs)
+    _check_ranges(doc, path, pass_name, params)
+    return params
+
+
+def _check_ranges(doc: _Doc, path: tuple, pass_name: str, params: Any) -> None:
+    if pass_name == "overshoot":
+        if params.frames <= 0:
+            raise doc.error(path + ("frames",), f"must be > 0 frames (got {params.frames})")
+        if not 0.0 <= params.decay <= 1.0:
+            raise doc.error(path + ("decay",), f"must be between 0 and 1 (got {params.decay})")
+        if params.threshold < 0:
+            raise doc.error(path + ("threshold",), f"must be >= 0 (got {params.threshold})")
+    if pass_name == "msd":
+        problem = stability_problem(params.k, params.m, params.d)
+        if problem:
+            raise doc.error(path, f"unstable spring: {problem}")
+
+
+# --------------------------------------------------------------------------- the config
+@dataclass(frozen=True)
+class ChainSpec:
+    """A chain as written: an explicit root-first bone list, or a ``root`` to walk down (to ``end``)."""
+
+    name: str
+    bones: tuple[str, ...] = ()
+    root: str | None = None
+    end: str | None = None
+    exclude: tuple[str, ...] = ()
+    where: str = ""
+
+
+@dataclass(frozen=True)
+class PassSpec:
+    index: int
+    name: str
+    params: Any
+    chains: tuple[str, ...]
+    channels: tuple[str, ...]
+    preset: str | None = None
+    where: str = ""
+
+
+@dataclass(frozen=True)
+class Reference:
+    action: str
+    file: Path | None = None
+
+
+@dataclass(frozen=True)
+class Config:
+    path: Path
+    input: Path | None
+    output: Path | None
+    report: Path | None
+    armature: str | None
+    action: str | None
+    frame_range: tuple[int, int] | None
+    chains: dict[str, ChainSpec]
+    pipeline: tuple[PassSpec, ...]
+    reference: Reference | None = None
+    preset_dirs: tuple[Path, ...] = ()
+    warnings: tuple[str, ...] = field(default=())
+
+    def where(self, path: tuple) -> str:
+        return f"{self.path} {format_path(path)}"
+
+    def to_dict(self) -> dict:
+        """The resolved config, as it goes into the report."""
+        return {
+            "version": CONFIG_VERSION,
+            "path": str(self.path),
+            "input": _str_or_none(self.input),
+            "output": _str_or_none(self.output),
+            "report": _str_or_none(self.report),
+            "armature": self.armature,
+            "action": self.action,
+            "frame_range": list(self.frame_range) if self.frame_range else None,
+            "chains": {
+                c.name: ({"bones": list(c.bones)} if c.bones else {"root": c.root, "end": c.end, "exclude": list(c.exclude)})
+                for c in self.chains.values()
+            },
+            "pipeline": [
+                {"pass": p.name, "preset": p.preset, "params": _params_dict(p.params), "chains": list(p.chains),
+                 "channels": list(p.channels)}
+                for p in self.pipeline
+            ],
+            "reference": ({"action": self.reference.action, "file": _str_or_none(self.reference.file)}
+                          if self.reference else None),
+            "presets": [str(p) for p in self.preset_dirs],
+        }
+
+
+def _str_or_none(path: Path | None) -> str | None:
+    return str(path) if path else None
+
+
+def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
+    """Read and validate a config file. Relative paths in it are relative to the config's folder.
+
+    ``preset_dirs`` (from ``--presets``) are searched after the config's own ``presets:``.
+    """
+    doc = _load_doc(path)
+    data = _mapping(doc, (), doc.data if doc.data is not None else {})
+    _check_keys(doc, (), data, TOP_KEYS)
+    version = data.get("version", CONFIG_VERSION)
+    if version != CONFIG_VERSION:
+        raise doc.error(("version",), f"this overlap reads config version {CONFIG_VERSION}, not {version!r}")
+    base = path.resolve().parent
+
+    def file_key(key: str) -> Path | None:
+        if data.get(key) is None:
+            return None
+        return (base / _string(doc, (key,), data[key])).resolve()
+
+    config_presets = ()
+    if data.get("presets") is not None:
+        raw = data["presets"]
+        items = [raw] if isinstance(raw, str) else _string_list(doc, ("presets",), raw)
+        config_presets = tuple((base / p).resolve() for p in items)
+    all_preset_dirs = config_presets + tuple(preset_dirs)
+    try:
+        presets = load_presets(all_preset_dirs)
+    except ConfigError as exc:
+        raise doc.error(("presets",), exc.message + f": {exc.where}") from None
+
+    chains = _load_chains(doc, data.get("chains"))
+    pipeline = _load_pipeline(doc, data.get("pipeline"), chains, presets)
+    return Config(
+        path=path,
+        input=file_key("input"),
+        output=file_key("output"),
+        report=file_key("report"),
+        armature=_string(doc, ("armature",), data["armature"]) if data.get("armature") is not None else None,
+        action=_string(doc, ("action",), data["action"]) if data.get("action") is not None else None,
+        frame_range=_frame_range(doc, data.get("frame_range")),
+        chains=chains,
+        pipeline=pipeline,
+        reference=_reference(doc, data.get("reference"), base),
+        preset_dirs=all_preset_dirs,
+        warnings=tuple(w for p in pipeline for w in _pass_warnings(p)),
+    )
+
+
+def _frame_range(doc: _Doc, value: Any) -> tuple[int, int] | None:
+    if value is None:
+        return None
+    path = ("frame_range",)
+    if not isinstance(value, list) or len(value) != 2:
+        raise doc.error(path, f"expected [start, end] in frames, got {_describe(value)}")
+    start, end = (_number(doc, path + (i,), v) for i, v in enumerate(value))
+    if start != int(start) or end != int(end):
+        raise doc.error(path, f"frames must be whole numbers, got [{start}, {end}]")
+    if end <= start:
+        raise doc.error(path, f"empty or reversed frame range [{int(start)}, {int(end)}]: end must be after start")
+    return int(start), int(end)
+
+
+def _reference(doc: _Doc, value: Any, base: Path) -> Reference | None:
+    if value is None:
+        return None
+    data = _mapping(doc, ("reference",), value)
+    _check_keys(doc, ("reference",), data, ("action", "file"))
+    if "action" not in data:
+        raise doc.error(("reference",), "missing 'action': the name of the reference action")
+    file = data.get("file")
+    return Reference(
+        action=_string(doc, ("reference", "action"), data["action"]),
+        file=(base / _string(doc, ("reference", "file"), file)).resolve() if file is not None else None,
+    )
+
+
+def _load_chains(doc: _Doc, value: Any) -> dict[str, ChainSpec]:
+    if value is None:
+        raise doc.error(("chains",), "missing: name at least one bone chain")
+    data = _mapping(doc, ("chains",), value)
+    if not data:
+        raise doc.error(("chains",), "name at least one bone chain")
+    chains = {}
+    for name, spec in data.items():
+        path = ("chains", name)
+        where = doc.where(path)
+        if isinstance(spec, list):
+            chains[name] = ChainSpec(str(name), bones=_string_list(doc, path, spec), where=where)
+            continue
+        spec = _mapping(doc, path, spec)
+        _check_keys(doc, path, spec, CHAIN_KEYS)
+        if "root" not in spec:
+            raise doc.error(path, "give a list of bones root-first, or 'root:' to walk down the hierarchy")
+        chains[name] = ChainSpec(
+            str(name),
+            root=_string(doc, path + ("root",), spec["root"]),
+            end=_string(doc, path + ("end",), spec["end"]) if spec.get("end") is not None else None,
+            exclude=_string_list(doc, path + ("exclude",), spec["exclude"]) if spec.get("exclude") is not None else (),
+            where=where,
+        )
+    return chains
+
+
+def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets: dict) -> tuple[PassSpec, ...]:
+    if value is None:
+        raise doc.error(("pipeline",), "missing: list at least one pass")
+    if not isinstance(value, list) or not value:
+        raise doc.error(("pipeline",), f"expected a non-empty list of passes, got {_describe(value)}")
+    passes = []
+    for index, item in enumerate(value):
+        path = ("pipeline", index)
+        item = _mapping(doc, path, item)
+        name = item.get("pass")
+        if name not in PASS_PARAMS:
+            raise doc.error(path + ("pass",), f"{name!r} is not one of {', '.join(PASS_PARAMS)}{suggest(str(name), PASS_PARAMS)}")
+        param_names = tuple(f.name for f in fields(PASS_PARAMS[name]))
+        _check_keys(doc, path, item, PASS_KEYS + param_names)
+        merged: dict = {}
+        preset_name = None
+        if item.get("preset") is not None:
+            preset_name = _string(doc, path + ("preset",), item["preset"])
+            preset = presets.get((name, preset_name))
+            if preset is None:
+                known = sorted(n for (p, n) in presets if p == name)
+                raise doc.error(path + ("preset",), f"no {name} preset {preset_name!r}{suggest(preset_name, known)}; "
+                                f"known: {', '.join(known)}")
+            merged.update(preset.params)
+        merged.update({k: v for k, v in item.items() if k in param_names})
+        params = _build_params(doc, path, name, merged)
+
+        pass_chains = tuple(chains)
+        if item.get("chains") is not None:
+            pass_chains = _string_list(doc, path + ("chains",), item["chains"])
+            for i, chain in enumerate(pass_chains):
+                if chain not in chains:
+                    raise doc.error(path + ("chains", i), f"no chain named {chain!r}{suggest(chain, chains)}")
+        channels = DEFAULT_CHANNELS[name]
+        if item.get("channels") is not None:
+            channels = _string_list(doc, path + ("channels",), item["channels"])
+            for i, prop in enumerate(channels):
+                if prop not in TRANSFORM_PROPS:
+                    raise doc.error(path + ("channels", i), f"{prop!r} is not one of {', '.join(TRANSFORM_PROPS)}"
+                                    f"{suggest(prop, TRANSFORM_PROPS)}")
+        passes.append(PassSpec(index, name, params, pass_chains, tuple(channels), preset_name, doc.where(path)))
+    return tuple(passes)
+
+
+def _pass_warnings(spec: PassSpec) -> list[str]:
+    if spec.name == "msd" and spec.params.d == 0.0:
+        return [f"{spec.where}: damping d = 0 is marginally stable: the spring never settles"]
+    return []

@@ -1,0 +1,138 @@
+"""The curve model: one F-Curve's keyframes as numpy arrays. Pure (no bpy).
+
+Times are in frames, values in the channel's own units (radians for rotations,
+Blender units for location). Enum-valued key attributes are kept as Blender's
+integer codes so that they round-trip through ``foreach_get/foreach_set``
+unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+# Blender's integer codes for the key enums we create (same on 4.2 ... 5.2).
+INTERP_CONSTANT, INTERP_LINEAR, INTERP_BEZIER = 0, 1, 2
+HANDLE_FREE, HANDLE_ALIGNED, HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED = 0, 1, 2, 3, 4
+KEYTYPE_KEYFRAME, KEYTYPE_BREAKDOWN, KEYTYPE_GENERATED = 0, 1, 5
+
+# Key attribute -> (width, numpy dtype). Everything that defines a key, so that a
+# backup of these arrays restores the key exactly. Selection is kept too: an
+# animator's selection is part of the file they hand us.
+KEY_FIELDS: dict[str, tuple[int, type]] = {
+    "co": (2, np.float64),
+    "handle_left": (2, np.float64),
+    "handle_right": (2, np.float64),
+    "interpolation": (1, np.int32),
+    "handle_left_type": (1, np.int32),
+    "handle_right_type": (1, np.int32),
+    "easing": (1, np.int32),
+    "type": (1, np.int32),
+    "back": (1, np.float64),
+    "amplitude": (1, np.float64),
+    "period": (1, np.float64),
+    "select_control_point": (1, np.bool_),
+    "select_left_handle": (1, np.bool_),
+    "select_right_handle": (1, np.bool_),
+}
+
+ROTATION_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
+TRANSFORM_PROPS = ("location", *ROTATION_PROPS, "scale")
+
+_BONE_PATH = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(\w+)$')
+
+
+def parse_bone_path(data_path: str) -> tuple[str, str] | None:
+    """``'pose.bones["a\\"b"].location'`` -> ``('a"b', 'location')``; None if not a bone channel."""
+    match = _BONE_PATH.match(data_path)
+    if not match:
+        return None
+    name = re.sub(r"\\(.)", r"\1", match.group(1))
+    return name, match.group(2)
+
+
+def empty_keys(count: int) -> dict[str, np.ndarray]:
+    """Arrays for ``count`` keys with Blender's defaults for new keys (Bezier, auto-clamped)."""
+    keys: dict[str, np.ndarray] = {}
+    for name, (width, dtype) in KEY_FIELDS.items():
+        shape = (count, width) if width > 1 else (count,)
+        keys[name] = np.zeros(shape, dtype=dtype)
+    keys["interpolation"][:] = INTERP_BEZIER
+    keys["handle_left_type"][:] = HANDLE_AUTO_CLAMPED
+    keys["handle_right_type"][:] = HANDLE_AUTO_CLAMPED
+    keys["back"][:] = 1.70158  # Blender's default "back" easing overshoot
+    keys["amplitude"][:] = 0.8
+    keys["period"][:] = 4.1
+    return keys
+
+
+def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.ndarray]:
+    """Bezier, auto-clamped keys at ``times``/``values`` (frames, channel units), like Blender's insert().
+
+    The handles are provisional (on the key); the curve that holds them must be
+    written with ``recalc_handles=True`` so Blender computes the auto handles.
+    """
+    co = np.column_stack([np.asarray(times, dtype=np.float64), np.asarray(values, dtype=np.float64)])
+    keys = empty_keys(len(co))
+    keys["co"] = co
+    keys["handle_left"] = co.copy()
+    keys["handle_right"] = co.copy()
+    keys["type"][:] = key_type
+    return keys
+
+
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """One channel (data_path + array_index) of one bone.
+
+    ``keys`` maps each name in ``KEY_FIELDS`` to an array with one row per key,
+    sorted by frame. ``recalc_handles`` says the auto handles of new keys still
+    have to be computed by Blender when written (true after a pass inserts keys).
+    """
+
+    data_path: str
+    array_index: int
+    bone: str
+    prop: str
+    keys: dict[str, np.ndarray]
+    recalc_handles: bool = False
+    extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
+
+    @property
+    def key_count(self) -> int:
+        return len(self.keys["co"])
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.keys["co"][:, 0]
+
+    @property
+    def values(self) -> np.ndarray:
+        return self.keys["co"][:, 1]
+
+    @property
+    def channel_id(self) -> str:
+        return f"{self.data_path}[{self.array_index}]"
+
+    def with_keys(self, keys: dict[str, np.ndarray], *, recalc_handles: bool | None = None) -> Curve:
+        """A copy with new key arrays (the original is left untouched)."""
+        recalc = self.recalc_handles if recalc_handles is None else recalc_handles
+        return dataclasses.replace(self, keys=keys, recalc_handles=recalc)
+
+    def same_keys(self, other: Curve) -> bool:
+        """True when every key attribute is exactly equal."""
+        return all(np.array_equal(self.keys[n], other.keys[n]) for n in KEY_FIELDS)
+
+
+def concat_keys(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Join key arrays and sort them by frame (stable, so equal frames keep their order)."""
+    joined = {name: np.concatenate([p[name] for p in parts]) for name in KEY_FIELDS}
+    order = np.argsort(joined["co"][:, 0], kind="stable")
+    return {name: arr[order] for name, arr in joined.items()}
+
+
+def select_keys(keys: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
+    return {name: arr[mask] for name, arr in keys.items()}

@@ -1,0 +1,269 @@
+"""The commands' work: open a .blend, run the pipeline, write outputs. Talks to Blender only through ``blend/``."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .chains import resolve_chain
+from .config import Config
+from .errors import InputError, UsageError, suggest
+from .files import sha256
+from .metrics import msdeval
+from .pipeline import run_pipeline
+from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
+
+_T_START = time.perf_counter()
+import bpy  # noqa: E402  (timed: importing bpy is a large share of a run)
+
+from .blend import backup, compat, scene  # noqa: E402
+from .blend.fcurves import evaluate_fcurves, fcurve_index, read_curve, sample_curves, write_keys  # noqa: E402
+
+IMPORT_BPY_S = time.perf_counter() - _T_START
+BLENDER_VERSION = bpy.app.version_string
+
+
+@dataclass(frozen=True)
+class Paths:
+    input: Path
+    output: Path
+    report: Path | None
+
+
+def resolve_paths(config: Config, input_: Path | None, output: Path | None, report: Path | None,
+                  in_place: bool) -> Paths:
+    """Command line beats config. Default output ``<stem>.overlap.blend`` beside the input; report beside the output."""
+    src = (input_ or config.input)
+    if src is None:
+        raise UsageError("no input .blend: give -i/--input or 'input:' in the config", where=str(config.path))
+    src = src.resolve()
+    dst = output or config.output
+    if in_place:
+        dst = dst or src
+    if dst is None:
+        dst = src.with_name(f"{src.stem}.overlap.blend")
+    dst = dst.resolve()
+    if dst == src and not in_place:
+        raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
+    if not dst.parent.is_dir():
+        raise UsageError("output folder does not exist", where=str(dst.parent))
+    rep = report or config.report or dst.with_name(f"{dst.stem}.report.json")
+    return Paths(src, dst, rep.resolve())
+
+
+def _open(path: Path, timings: dict) -> None:
+    started = time.perf_counter()
+    scene.open_blend(path)
+    timings["load"] = time.perf_counter() - started
+
+
+def _target(config: Config):
+    where = f"{config.path} armature"
+    armature = scene.find_armature(config.armature, where)
+    action, slot = scene.find_action(armature, config.action, f"{config.path} action")
+    if action.library is not None:
+        raise InputError(f"action {action.name!r} is linked from library {action.library.filepath!r} (read-only): "
+                         "make it local first", where=str(config.path))
+    return armature, action, slot
+
+
+def apply(config: Config, paths: Paths) -> dict:
+    """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report."""
+    job_started = time.perf_counter()
+    report = new_report("apply", BLENDER_VERSION)
+    timings = report["timings_s"]
+    timings["import_bpy"] = IMPORT_BPY_S
+    report["config"] = config.to_dict()
+    report["warnings"] += list(config.warnings)
+    input_digest = sha256(paths.input) if paths.input.exists() else None
+    report["input"] = file_entry(paths.input, input_digest)
+    _open(paths.input, timings)
+
+    started = time.perf_counter()
+    armature, action, slot = _target(config)
+    fcurves = compat.action_fcurves(action, slot)
+    if backup.has_backup(action):
+        stored_slot = backup.backup_info(action)["slot"]
+        if stored_slot != compat.slot_identifier(slot):
+            raise InputError(f"action {action.name!r} was processed on slot {stored_slot!r}, not "
+                             f"{compat.slot_identifier(slot)!r}: reset it first", where=str(paths.input))
+        backup.restore_backup(action)
+        report["reapplied"] = True
+        report["warnings"].append("the file was already processed by overlap: started again from the originals")
+    frame_range = config.frame_range or scene.action_frame_range(action)
+    report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
+                  frame_range=list(frame_range), fps=_fps())
+    skeleton = scene.skeleton_of(armature)
+    keyed = scene.keyed_bones(fcurves)
+    chains = {name: resolve_chain(spec, skeleton, keyed) for name, spec in config.chains.items()}
+    _check_disjoint(config, chains)
+    chain_bones = {b for bones in chains.values() for b in bones}
+    by_id = {}
+    fcurve_of = {}
+    for fc in fcurves:
+        curve = read_curve(fc)
+        if curve is not None and curve.bone in chain_bones and curve.key_count:
+            by_id[curve.channel_id] = curve
+            fcurve_of[curve.channel_id] = fc
+    timings["read"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, sample_curves)
+    timings["passes"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
+    backup.save_backup(action, slot, [fcurve_of[c] for c in changed])
+    for cid in changed:
+        write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles)
+    timings["write_back"] = time.perf_counter() - started
+    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
+
+    bone_of = {cid: curve.bone for cid, curve in by_id.items()}
+    before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
+    after = _by_bone({cid: len(fc.keyframe_points) for cid, fc in fcurve_of.items()}, bone_of)
+    report["chains"] = chain_summary(chains, before, after)
+    report["totals"] = totals(report["chains"])
+    report["totals"]["channels_changed"] = len(changed)
+    report["passes"] = pass_entries(results)
+    report["warnings"] += [w for r in results for w in r.warnings]
+
+    if config.reference is not None:
+        started = time.perf_counter()
+        report["msdeval"] = _msdeval(config, slot, {c: fcurve_of[c] for c in changed}, by_id, chains, frame_range)
+        for chain, value in report["msdeval"]["chains"].items():
+            report["chains"][chain]["msdeval"] = value
+        timings["msdeval"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    scene.save_blend(paths.output)
+    timings["save"] = time.perf_counter() - started
+    report["output"] = file_entry(paths.output, sha256(paths.output))
+    timings["total"] = time.perf_counter() - job_started
+    if paths.report:
+        write_report(report, paths.report)
+    return report
+
+
+def _fps() -> float:
+    render = bpy.context.scene.render
+    return render.fps / render.fps_base
+
+
+def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[str, int]]:
+    """``{channel: keys}`` -> ``{bone: {channel: keys}}``."""
+    out: dict[str, dict[str, int]] = {}
+    for cid, count in counts.items():
+        out.setdefault(bone_of[cid], {})[cid] = count
+    return out
+
+
+def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
+    """A bone may not be in two chains of one pass: it would be processed twice."""
+    for spec in config.pipeline:
+        owner: dict[str, str] = {}
+        for chain in spec.chains:
+            for bone in chains[chain]:
+                if bone in owner:
+                    raise InputError(f"bone {bone!r} is in chains {owner[bone]!r} and {chain!r} of this pass",
+                                     where=spec.where)
+                owner[bone] = chain
+
+
+def _msdeval(config: Config, slot, processed: dict, originals: dict, chains, frame_range) -> dict:
+    """MSDeval of every processed channel against the reference action, evaluated from the curves."""
+    ref = config.reference
+    start, end = frame_range
+    appended = None
+    if ref.file is not None:
+        scene.check_blend_file(ref.file)
+        with bpy.data.libraries.load(str(ref.file), link=False) as (source, target):
+            if ref.action not in source.actions:
+                raise InputError(f"no action {ref.action!r} in the reference file{suggest(ref.action, list(source.actions))}",
+                                 where=str(ref.file))
+            target.actions = [ref.action]
+        appended = target.actions[0]
+        ref_action = appended
+    else:
+        ref_action = bpy.data.actions.get(ref.action)
+        if ref_action is None:
+            raise InputError(f"no reference action {ref.action!r}{suggest(ref.action, [a.name for a in bpy.data.actions])}",
+                             where=f"{config.path} reference.action")
+    try:
+        ref_slot = compat.find_slot(ref_action, compat.slot_identifier(slot))
+        if ref_slot is None and compat.LAYERED and len(ref_action.slots):
+            ref_slot = ref_action.slots[0]
+        ref_curves = fcurve_index(compat.action_fcurves(ref_action, ref_slot))
+        ids = sorted(processed)
+        present = [c for c in ids if (originals[c].data_path, originals[c].array_index) in ref_curves]
+        missing = [c for c in ids if c not in present]
+        values = {}
+        if present:
+            sim = evaluate_fcurves([processed[c] for c in present], start, end)
+            refv = evaluate_fcurves([ref_curves[(originals[c].data_path, originals[c].array_index)] for c in present],
+                                    start, end)
+            values = dict(zip(present, (float(v) for v in msdeval(sim, refv))))
+    finally:
+        if appended is not None:
+            bpy.data.actions.remove(appended)
+    bone_of = {c: originals[c].bone for c in processed}
+    return msdeval_block(values, bone_of, chains, missing,
+                         {"action": ref.action, "file": str(ref.file) if ref.file else None, "frames": end - start + 1})
+
+
+def reset(path: Path, output: Path, action_name: str | None) -> dict:
+    """Restore the originals of every action overlap processed (or only ``action_name``) and write ``output``."""
+    report = new_report("reset", BLENDER_VERSION)
+    timings = report["timings_s"]
+    report["input"] = file_entry(path, sha256(path) if path.exists() else None)
+    _open(path, timings)
+    started = time.perf_counter()
+    actions = [a for a in bpy.data.actions if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    if not actions:
+        what = f"action {action_name!r}" if action_name else "any action in it"
+        raise InputError(f"nothing to reset: overlap has not processed {what}", where=str(path))
+    report["restored"] = {a.name: backup.restore_backup(a) for a in actions}
+    timings["process"] = time.perf_counter() - started
+    started = time.perf_counter()
+    scene.save_blend(output)
+    timings["save"] = time.perf_counter() - started
+    report["output"] = file_entry(output, sha256(output))
+    return report
+
+
+def inspect(path: Path) -> dict:
+    """What is in the file: armatures, actions (slots), bones, candidate chains, keyed channels, overlap state."""
+    scene.open_blend(path)
+    out = {"schema": "overlap.inspect/1", "file": str(path), "blender": BLENDER_VERSION, "fps": _fps(),
+           "armatures": [], "actions": []}
+    for action in bpy.data.actions:
+        slots = compat.action_slots(action)
+        channels = {}
+        for slot_id in slots or [None]:
+            for fc in compat.action_fcurves(action, compat.find_slot(action, slot_id)):
+                channels[f"{fc.data_path}[{fc.array_index}]"] = len(fc.keyframe_points)
+        out["actions"].append({
+            "name": action.name, "slots": slots, "frame_range": list(scene.action_frame_range(action)),
+            "channels": len(channels), "keys": sum(channels.values()), "keyed_channels": channels,
+            "linked": action.library is not None, "overlap": backup.backup_info(action),
+        })
+    for ob in bpy.data.objects:
+        if ob.type != "ARMATURE":
+            continue
+        anim = ob.animation_data
+        action = anim.action if anim else None
+        skeleton = scene.skeleton_of(ob)
+        keyed = scene.keyed_bones(compat.action_fcurves(action, compat.assigned_slot(anim))) if action else set()
+        out["armatures"].append({
+            "name": ob.name,
+            "bones": len(skeleton.bones),
+            "active_action": action.name if action else None,
+            "active_slot": compat.slot_identifier(compat.assigned_slot(anim)) if anim else None,
+            "hierarchy": {b: skeleton.parents[b] for b in skeleton.bones},
+            "keyed_bones": sorted(keyed),
+            "candidate_chains": skeleton.unbranched_runs(),
+        })
+    out["processed"] = any(a["overlap"] for a in out["actions"])
+    return out
+
