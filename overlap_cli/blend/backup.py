@@ -79,12 +79,14 @@ def restore_backup(action) -> list[str]:
         for name, (width, dtype) in KEY_FIELDS.items():
             chunk = arrays[name][starts[i] * width: starts[i + 1] * width].astype(dtype)
             keys[name] = chunk.reshape(-1, width) if width > 1 else chunk
-        write_keys(fcurve, keys, recalc_handles=False)
+        # Settings first: setting some of them (extrapolation) makes Blender recompute
+        # handles, which would nudge the restored aligned handles.
         for name in STRING_SETTINGS:
             setattr(fcurve, name, settings[name][i])
         for name in BOOL_SETTINGS:
             setattr(fcurve, name, bool(bools[name][i]))
         fcurve.color = colors[i]
+        write_keys(fcurve, keys, recalc_handles=False)
         restored.append(f"{path}[{index}]")
     del action[PROP]
     return restored

@@ -1,0 +1,79 @@
+"""Shared fixtures: test scenes are built once per pytest run; configs are written per test."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "examples"))
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    # Blender 4.2 can segfault and 4.5 hang while the interpreter shuts down after
+    # rigify: once pytest has reported everything, leave without those exit handlers.
+    if "bpy" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)
+
+
+@pytest.fixture(scope="session")
+def scenes_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("scenes")
+
+
+@pytest.fixture(scope="session")
+def chain5_blend(scenes_dir) -> Path:
+    """The paper's 5-bone chain with one action per scenario (examples/scenes.py)."""
+    import scenes
+
+    return scenes.build_chain5(scenes_dir / "chain5.blend")
+
+
+@pytest.fixture
+def work(tmp_path, chain5_blend) -> Path:
+    """A fresh folder holding a copy of chain5.blend as ``shot.blend``."""
+    shutil.copy(chain5_blend, tmp_path / "shot.blend")
+    return tmp_path
+
+
+@pytest.fixture
+def make_config(tmp_path):
+    """Write a config (a dict, or YAML text) to ``tmp_path/name`` and return its path."""
+
+    def make(content, name: str = "shot.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(content if isinstance(content, str) else yaml.safe_dump(content, sort_keys=False))
+        return path
+
+    return make
+
+
+def chain5_config(**overrides) -> dict:
+    """A valid offset config for the chain5 scene (head turn)."""
+    config = {
+        "version": 1,
+        "input": "shot.blend",
+        "output": "out.blend",
+        "report": "out.json",
+        "armature": "Rig",
+        "action": "HeadTurn",
+        "chains": {"neck": {"root": "chain.000"}},
+        "pipeline": [{"pass": "offset", "falloff": "linear", "base_delay": 2.0}],
+    }
+    config.update(overrides)
+    return config

@@ -1,0 +1,26 @@
+"""The maths never needs Blender: every pure module imports with bpy blocked (STYLE habit 1)."""
+
+import subprocess
+import sys
+
+PURE = ["overlap_cli.errors", "overlap_cli.curves", "overlap_cli.config", "overlap_cli.chains",
+        "overlap_cli.pipeline", "overlap_cli.metrics", "overlap_cli.report", "overlap_cli.files",
+        "overlap_cli.passes.offset", "overlap_cli.passes.overshoot", "overlap_cli.passes.spring", "overlap_cli.cli"]
+
+
+def test_pure_modules_import_without_bpy():
+    code = (
+        "import sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'bpy' or name.startswith(('bpy.', 'bpy_extras')):\n"
+        "            raise ImportError('bpy is blocked in this test')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        f"for m in {PURE!r}:\n"
+        "    __import__(m)\n"
+        "assert 'bpy' not in sys.modules\n"
+        "print('ok')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "ok"
