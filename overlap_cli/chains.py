@@ -39,7 +39,7 @@ class Skeleton:
         return runs
 
 
-def resolve_chain(spec: ChainSpec, skeleton: Skeleton, keyed: set[str]) -> list[str]:
+def resolve_chain(spec: ChainSpec, skeleton: Skeleton, keyed: set[str], armature: str = "") -> list[str]:
     """The chain's bones root-first.
 
     An explicit list is taken as written (members need not be direct parent and
@@ -52,7 +52,7 @@ def resolve_chain(spec: ChainSpec, skeleton: Skeleton, keyed: set[str]) -> list[
     where = spec.where
     for bone in spec.bones or (b for b in (spec.root, spec.end) if b):
         if bone not in skeleton.parents:
-            raise InputError(f"no bone {bone!r} in the armature{suggest(bone, skeleton.bones)}", where=where)
+            raise InputError(f"no bone {bone!r} in armature {armature!r}{suggest(bone, skeleton.bones)}", where=where)
     if spec.bones:
         if len(set(spec.bones)) != len(spec.bones):
             raise InputError("a bone is listed twice in the chain", where=where)

@@ -54,3 +54,28 @@ def sha256(path: Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
+ZSTD_SEEKABLE_FOOTER = b"\xb1\xea\x92\x8f"  # Blender writes zstd in the seekable format, seek table last
+
+
+def blend_is_complete(path: Path) -> bool | None:
+    """Does the .blend end the way a fully written one does?
+
+    Plain files end with an ``ENDB`` block; zstd files with the seek-table footer.
+    None when the format cannot be checked this way (old gzip files). Blender itself
+    may report success on a write cut short by a file-size limit, so every output
+    is checked.
+    """
+    with open(path, "rb") as handle:
+        head = handle.read(7)
+        handle.seek(0, os.SEEK_END)
+        size = handle.tell()
+        handle.seek(max(0, size - 32))
+        tail = handle.read()
+    if head.startswith(b"BLENDER"):
+        return b"ENDB" in tail
+    if head.startswith(ZSTD_MAGIC):
+        return tail.endswith(ZSTD_SEEKABLE_FOOTER)
+    return None

@@ -14,8 +14,11 @@ from .metrics import msdeval
 from .pipeline import run_pipeline
 from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
 
+from .stdio import captured_blender_output
+
 _T_START = time.perf_counter()
-import bpy  # noqa: E402  (timed: importing bpy is a large share of a run)
+with captured_blender_output():  # bpy may log at import (e.g. "Using OCIO=..." when $OCIO is set)
+    import bpy  # (timed: importing bpy is a large share of a short run)
 
 from .blend import backup, compat, scene  # noqa: E402
 from .blend.fcurves import evaluate_fcurves, fcurve_index, read_curve, sample_curves, write_keys  # noqa: E402
@@ -96,7 +99,7 @@ def apply(config: Config, paths: Paths) -> dict:
                   frame_range=list(frame_range), fps=_fps())
     skeleton = scene.skeleton_of(armature)
     keyed = scene.keyed_bones(fcurves)
-    chains = {name: resolve_chain(spec, skeleton, keyed) for name, spec in config.chains.items()}
+    chains = {name: resolve_chain(spec, skeleton, keyed, armature.name) for name, spec in config.chains.items()}
     _check_disjoint(config, chains)
     chain_bones = {b for bones in chains.values() for b in bones}
     by_id = {}

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
-import tempfile
+import resource
 from pathlib import Path
 
 import bpy
@@ -13,7 +11,8 @@ import bpy
 from ..chains import Skeleton
 from ..curves import parse_bone_path
 from ..errors import InputError, OutputError, suggest
-from ..files import commit, temp_path_for
+from ..files import blend_is_complete, commit, temp_path_for
+from ..stdio import captured_blender_output
 from . import compat
 
 # First bytes of a .blend: plain, zstd-compressed (Blender >= 3.0), gzip-compressed (older).
@@ -35,31 +34,9 @@ def check_blend_file(path: Path) -> None:
         raise InputError("empty file (0 bytes), not a .blend", where=str(path))
     if not head.startswith(BLEND_MAGICS):
         raise InputError("not a .blend file (unknown header)", where=str(path))
-
-
-@contextlib.contextmanager
-def captured_blender_output():
-    """Keep Blender's C-level chatter ("Read blend: ...", "Info: Saved ...") off stdout/stderr.
-
-    stdout stays clean for ``--json`` and pipes; the text is kept (``.text``) so a
-    failure can quote what Blender said.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    with tempfile.TemporaryFile(mode="w+b") as sink:
-        capture = type("Captured", (), {"text": ""})()
-        try:
-            os.dup2(sink.fileno(), 1)
-            os.dup2(sink.fileno(), 2)
-            yield capture
-        finally:
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
-            for fd in saved:
-                os.close(fd)
-            sink.seek(0)
-            capture.text = sink.read().decode("utf-8", "replace")
+    if blend_is_complete(path) is False:
+        raise InputError("truncated .blend (it ends before Blender's end marker): the file is incomplete",
+                         where=str(path))
 
 
 def _last_error(text: str) -> str:
@@ -102,6 +79,9 @@ def save_blend(target: Path) -> None:
             raise OutputError(f"Blender could not write the file: {_real_cause(target, failure)}", where=str(target))
         if not temp.exists() or temp.stat().st_size == 0:
             raise OutputError(f"Blender wrote nothing: {_real_cause(target, None)}", where=str(target))
+        if blend_is_complete(temp) is False:
+            raise OutputError(f"the write was cut short at {temp.stat().st_size} bytes: {_real_cause(target, None)}",
+                              where=str(target))
         try:
             commit(temp, target)
         except OSError as exc:
@@ -114,6 +94,9 @@ def save_blend(target: Path) -> None:
 def _real_cause(target: Path, exc: Exception | None) -> str:
     """Blender reports a full disk as "Error: Success"; say what is really wrong."""
     folder = target.parent
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if limit != resource.RLIM_INFINITY:
+        return f"the file-size limit (ulimit -f) of {limit} bytes was reached"
     if not os.access(folder, os.W_OK):
         return "the output folder is not writable"
     try:
@@ -127,15 +110,18 @@ def _real_cause(target: Path, exc: Exception | None) -> str:
 
 
 def find_armature(name: str | None, where: str):
+    """The named armature object, or the only one in the file. ``where`` names the config key."""
     armatures = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
     if name is None:
         if len(armatures) != 1:
             names = ", ".join(repr(a.name) for a in armatures) or "none"
-            raise InputError(f"the file has {len(armatures)} armatures ({names}): name one with 'armature:'", where=where)
+            raise InputError(f"{_blend_name()} has {len(armatures)} armatures ({names}): name one with 'armature:'",
+                             where=where)
         return armatures[0]
     ob = bpy.data.objects.get(name)
     if ob is None:
-        raise InputError(f"no object {name!r}{suggest(name, [a.name for a in armatures])}", where=where)
+        raise InputError(f"no object {name!r} in {_blend_name()}{suggest(name, [a.name for a in armatures])}",
+                         where=where)
     if ob.type != "ARMATURE":
         raise InputError(f"object {name!r} is a {ob.type.lower()}, not an armature", where=where)
     return ob
@@ -150,11 +136,16 @@ def find_action(armature, name: str | None, where: str):
         return anim.action, compat.assigned_slot(anim)
     action = bpy.data.actions.get(name)
     if action is None:
-        raise InputError(f"no action {name!r}{suggest(name, [a.name for a in bpy.data.actions])}", where=where)
+        raise InputError(f"no action {name!r} in {_blend_name()}{suggest(name, [a.name for a in bpy.data.actions])}",
+                         where=where)
     slot = compat.assigned_slot(anim) if anim is not None and anim.action == action else None
     if slot is None and compat.LAYERED:
         slot = next((s for s in action.slots if s.target_id_type == "OBJECT"), None)
     return action, slot
+
+
+def _blend_name() -> str:
+    return Path(bpy.data.filepath).name or "the file"
 
 
 def skeleton_of(armature) -> Skeleton:

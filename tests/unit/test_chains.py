@@ -16,7 +16,7 @@ def test_explicit_list_taken_as_written():
 
 
 def test_missing_bone_suggests():
-    with pytest.raises(InputError, match=r"no bone 'nek' in the armature \(did you mean 'neck'"):
+    with pytest.raises(InputError, match=r"no bone 'nek' in armature '' \(did you mean 'neck'"):
         resolve_chain(ChainSpec("c", bones=("spine", "nek")), SKELETON, KEYED)
 
 

@@ -1,0 +1,146 @@
+"""The command as a user runs it: real subprocesses, exit codes, files on disk."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import chain5_config
+
+from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+
+
+def overlap(*args, cwd=None, timeout=120):
+    """Run ``python -m overlap_cli`` (the console script's code path, os._exit included)."""
+    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout)
+
+
+def write_config(work, **overrides):
+    path = work / "shot.yaml"
+    path.write_text(yaml.safe_dump(chain5_config(**overrides), sort_keys=False))
+    return path
+
+
+def leftovers(folder):
+    return [p.name for p in folder.iterdir() if ".overlap-tmp-" in p.name]
+
+
+def test_apply_json_on_stdout_is_clean(work):
+    result = overlap("apply", write_config(work), "--json")
+    assert result.returncode == EXIT_OK, result.stderr
+    report = json.loads(result.stdout)  # nothing but the report on stdout: Blender's chatter is kept off it
+    assert report["status"] == "ok" and (work / "out.blend").exists()
+    assert json.loads((work / "out.json").read_text())["output"]["sha256"] == report["output"]["sha256"]
+
+
+def test_refuses_to_overwrite_input_without_in_place(work):
+    before = (work / "shot.blend").read_bytes()
+    result = overlap("apply", write_config(work, output="shot.blend"))
+    assert result.returncode == EXIT_USAGE
+    assert "pass --in-place" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert (work / "shot.blend").read_bytes() == before
+
+
+def test_in_place_overwrites_atomically(work):
+    result = overlap("apply", write_config(work, output="shot.blend"), "--in-place")
+    assert result.returncode == EXIT_OK, result.stderr
+    assert leftovers(work) == []
+    info = json.loads(overlap("inspect", work / "shot.blend", "--json").stdout)
+    assert info["processed"] is True
+
+
+@pytest.mark.parametrize(
+    "setup, message",
+    [
+        (lambda w: (w / "shot.blend").write_bytes(b""), "empty file (0 bytes)"),
+        (lambda w: (w / "shot.blend").write_bytes(os.urandom(4096)), "not a .blend file"),
+        (lambda w: (w / "shot.blend").unlink(), "file not found"),
+    ],
+)
+def test_unreadable_input_is_one_line_exit_1(work, setup, message):
+    setup(work)
+    result = overlap("apply", write_config(work))
+    assert result.returncode == EXIT_FAILED
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "shot.blend" in lines[0]
+    assert not (work / "out.blend").exists() and leftovers(work) == []
+
+
+def test_truncated_blend(work):
+    data = (work / "shot.blend").read_bytes()
+    (work / "shot.blend").write_bytes(data[: len(data) // 3])
+    result = overlap("apply", write_config(work))
+    assert result.returncode == EXIT_FAILED, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "shot.blend" in result.stderr
+    assert not (work / "out.blend").exists()
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"armature": "Rgi"}, "armature: no object 'Rgi' in shot.blend (did you mean 'Rig'?)"),
+        ({"action": "HedTurn"}, "action: no action 'HedTurn' in shot.blend (did you mean 'HeadTurn'"),
+        ({"chains": {"neck": ["chain.000", "chian.001"]}}, "chains.neck: no bone 'chian.001' in armature 'Rig' (did you mean 'chain.001'"),
+    ],
+)
+def test_names_not_in_the_file_get_suggestions(work, overrides, message):
+    result = overlap("apply", write_config(work, **overrides))
+    assert result.returncode == EXIT_FAILED
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not (work / "out.blend").exists()
+
+
+def test_config_error_is_exit_2_and_nothing_is_opened(work):
+    result = overlap("apply", write_config(work, pipeline=[{"pass": "msd", "k": 9.0, "m": 1.0, "d": 0.5}]))
+    assert result.returncode == EXIT_USAGE
+    assert "pipeline[0]: unstable spring" in result.stderr and "4 - 2d = 3" in result.stderr
+
+
+def test_missing_output_folder(work):
+    result = overlap("apply", write_config(work, output="nowhere/out.blend"))
+    assert result.returncode == EXIT_USAGE and "output folder does not exist" in result.stderr
+
+
+def test_read_only_output_folder_leaves_nothing(work, tmp_path):
+    if os.geteuid() == 0:
+        pytest.skip("root ignores folder permissions")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    result = overlap("apply", write_config(work), "-o", ro / "out.blend")
+    assert result.returncode == EXIT_FAILED and "not writable" in result.stderr
+
+
+def test_write_that_fails_midway_leaves_no_output(work):
+    # a file-size limit makes Blender's write fail part-way (it would say "Error: Success")
+    script = (
+        "import resource, sys, runpy\n"
+        "resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))\n"
+        "import signal; signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+        "sys.argv = ['overlap', 'apply', sys.argv[1]]\n"
+        "runpy.run_module('overlap_cli', run_name='__main__')\n"
+    )
+    config = write_config(work)
+    result = subprocess.run([sys.executable, "-c", script, str(config)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == EXIT_FAILED, result.stderr
+    assert "out.blend" in result.stderr and "file-size limit" in result.stderr and "Error: Success" not in result.stderr
+    assert not (work / "out.blend").exists() and leftovers(work) == []
+
+
+def test_presets_json_lists_sources():
+    result = overlap("presets", "--json")
+    assert result.returncode == EXIT_OK
+    rows = json.loads(result.stdout)
+    assert {(r["pass"], r["name"]) for r in rows} >= {("msd", "hair"), ("overshoot", "hard"), ("offset", "ease_out")}
+    assert all(r["source"].endswith(".yaml") for r in rows)
+
+
+def test_reset_of_unprocessed_file_is_clear(work):
+    result = overlap("reset", work / "shot.blend", "-o", work / "r.blend")
+    assert result.returncode == EXIT_FAILED and "nothing to reset" in result.stderr
