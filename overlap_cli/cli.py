@@ -177,6 +177,44 @@ def inspect(file, as_json):
         out.print(chains)
 
 
+@cli.command(name="eval")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--reference-action", required=True, help="Name of the reference action.")
+@click.option("--reference-file", type=click.Path(path_type=Path), help="Take the reference from this .blend.")
+@click.option("--armature", help="Armature object (default: the only one).")
+@click.option("--action", "action_name", help="Action to score (default: the armature's active action).")
+@click.option("--frame-range", nargs=2, type=int, help="START END in whole frames (default: the action's range).")
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@guarded
+def eval_(file, reference_action, reference_file, armature, action_name, frame_range, as_json):
+    """Score FILE with MSDeval against a reference action (paper Eq. 7), without changing it."""
+    from .config import Reference
+    from .errors import UsageError
+
+    if frame_range and frame_range[1] <= frame_range[0]:
+        raise UsageError(f"empty or reversed frame range {list(frame_range)}: end must be after start",
+                         where="--frame-range")
+    from . import jobs
+
+    reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
+    result = jobs.evaluate(file.resolve(), reference, armature, action_name, tuple(frame_range) or None)
+    if as_json:
+        _print_json(result)
+        return
+    block = result["msdeval"]
+    table = Table(title=f"MSDeval of {result['action']} against {reference_action}, frames {result['frame_range']}",
+                  box=None)
+    table.add_column("bone")
+    table.add_column("MSDeval", justify="right")
+    for bone, value in sorted(block["bones"].items()):
+        table.add_row(bone, f"{value:.6g}")
+    out.print(table)
+    overall = block["overall"]
+    out.print(f"overall {overall:.6g}" if overall is not None else "overall -", markup=False)
+    if block["missing_in_reference"]:
+        out.print(f"missing in the reference: {', '.join(block['missing_in_reference'])}", markup=False)
+
+
 @cli.command()
 @click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
               help="Extra presets folder (repeatable).")

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .chains import resolve_chain
-from .config import Config
+from .curves import parse_bone_path
+from .config import Config, Reference
 from .errors import InputError, UsageError, suggest
 from .files import sha256
 from .metrics import msdeval
@@ -97,6 +98,10 @@ def apply(config: Config, paths: Paths) -> dict:
     frame_range = config.frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
                   frame_range=list(frame_range), fps=_fps())
+    if report["fps"] != 24 and any(p.name == "msd" for p in config.pipeline):
+        report["warnings"].append(
+            f"the msd spring is per frame and its presets are tuned at 24 fps: at {report['fps']:g} fps its motion "
+            f"is {report['fps'] / 24:.3g}x as fast in seconds")
     skeleton = scene.skeleton_of(armature)
     keyed = scene.keyed_bones(fcurves)
     chains = {name: resolve_chain(spec, skeleton, keyed, armature.name) for name, spec in config.chains.items()}
@@ -117,7 +122,8 @@ def apply(config: Config, paths: Paths) -> dict:
 
     started = time.perf_counter()
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
-    backup.save_backup(action, slot, [fcurve_of[c] for c in changed])
+    if changed:
+        backup.save_backup(action, slot, [fcurve_of[c] for c in changed])
     for cid in changed:
         write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles)
     timings["write_back"] = time.perf_counter() - started
@@ -129,12 +135,14 @@ def apply(config: Config, paths: Paths) -> dict:
     report["chains"] = chain_summary(chains, before, after)
     report["totals"] = totals(report["chains"])
     report["totals"]["channels_changed"] = len(changed)
+    report["resettable"] = bool(changed)  # the originals of every changed channel are kept in the output
     report["passes"] = pass_entries(results)
     report["warnings"] += [w for r in results for w in r.warnings]
 
     if config.reference is not None:
         started = time.perf_counter()
-        report["msdeval"] = _msdeval(config, slot, {c: fcurve_of[c] for c in changed}, by_id, chains, frame_range)
+        report["msdeval"] = _msdeval(config.reference, f"{config.path} reference", slot,
+                                     {c: fcurve_of[c] for c in changed}, bone_of, chains, frame_range)
         for chain, value in report["msdeval"]["chains"].items():
             report["chains"][chain]["msdeval"] = value
         timings["msdeval"] = time.perf_counter() - started
@@ -174,9 +182,12 @@ def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
                 owner[bone] = chain
 
 
-def _msdeval(config: Config, slot, processed: dict, originals: dict, chains, frame_range) -> dict:
-    """MSDeval of every processed channel against the reference action, evaluated from the curves."""
-    ref = config.reference
+def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[str, str],
+             chains: dict[str, list[str]], frame_range: tuple[int, int]) -> dict:
+    """MSDeval of each processed channel (``{channel id: fcurve}``) against the same channel of the reference.
+
+    Both are evaluated from their curves at every whole frame of ``frame_range``.
+    """
     start, end = frame_range
     appended = None
     if ref.file is not None:
@@ -192,27 +203,57 @@ def _msdeval(config: Config, slot, processed: dict, originals: dict, chains, fra
         ref_action = bpy.data.actions.get(ref.action)
         if ref_action is None:
             raise InputError(f"no reference action {ref.action!r}{suggest(ref.action, [a.name for a in bpy.data.actions])}",
-                             where=f"{config.path} reference.action")
+                             where=f"{where}.action")
     try:
         ref_slot = compat.find_slot(ref_action, compat.slot_identifier(slot))
         if ref_slot is None and compat.LAYERED and len(ref_action.slots):
             ref_slot = ref_action.slots[0]
         ref_curves = fcurve_index(compat.action_fcurves(ref_action, ref_slot))
         ids = sorted(processed)
-        present = [c for c in ids if (originals[c].data_path, originals[c].array_index) in ref_curves]
+        present = [c for c in ids if _key(processed[c]) in ref_curves]
         missing = [c for c in ids if c not in present]
         values = {}
         if present:
             sim = evaluate_fcurves([processed[c] for c in present], start, end)
-            refv = evaluate_fcurves([ref_curves[(originals[c].data_path, originals[c].array_index)] for c in present],
-                                    start, end)
+            refv = evaluate_fcurves([ref_curves[_key(processed[c])] for c in present], start, end)
             values = dict(zip(present, (float(v) for v in msdeval(sim, refv))))
     finally:
         if appended is not None:
             bpy.data.actions.remove(appended)
-    bone_of = {c: originals[c].bone for c in processed}
     return msdeval_block(values, bone_of, chains, missing,
                          {"action": ref.action, "file": str(ref.file) if ref.file else None, "frames": end - start + 1})
+
+
+def _key(fcurve) -> tuple[str, int]:
+    return fcurve.data_path, fcurve.array_index
+
+
+def evaluate(path: Path, reference: Reference, armature_name: str | None, action_name: str | None,
+             frame_range: tuple[int, int] | None) -> dict:
+    """MSDeval of a file against a reference action, without changing the file.
+
+    Scores the channels overlap processed (from its backup) or, in a file overlap
+    never touched, every bone channel of the action.
+    """
+    report = new_report("eval", BLENDER_VERSION)
+    report["input"] = file_entry(path, sha256(path) if path.exists() else None)
+    _open(path, report["timings_s"])
+    where = str(path)
+    armature = scene.find_armature(armature_name, f"{where} --armature")
+    action, slot = scene.find_action(armature, action_name, f"{where} --action")
+    fcurves = compat.action_fcurves(action, slot)
+    stored = backup.stored_channels(action)
+    chosen = {}
+    for fc in fcurves:
+        parsed = parse_bone_path(fc.data_path)
+        if parsed and len(fc.keyframe_points) and (stored is None or _key(fc) in stored):
+            chosen[f"{fc.data_path}[{fc.array_index}]"] = fc
+    bone_of = {cid: parse_bone_path(fc.data_path)[0] for cid, fc in chosen.items()}
+    frame_range = frame_range or scene.action_frame_range(action)
+    report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
+                  frame_range=list(frame_range), fps=_fps())
+    report["msdeval"] = _msdeval(reference, "--reference-action", slot, chosen, bone_of, {}, frame_range)
+    return report
 
 
 def reset(path: Path, output: Path, action_name: str | None) -> dict:

@@ -31,6 +31,7 @@ def new_report(command: str, blender_version: str | None) -> dict:
         "frame_range": None,
         "fps": None,
         "reapplied": False,
+        "resettable": None,
         "passes": [],
         "chains": {},
         "totals": {},

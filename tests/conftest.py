@@ -61,19 +61,3 @@ def make_config(tmp_path):
         return path
 
     return make
-
-
-def chain5_config(**overrides) -> dict:
-    """A valid offset config for the chain5 scene (head turn)."""
-    config = {
-        "version": 1,
-        "input": "shot.blend",
-        "output": "out.blend",
-        "report": "out.json",
-        "armature": "Rig",
-        "action": "HeadTurn",
-        "chains": {"neck": {"root": "chain.000"}},
-        "pipeline": [{"pass": "offset", "falloff": "linear", "base_delay": 2.0}],
-    }
-    config.update(overrides)
-    return config

@@ -33,6 +33,14 @@ def backup_info(action) -> dict | None:
             "channels": len(data["indices"])}
 
 
+def stored_channels(action) -> set[tuple[str, int]] | None:
+    """(data_path, array_index) of every channel kept in the backup; None when there is no backup."""
+    if not has_backup(action):
+        return None
+    data = action[PROP]
+    return set(zip(data["paths"].split("\n"), data["indices"]))
+
+
 def save_backup(action, slot, fcurves: list) -> None:
     """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals."""
     keys = [read_keys(fc) for fc in fcurves]

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from conftest import chain5_config
+from helpers import chain5_config
 from overlap_cli.blend import backup, compat
 from overlap_cli.blend.fcurves import read_keys
 from overlap_cli.cli import cli

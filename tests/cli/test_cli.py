@@ -10,7 +10,7 @@ import sys
 import pytest
 import yaml
 
-from conftest import chain5_config
+from helpers import chain5_config
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
