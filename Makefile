@@ -27,7 +27,9 @@ $(STAMP): pyproject.toml
 demo: install
 	$(BIN)/python examples/build_scenes.py --out examples/data
 	$(BIN)/overlap apply examples/chain5_offset.yaml
-	@echo "demo outputs: examples/out/"
+	$(BIN)/overlap apply examples/paper/fingers_msd_hair.yaml -q
+	$(BIN)/overlap reset examples/out/chain5_offset.blend -o examples/out/chain5_offset.reset.blend
+	@echo "demo outputs (.blend + .report.json): $(CURDIR)/examples/out/"
 
 test: install
 	$(BIN)/python -m pytest -q

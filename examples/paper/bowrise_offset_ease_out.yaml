@@ -1,0 +1,13 @@
+# Paper Table 3 scenario "quick bow & rise, offset ease_out" on the 5-bone chain (examples/README.md).
+version: 1
+input: ../data/chain5.blend
+output: ../out/bowrise_offset_ease_out.blend
+report: ../out/bowrise_offset_ease_out.report.json
+armature: Rig
+action: BowRise
+frame_range: [1, 120]
+reference: {action: BowRise_ref}
+chains:
+  chain: {root: chain.000}
+pipeline:
+  - {pass: offset, preset: ease_out}

@@ -1,0 +1,13 @@
+# Paper Table 3 scenario "quick bow & rise, offset linear" on the 5-bone chain (examples/README.md).
+version: 1
+input: ../data/chain5.blend
+output: ../out/bowrise_offset_linear.blend
+report: ../out/bowrise_offset_linear.report.json
+armature: Rig
+action: BowRise
+frame_range: [1, 120]
+reference: {action: BowRise_ref}
+chains:
+  chain: {root: chain.000}
+pipeline:
+  - {pass: offset, preset: linear}

@@ -1,0 +1,13 @@
+# Paper Table 3 scenario "relaxed fingers, msd cloth" on the 5-bone chain (examples/README.md).
+version: 1
+input: ../data/chain5.blend
+output: ../out/fingers_msd_cloth.blend
+report: ../out/fingers_msd_cloth.report.json
+armature: Rig
+action: Fingers
+frame_range: [1, 250]
+reference: {action: Fingers_ref}
+chains:
+  chain: {root: chain.000}
+pipeline:
+  - {pass: msd, preset: cloth}
