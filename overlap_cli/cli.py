@@ -8,21 +8,29 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import signal
 import sys
+import time
 import traceback
 from pathlib import Path
 
 import click
 from rich.console import Console
+from rich.progress import Progress, TextColumn
 from rich.table import Table
 
 from . import __version__
 from .config import load_config, load_presets
-from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError
+from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
+from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
 
 out = Console(highlight=False, soft_wrap=True)
 err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+class BatchFailed(OverlapError):
+    """Some files of a batch failed (each was reported as it finished)."""
 
 
 class Interrupted(BaseException):
@@ -42,6 +50,8 @@ def guarded(command):
         try:
             command(*args, **kwargs)
             code = EXIT_OK
+        except BatchFailed:
+            code = BatchFailed.exit_code
         except OverlapError as exc:
             err.print(f"overlap: error: {exc}", markup=False)
             code = exc.exit_code
@@ -77,21 +87,45 @@ def cli():
 
 @cli.command()
 @click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
+@click.argument("files", nargs=-1, type=click.Path(path_type=Path))
 @click.option("-i", "--input", "input_", type=click.Path(path_type=Path), help="Input .blend (overrides 'input:').")
 @click.option("-o", "--output", type=click.Path(path_type=Path), help="Output .blend (overrides 'output:').")
 @click.option("--report", type=click.Path(path_type=Path), help="JSON report path (overrides 'report:').")
+@click.option("--inputs-from", type=click.File("r"), help="Read input paths from this file, one per line ('-': stdin).")
+@click.option("--output-dir", type=click.Path(path_type=Path, file_okay=False),
+              help="Batch: write outputs here (default: beside each input).")
+@click.option("--output-template", default=DEFAULT_TEMPLATE, show_default=True,
+              help="Batch: output file name; {stem} and {name} are the input's.")
+@click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), default=os.cpu_count() or 1,
+              show_default="number of cores", help="Batch: parallel Blender worker processes.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
 @click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
               help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
-@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON on stdout.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
-def apply(config, input_, output, report, in_place, preset_dirs, as_json, quiet):
-    """Apply CONFIG's pipeline to its input and write a new .blend and a JSON report."""
-    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
+def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, in_place,
+          preset_dirs, as_json, quiet):
+    """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
+    preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    cfg = load_config(config, preset_dirs)
+    inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
+    if not inputs:
+        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet)
+        return
+    if input_ or output or report:
+        raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
+                         where="apply")
+    plans = plan_batch(inputs, output_dir, output_template, in_place)
+    if len(plans) == 1:
+        _apply_one(cfg, plans[0], as_json, quiet)
+        return
+    _apply_many(config.resolve(), preset_dirs, plans, workers, as_json, quiet)
+
+
+def _apply_one(cfg, paths, as_json: bool, quiet: bool) -> None:
     from . import jobs
 
-    paths = jobs.resolve_paths(cfg, input_, output, report, in_place)
     result = jobs.apply(cfg, paths)
     for warning in result["warnings"]:
         err.print(f"overlap: warning: {warning}", markup=False)
@@ -99,6 +133,44 @@ def apply(config, input_, output, report, in_place, preset_dirs, as_json, quiet)
         _print_json(result)
     elif not quiet:
         _print_apply_summary(result, paths.report)
+
+
+def _apply_many(config: Path, preset_dirs, plans, workers: int, as_json: bool, quiet: bool) -> None:
+    """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr."""
+    from .batch import run_batch
+
+    started = time.perf_counter()
+    progress = None
+    if err.is_terminal and not quiet:
+        progress = Progress(*Progress.get_default_columns(), TextColumn("{task.fields[last]}"), console=err)
+        task = progress.add_task("overlap", total=len(plans), last="")
+        progress.start()
+
+    def show(result: dict) -> None:
+        if as_json:
+            click.echo(json.dumps(result))
+        elif result["status"] == "ok":
+            if not quiet and progress is None:
+                click.echo(f"ok      {result['input']} -> {result['output']} "
+                           f"({result['keys_before']} -> {result['keys_after']} keys, {result['seconds']:.2f}s)")
+        else:
+            line = f"failed  {result['error']}"
+            (progress.console.print(line, markup=False) if progress else click.echo(line))
+        if progress is not None:
+            progress.update(task, advance=1, last=Path(result["input"]).name)
+
+    try:
+        results = run_batch(config, preset_dirs, plans, workers, show)
+    finally:
+        if progress is not None:
+            progress.stop()
+    failed = [r for r in results if r["status"] != "ok"]
+    seconds = time.perf_counter() - started
+    err.print(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files in "
+              f"{seconds:.1f}s ({len(results) / seconds:.2f} files/s, {min(workers, len(plans))} workers)",
+              markup=False)
+    if failed:
+        raise BatchFailed(f"{len(failed)} of {len(plans)} files failed")
 
 
 def _print_apply_summary(report: dict, report_path: Path) -> None:
@@ -126,8 +198,6 @@ def _print_apply_summary(report: dict, report_path: Path) -> None:
 @guarded
 def reset(file, output, in_place, action_name, as_json):
     """Restore the original curves of a file overlap processed and remove overlap's data."""
-    from .errors import UsageError
-
     src = file.resolve()
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
     if dst == src and not in_place:
@@ -189,7 +259,6 @@ def inspect(file, as_json):
 def eval_(file, reference_action, reference_file, armature, action_name, frame_range, as_json):
     """Score FILE with MSDeval against a reference action (paper Eq. 7), without changing it."""
     from .config import Reference
-    from .errors import UsageError
 
     if frame_range and frame_range[1] <= frame_range[0]:
         raise UsageError(f"empty or reversed frame range {list(frame_range)}: end must be after start",
@@ -197,7 +266,7 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
     from . import jobs
 
     reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
-    result = jobs.evaluate(file.resolve(), reference, armature, action_name, tuple(frame_range) or None)
+    result = jobs.evaluate(file.resolve(), reference, armature, action_name, tuple(frame_range) if frame_range else None)
     if as_json:
         _print_json(result)
         return

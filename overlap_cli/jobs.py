@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from .chains import resolve_chain
-from .curves import parse_bone_path
 from .config import Config, Reference
-from .errors import InputError, UsageError, suggest
+from .curves import parse_bone_path
+from .errors import InputError, suggest
 from .files import sha256
 from .metrics import msdeval
+from .paths import Paths
 from .pipeline import run_pipeline
 from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
-
 from .stdio import captured_blender_output
 
 _T_START = time.perf_counter()
@@ -28,38 +27,14 @@ IMPORT_BPY_S = time.perf_counter() - _T_START
 BLENDER_VERSION = bpy.app.version_string
 
 
-@dataclass(frozen=True)
-class Paths:
-    input: Path
-    output: Path
-    report: Path | None
-
-
-def resolve_paths(config: Config, input_: Path | None, output: Path | None, report: Path | None,
-                  in_place: bool) -> Paths:
-    """Command line beats config. Default output ``<stem>.overlap.blend`` beside the input; report beside the output."""
-    src = (input_ or config.input)
-    if src is None:
-        raise UsageError("no input .blend: give -i/--input or 'input:' in the config", where=str(config.path))
-    src = src.resolve()
-    dst = output or config.output
-    if in_place:
-        dst = dst or src
-    if dst is None:
-        dst = src.with_name(f"{src.stem}.overlap.blend")
-    dst = dst.resolve()
-    if dst == src and not in_place:
-        raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
-    if not dst.parent.is_dir():
-        raise UsageError("output folder does not exist", where=str(dst.parent))
-    rep = report or config.report or dst.with_name(f"{dst.stem}.report.json")
-    return Paths(src, dst, rep.resolve())
-
-
-def _open(path: Path, timings: dict) -> None:
+def _open(path: Path, timings: dict) -> dict:
+    """Check and load ``path``; returns its report entry (path and sha256)."""
     started = time.perf_counter()
+    scene.check_blend_file(path)
+    entry = file_entry(path, sha256(path))
     scene.open_blend(path)
     timings["load"] = time.perf_counter() - started
+    return entry
 
 
 def _target(config: Config):
@@ -80,9 +55,7 @@ def apply(config: Config, paths: Paths) -> dict:
     timings["import_bpy"] = IMPORT_BPY_S
     report["config"] = config.to_dict()
     report["warnings"] += list(config.warnings)
-    input_digest = sha256(paths.input) if paths.input.exists() else None
-    report["input"] = file_entry(paths.input, input_digest)
-    _open(paths.input, timings)
+    report["input"] = _open(paths.input, timings)
 
     started = time.perf_counter()
     armature, action, slot = _target(config)
@@ -236,8 +209,7 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     never touched, every bone channel of the action.
     """
     report = new_report("eval", BLENDER_VERSION)
-    report["input"] = file_entry(path, sha256(path) if path.exists() else None)
-    _open(path, report["timings_s"])
+    report["input"] = _open(path, report["timings_s"])
     where = str(path)
     armature = scene.find_armature(armature_name, f"{where} --armature")
     action, slot = scene.find_action(armature, action_name, f"{where} --action")
@@ -260,8 +232,7 @@ def reset(path: Path, output: Path, action_name: str | None) -> dict:
     """Restore the originals of every action overlap processed (or only ``action_name``) and write ``output``."""
     report = new_report("reset", BLENDER_VERSION)
     timings = report["timings_s"]
-    report["input"] = file_entry(path, sha256(path) if path.exists() else None)
-    _open(path, timings)
+    report["input"] = _open(path, timings)
     started = time.perf_counter()
     actions = [a for a in bpy.data.actions if backup.has_backup(a) and (action_name is None or a.name == action_name)]
     if not actions:

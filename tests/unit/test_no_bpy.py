@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 PURE = ["overlap_cli.errors", "overlap_cli.curves", "overlap_cli.config", "overlap_cli.chains",
-        "overlap_cli.pipeline", "overlap_cli.metrics", "overlap_cli.report", "overlap_cli.files", "overlap_cli.stdio",
+        "overlap_cli.pipeline", "overlap_cli.metrics", "overlap_cli.report", "overlap_cli.files", "overlap_cli.stdio", "overlap_cli.paths", "overlap_cli.batch",
         "overlap_cli.passes.offset", "overlap_cli.passes.overshoot", "overlap_cli.passes.spring", "overlap_cli.cli"]
 
 

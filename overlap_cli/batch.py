@@ -1,0 +1,123 @@
+"""Many files with one config: a pool of long-lived Blender worker processes. Pure (no bpy here).
+
+One file failing, or crashing its worker (Blender can segfault), is reported and
+never stops the others: a crashed worker is replaced and the batch goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+from collections.abc import Callable
+from pathlib import Path
+
+from .errors import EXIT_FAILED
+from .paths import Paths
+
+Result = dict
+
+
+class _Worker:
+    """One ``python -m overlap_cli.worker`` process, restarted after a crash."""
+
+    def __init__(self):
+        self.process: subprocess.Popen | None = None
+        self.log = tempfile.TemporaryFile(mode="w+")
+
+    def _start(self) -> subprocess.Popen:
+        self.log.seek(0)
+        self.log.truncate()
+        return subprocess.Popen([sys.executable, "-m", "overlap_cli.worker"], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1)
+
+    def run(self, job: dict) -> Result:
+        if self.process is None or self.process.poll() is not None:
+            self.process = self._start()
+        try:
+            self.process.stdin.write(json.dumps(job) + "\n")
+            self.process.stdin.flush()
+            line = self.process.stdout.readline()
+        except (BrokenPipeError, OSError):
+            line = ""
+        if line:
+            return json.loads(line)
+        code = self.process.wait()
+        self.process = None
+        return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "failed",
+                "exit_code": EXIT_FAILED, "seconds": None,
+                "error": f"{job['input']}: Blender crashed while processing this file ({_describe_exit(code)}"
+                         f"{self._last_log_line()}); the output was not written"}
+
+    def _last_log_line(self) -> str:
+        self.log.seek(0)
+        lines = [ln.strip() for ln in self.log.read().splitlines() if ln.strip()]
+        return f"; last message: {lines[-1]}" if lines else ""
+
+    def stop(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            self.process.send_signal(signal.SIGTERM)
+            try:
+                self.process.stdin.close()
+                self.process.wait(timeout=10)
+            except (subprocess.TimeoutExpired, OSError):
+                self.process.kill()
+                self.process.wait()
+        self.log.close()
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], workers: int,
+              on_result: Callable[[Result], None]) -> list[Result]:
+    """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
+
+    An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose
+    unfinished outputs are removed, and propagates.
+    """
+    todo: queue.Queue = queue.Queue()
+    for plan in plans:
+        todo.put({"config": str(config), "preset_dirs": [str(p) for p in preset_dirs], "input": str(plan.input),
+                  "output": str(plan.output), "report": str(plan.report)})
+    done: queue.Queue = queue.Queue()
+    stopping = threading.Event()
+    pool = [_Worker() for _ in range(max(1, min(workers, len(plans))))]
+
+    def serve(worker: _Worker) -> None:
+        while not stopping.is_set():
+            try:
+                job = todo.get_nowait()
+            except queue.Empty:
+                return
+            done.put(worker.run(job))
+
+    threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
+    for t in threads:
+        t.start()
+    results = []
+    try:
+        while len(results) < len(plans):
+            try:
+                result = done.get(timeout=0.2)
+            except queue.Empty:
+                if not any(t.is_alive() for t in threads) and done.empty():
+                    break
+                continue
+            results.append(result)
+            on_result(result)
+    finally:
+        stopping.set()
+        for w in pool:
+            w.stop()
+    return results

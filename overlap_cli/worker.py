@@ -1,0 +1,69 @@
+"""A long-lived Blender worker for batches: one job per line on stdin, one JSON result per line back.
+
+Started by ``batch.py`` as ``python -m overlap_cli.worker``. Results go to the
+original stdout; everything else that would reach stdout (Blender's messages)
+is sent to stderr, which the parent keeps in a log file. The worker ignores
+SIGINT (the parent decides) and stops cleanly on SIGTERM: the temporary file of
+the output being written is removed by ``save_blend``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+import traceback
+from pathlib import Path
+
+
+class Stop(BaseException):
+    """SIGTERM from the parent."""
+
+
+def _on_term(_signum, _frame):
+    raise Stop()
+
+
+def main() -> None:
+    protocol = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_term)
+    from . import jobs
+    from .config import load_config
+    from .errors import EXIT_BUG, OverlapError
+    from .paths import Paths
+
+    configs = {}
+    try:
+        for line in sys.stdin:
+            job = json.loads(line)
+            started = time.perf_counter()
+            result = {"input": job["input"], "output": job["output"], "report": job["report"]}
+            try:
+                if os.environ.get("OVERLAP_FAULT_CRASH") and os.environ["OVERLAP_FAULT_CRASH"] in job["input"]:
+                    os.abort()  # fault injection for the tests: a real crash of this worker process
+                key = (job["config"], tuple(job["preset_dirs"]))
+                if key not in configs:
+                    configs[key] = load_config(Path(job["config"]), tuple(Path(p) for p in job["preset_dirs"]))
+                report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])))
+                result.update(status="ok", exit_code=0, error=None, keys_before=report["totals"]["keys_before"],
+                              keys_after=report["totals"]["keys_after"], warnings=report["warnings"])
+            except OverlapError as exc:
+                result.update(status="failed", exit_code=exc.exit_code, error=str(exc))
+            except Exception as exc:  # a bug: keep the traceback in the worker log, go on with the next file
+                traceback.print_exc()
+                result.update(status="failed", exit_code=EXIT_BUG, error=f"internal error (a bug in overlap): {exc!r}")
+            result["seconds"] = time.perf_counter() - started
+            protocol.write(json.dumps(result) + "\n")
+    except Stop:
+        pass
+    protocol.flush()
+    sys.stderr.flush()
+    os._exit(0)  # never run Blender's exit handlers (they may crash or hang)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,151 @@
+"""Many files in one run: failures and crashes are contained, interruptions leave nothing half-written."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from helpers import chain5_config
+
+from overlap_cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
+
+
+def overlap(*args, env=None, timeout=300):
+    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env={**os.environ, **(env or {})})
+
+
+@pytest.fixture
+def shots(tmp_path, chain5_blend):
+    """``count`` copies of the chain5 scene in tmp_path/shots, and the config."""
+
+    def make(count):
+        folder = tmp_path / "shots"
+        folder.mkdir(exist_ok=True)
+        paths = []
+        for i in range(count):
+            path = folder / f"sh{i:03d}.blend"
+            shutil.copy(chain5_blend, path)
+            paths.append(path)
+        config = tmp_path / "batch.yaml"
+        cfg = chain5_config(pipeline=[{"pass": "offset", "preset": "linear"}, {"pass": "overshoot", "preset": "hard"}])
+        for key in ("input", "output", "report"):
+            cfg.pop(key)
+        config.write_text(yaml.safe_dump(cfg))
+        return config, paths
+
+    return make
+
+
+def temp_files(folder):
+    return [p for p in folder.rglob("*") if ".overlap-tmp-" in p.name]
+
+
+def test_fifty_files_five_bad(shots, tmp_path):
+    config, paths = shots(45)
+    bad = tmp_path / "shots"
+    (bad / "empty.blend").write_bytes(b"")
+    (bad / "random.blend").write_bytes(os.urandom(10000))
+    (bad / "truncated.blend").write_bytes(paths[0].read_bytes()[:5000])
+    (bad / "folder.blend").mkdir()
+    inputs = paths + [bad / "empty.blend", bad / "random.blend", bad / "truncated.blend", bad / "folder.blend",
+                      bad / "missing.blend"]
+    listing = tmp_path / "inputs.txt"
+    listing.write_text("\n".join(map(str, inputs)) + "\n")
+    before = {p: p.read_bytes() for p in paths}
+    out = tmp_path / "out"
+    out.mkdir()
+    result = overlap("apply", config, "--inputs-from", listing, "--output-dir", out, "--jobs", 2, "--json")
+    assert result.returncode == EXIT_FAILED, result.stderr
+    lines = [json.loads(line) for line in result.stdout.splitlines()]
+    assert len(lines) == 50
+    ok = [r for r in lines if r["status"] == "ok"]
+    failed = [r for r in lines if r["status"] == "failed"]
+    assert len(ok) == 45 and len(failed) == 5
+    assert all(r["keys_before"] == 20 and r["keys_after"] == 28 for r in ok)
+    for r in failed:
+        assert "\n" not in r["error"] and os.path.basename(r["input"]) in r["error"]
+    assert sorted(p.name for p in out.glob("*.blend")) == sorted(f"{p.stem}.overlap.blend" for p in paths)
+    assert len(list(out.glob("*.report.json"))) == 45
+    assert all(p.read_bytes() == data for p, data in before.items())  # inputs byte-identical
+    assert temp_files(tmp_path) == []
+    assert "45 ok, 5 failed of 50 files" in result.stderr
+
+
+def test_a_crashing_file_does_not_stop_the_others(shots, tmp_path):
+    config, paths = shots(4)
+    result = overlap("apply", config, *paths, "--jobs", 1, "--json", env={"OVERLAP_FAULT_CRASH": "sh001"})
+    assert result.returncode == EXIT_FAILED
+    lines = {os.path.basename(r["input"]): r for r in map(json.loads, result.stdout.splitlines())}
+    assert lines["sh001.blend"]["status"] == "failed" and "Blender crashed" in lines["sh001.blend"]["error"]
+    assert "SIGABRT" in lines["sh001.blend"]["error"]
+    assert [lines[f"sh00{i}.blend"]["status"] for i in (0, 2, 3)] == ["ok", "ok", "ok"]
+    assert not (tmp_path / "shots" / "sh001.overlap.blend").exists()
+    assert temp_files(tmp_path) == []
+
+
+def test_plain_lines_when_not_a_terminal(shots):
+    config, paths = shots(3)
+    result = overlap("apply", config, *paths, "--jobs", 2)
+    assert result.returncode == EXIT_OK, result.stderr
+    lines = result.stdout.splitlines()
+    assert len(lines) == 3 and all(line.startswith("ok ") for line in lines)
+
+
+def test_duplicate_outputs_are_a_usage_error(shots, tmp_path):
+    config, paths = shots(1)
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(paths[0], other / paths[0].name)
+    result = overlap("apply", config, paths[0], other / paths[0].name, "--output-dir", tmp_path)
+    assert result.returncode == EXIT_USAGE and "would write the same output" in result.stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_batch_leaves_no_partial_output_and_reruns(shots, tmp_path, signum):
+    config, paths = shots(40)
+    out = tmp_path / "out"
+    out.mkdir()
+    args = [sys.executable, "-m", "overlap_cli", "apply", str(config), *map(str, paths), "--output-dir", str(out),
+            "--jobs", "2", "--json"]
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = process.stdout.readline()  # wait until files are being processed
+    assert json.loads(first)["status"] == "ok"
+    process.send_signal(signum)
+    try:
+        rest, stderr = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    assert process.returncode == EXIT_INTERRUPTED, stderr
+    assert "interrupted" in stderr
+    assert temp_files(tmp_path) == []
+    written = sorted(out.glob("*.overlap.blend"))
+    assert 1 <= len(written) < 40
+    for path in written:  # every output present is complete
+        info = overlap("inspect", path, "--json")
+        assert info.returncode == 0 and json.loads(info.stdout)["processed"] is True
+    rerun = overlap("apply", config, *paths, "--output-dir", out, "--jobs", 2)
+    assert rerun.returncode == EXIT_OK, rerun.stderr
+    assert len(list(out.glob("*.overlap.blend"))) == 40
+    time.sleep(0)
+
+
+def test_rerun_on_outputs_is_idempotent(shots, tmp_path):
+    config, paths = shots(2)
+    assert overlap("apply", config, *paths, "--jobs", 1).returncode == EXIT_OK
+    outputs = sorted((tmp_path / "shots").glob("*.overlap.blend"))
+    again = tmp_path / "again"
+    again.mkdir()
+    assert overlap("apply", config, *outputs, "--output-dir", again, "--jobs", 1).returncode == EXIT_OK
+    for first, second in zip(outputs, sorted(again.glob("*.blend"))):
+        a = json.loads(overlap("eval", first, "--reference-action", "HeadTurn_ref", "--json").stdout)["msdeval"]
+        b = json.loads(overlap("eval", second, "--reference-action", "HeadTurn_ref", "--json").stdout)["msdeval"]
+        assert a["channels"] == b["channels"]
