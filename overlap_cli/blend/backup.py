@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..curves import KEY_FIELDS
 from .. import __version__
+from ..curves import KEY_FIELDS
 from . import compat
 from .fcurves import fcurve_index, read_keys, write_keys
 

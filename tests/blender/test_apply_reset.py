@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-
 from helpers import chain5_config
+
 from overlap_cli.blend import backup, compat
 from overlap_cli.blend.fcurves import read_keys
 from overlap_cli.cli import cli

@@ -9,7 +9,6 @@ import sys
 
 import pytest
 import yaml
-
 from helpers import chain5_config
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from overlap_cli.curves import Curve, KEY_FIELDS, new_keys
+from overlap_cli.curves import KEY_FIELDS, Curve, new_keys
 from overlap_cli.passes.offset import OffsetParams, delay_frames, offset_chain, shift_curve
 
 
