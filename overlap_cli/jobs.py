@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .chains import resolve_chain
 from .config import Config, Reference
 from .curves import parse_bone_path
@@ -87,6 +89,7 @@ def apply(config: Config, paths: Paths) -> dict:
         if curve is not None and curve.bone in chain_bones and curve.key_count:
             by_id[curve.channel_id] = curve
             fcurve_of[curve.channel_id] = fc
+    _check_curves(config, action, chains, by_id)
     timings["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
@@ -141,6 +144,21 @@ def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[
     for cid, count in counts.items():
         out.setdefault(bone_of[cid], {})[cid] = count
     return out
+
+
+def _check_curves(config: Config, action, chains: dict[str, list[str]], curves: dict) -> None:
+    """Every chain has keys in the action, and no key holds NaN or infinity (a pass would spread it)."""
+    keyed = {c.bone for c in curves.values()}
+    for name, bones in chains.items():
+        if not keyed.intersection(bones):
+            raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
+                             where=config.chains[name].where)
+    for cid, curve in curves.items():
+        bad = ~np.isfinite(curve.keys["co"]).all(axis=1)
+        if bad.any():
+            frames = ", ".join(f"{f:g}" for f in curve.times[bad][:5])
+            raise InputError(f"bone {curve.bone!r}: channel {cid} has NaN or infinite keys (at frames {frames}): "
+                             "fix the curve in Blender first", where=f"action {action.name!r}")
 
 
 def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:

@@ -56,8 +56,34 @@ def open_blend(path: Path) -> None:
         except RuntimeError as exc:
             failure = str(exc)
     if failure is not None:
+        _refuse_newer(path, header_version(path))
         message = _last_error(failure) or _last_error(said.text) or "Blender could not read it"
         raise InputError(f"Blender cannot open it: {message}", where=str(path))
+    # Blender loads some newer files but drops what it does not know: writing one back would lose data.
+    _refuse_newer(path, tuple(bpy.data.version[:2]))
+
+
+def _refuse_newer(path: Path, saved_by: tuple[int, int] | None) -> None:
+    running = tuple(bpy.app.version[:2])
+    if saved_by and saved_by > running:
+        raise InputError(f"saved by Blender {saved_by[0]}.{saved_by[1]}, newer than this Blender "
+                         f"{running[0]}.{running[1]}: process it with Blender {saved_by[0]}.{saved_by[1]} or newer",
+                         where=str(path))
+
+
+def header_version(path: Path) -> tuple[int, int] | None:
+    """The Blender version in an uncompressed .blend header (``BLENDER-v402``, ``BLENDER17-01v0500``), if readable."""
+    with open(path, "rb") as handle:
+        head = handle.read(17)
+    if not head.startswith(b"BLENDER"):
+        return None
+    digits = head[7:].split(b"v", 1)[-1] if b"v" in head[7:] else head[9:12]
+    digits = bytes(c for c in digits if 48 <= c <= 57)
+    if len(digits) == 3:  # 402 -> 4.2
+        return int(digits[:1]), int(digits[1:])
+    if len(digits) == 4:  # 0500 -> 5.0
+        return int(digits[:2]), int(digits[2:])
+    return None
 
 
 def save_blend(target: Path) -> None:
