@@ -143,3 +143,37 @@ def test_presets_json_lists_sources():
 def test_reset_of_unprocessed_file_is_clear(work):
     result = overlap("reset", work / "shot.blend", "-o", work / "r.blend")
     assert result.returncode == EXIT_FAILED and "nothing to reset" in result.stderr
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 KiB tmpfs: too small for the output (needs root; skipped elsewhere)."""
+    mount = tmp_path / "full"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    (mount / "filler").write_bytes(b"\0" * 60000)
+    yield mount
+    subprocess.run(["umount", str(mount)], check=True)
+
+
+def test_full_disk_says_so_and_leaves_nothing(work, full_disk):
+    result = overlap("apply", write_config(work), "-o", full_disk / "out.blend")
+    assert result.returncode == EXIT_FAILED, result.stderr
+    assert "disk is full" in result.stderr and "Error: Success" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in full_disk.iterdir()) == ["filler"]
+
+
+def test_immutable_output_folder(work, tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    if subprocess.run(["chattr", "+i", str(locked)], capture_output=True).returncode:
+        pytest.skip("chattr +i not permitted here")
+    try:
+        result = overlap("apply", write_config(work), "-o", locked / "out.blend")
+    finally:
+        subprocess.run(["chattr", "-i", str(locked)], check=True)
+    assert result.returncode == EXIT_FAILED, result.stderr
+    assert "out.blend" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert list(locked.iterdir()) == []
