@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-import pytest
 import yaml
 from click.testing import CliRunner
 from helpers import chain5_config
