@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
@@ -13,17 +12,6 @@ from overlap_cli.cli import cli
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 CONFIGS = sorted(EXAMPLES.glob("*.yaml")) + sorted((EXAMPLES / "paper").glob("*.yaml"))
-
-
-@pytest.fixture(scope="module")
-def example_tree(tmp_path_factory, chain5_blend):
-    """A copy of examples/ with the built scene, so the run writes nothing into the checkout."""
-    root = tmp_path_factory.mktemp("examples")
-    shutil.copytree(EXAMPLES, root, dirs_exist_ok=True, ignore=shutil.ignore_patterns("out", "data"))
-    (root / "data").mkdir()
-    (root / "out").mkdir()
-    shutil.copy(chain5_blend, root / "data" / "chain5.blend")
-    return root
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
