@@ -8,13 +8,15 @@ BPY_5.2 := bpy==5.2.*
 PY_4.2 := python3.11
 PY_4.5 := python3.11
 PY_5.0 := python3.11
-PY_5.2 := python3.13
+# the first python3.13 that runs (a pyenv shim may exist without being active)
+PY_5.2 := $(shell for c in python3.13 $$(ls -d $$HOME/.pyenv/versions/3.13*/bin/python3.13 2>/dev/null); do \
+            $$c -c '' 2>/dev/null && { echo $$c; break; }; done)
 PYTHON ?= $(PY_$(BLENDER))
 VENV ?= .venv-$(BLENDER)
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test test-all lint clean
+.PHONY: install demo test test-all lint clean print-python
 
 install: $(STAMP)
 
@@ -28,6 +30,7 @@ demo: install
 	$(BIN)/python examples/build_scenes.py --out examples/data
 	$(BIN)/overlap apply examples/chain5_offset.yaml
 	$(BIN)/overlap apply examples/paper/fingers_msd_hair.yaml -q
+	$(BIN)/overlap apply examples/fox_tail.yaml -q
 	$(BIN)/overlap reset examples/out/chain5_offset.blend -o examples/out/chain5_offset.reset.blend
 	@echo "demo outputs (.blend + .report.json): $(CURDIR)/examples/out/"
 
@@ -42,3 +45,6 @@ lint: install
 
 clean:
 	rm -rf .venv-* examples/out .pytest_cache
+
+print-python:
+	@echo $(PYTHON)

@@ -16,6 +16,7 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     print(scenes.build_chain5(args.out / "chain5.blend"))
+    print(scenes.build_fox(args.out / "fox.blend"))
     sys.stdout.flush()
     os._exit(0)  # Blender may crash or hang at interpreter exit
 

@@ -110,3 +110,24 @@ def build_chain5(path: Path) -> Path:
     bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, 120
     save_blend(path)
     return path
+
+
+FOX_GLB = Path(__file__).resolve().parent / "data" / "khronos_Fox.glb"
+
+
+def build_fox(path: Path, glb: Path = FOX_GLB) -> Path:
+    """The Khronos glTF Fox (data/CREDITS.md) as a .blend: armature 'root', actions 'Survey', 'Walk', 'Run'.
+
+    The glTF importer names actions differently across Blender versions
+    ('Survey_root' in 4.2, 'Survey' in 5.x); they are renamed so one config fits all.
+    """
+    reset_scene()
+    with_output = bpy.ops.import_scene.gltf(filepath=str(glb))
+    if "FINISHED" not in with_output:
+        raise RuntimeError(f"glTF import of {glb} failed: {with_output}")
+    for action in bpy.data.actions:
+        action.name = action.name.removesuffix("_root")
+        action.use_fake_user = True
+    compat.assign_action(bpy.data.objects["root"], bpy.data.actions["Survey"])
+    save_blend(path)
+    return path

@@ -44,6 +44,14 @@ def chain5_blend(scenes_dir) -> Path:
     return scenes.build_chain5(scenes_dir / "chain5.blend")
 
 
+@pytest.fixture(scope="session")
+def fox_blend(scenes_dir) -> Path:
+    """The Khronos glTF Fox imported into a .blend (examples/scenes.py build_fox)."""
+    import scenes
+
+    return scenes.build_fox(scenes_dir / "fox.blend")
+
+
 @pytest.fixture
 def work(tmp_path, chain5_blend) -> Path:
     """A fresh folder holding a copy of chain5.blend as ``shot.blend``."""

@@ -20,6 +20,9 @@ def test_example_runs(example_tree, config):
     result = CliRunner().invoke(cli, ["apply", str(path), "--json"], catch_exceptions=False)
     assert result.exit_code == 0, result.output
     report = json.loads(result.output[result.output.index("{"):])
+    if config.stem == "fox_tail":
+        assert report["totals"]["channels_changed"] == 12  # 3 tail bones x 4 quaternion components
+        return
     assert report["totals"]["keys_before"] == 20
     if "headturn" in config.stem:
         assert report["totals"]["keys_after"] == 28
@@ -27,3 +30,30 @@ def test_example_runs(example_tree, config):
         assert report["totals"]["keys_after"] == 1250
     if "reference" in report["config"] and report["config"]["reference"]:
         assert report["msdeval"]["overall"] is not None and report["msdeval"]["missing_in_reference"] == []
+
+
+def test_real_rig_reset_gives_back_the_input_curves(example_tree, tmp_path):
+    """The fox: apply, then reset, and every F-Curve of every action is as in the input."""
+    import bpy
+    import numpy as np
+
+    from overlap_cli.blend import compat
+    from overlap_cli.blend.fcurves import read_keys
+
+    def curves(path):
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+        out = {}
+        for action in bpy.data.actions:
+            slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
+            for fc in compat.action_fcurves(action, slot):
+                out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
+        return out
+
+    runner = CliRunner()
+    assert runner.invoke(cli, ["apply", str(example_tree / "fox_tail.yaml"), "-o", str(tmp_path / "fox.blend"),
+                               "--report", str(tmp_path / "fox.json")]).exit_code == 0
+    assert runner.invoke(cli, ["reset", str(tmp_path / "fox.blend"), "-o", str(tmp_path / "back.blend")]).exit_code == 0
+    original, back = curves(example_tree / "data" / "fox.blend"), curves(tmp_path / "back.blend")
+    assert original.keys() == back.keys() and len(original) > 80
+    for channel, keys in original.items():
+        assert all(np.array_equal(keys[n], back[channel][n]) for n in keys), channel
