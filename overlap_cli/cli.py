@@ -56,7 +56,8 @@ def guarded(command):
             err.print(f"overlap: error: {exc}", markup=False)
             code = exc.exit_code
         except (Interrupted, KeyboardInterrupt) as exc:
-            err.print(f"overlap: interrupted ({exc or 'SIGINT'}): no output was written", markup=False)
+            err.print(f"overlap: interrupted ({exc or 'SIGINT'}): unfinished outputs were removed, finished ones are "
+                      "complete; rerun to finish", markup=False)
             code = EXIT_INTERRUPTED
         except click.exceptions.Exit:
             raise

@@ -17,12 +17,14 @@ from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
 from .passes.offset import FALLOFFS, OffsetParams
 from .passes.overshoot import OvershootParams
-from .passes.spring import SpringParams, stability_problem
+from .passes.spring import KEY_MODES, MODES, SOLVERS, SpringParams, stability_problem
 
 CONFIG_VERSION = 1
 BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"
 
 PASS_PARAMS: dict[str, type] = {"offset": OffsetParams, "overshoot": OvershootParams, "msd": SpringParams}
+# Parameters that name a choice rather than a number, and their choices.
+CHOICES = {"falloff": FALLOFFS, "solver": SOLVERS, "mode": MODES, "keys": KEY_MODES}
 # Which channels a pass changes when the config does not say (README "Channels").
 DEFAULT_CHANNELS = {
     "offset": TRANSFORM_PROPS,  # the whole bone moves in time, or its parts drift apart
@@ -30,7 +32,7 @@ DEFAULT_CHANNELS = {
     "msd": ("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
 }
 TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame_range", "chains", "pipeline",
-            "reference", "presets")
+            "reference", "presets", "cyclic")
 PASS_KEYS = ("pass", "chains", "preset", "channels")
 CHAIN_KEYS = ("root", "end", "exclude")
 
@@ -131,6 +133,12 @@ def _number(doc: _Doc, path: tuple, value: Any) -> float:
     return float(value)
 
 
+def _boolean(doc: _Doc, path: tuple, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise doc.error(path, f"expected true or false, got {_describe(value)}")
+    return value
+
+
 def _describe(value: Any) -> str:
     if value is None:
         return "nothing"
@@ -171,29 +179,43 @@ def _load_preset(file: Path) -> Preset:
     if pass_name not in PASS_PARAMS:
         raise doc.error((), f"folder {pass_name!r} is not a pass{suggest(pass_name, PASS_PARAMS)}")
     params = _mapping(doc, ("params",), data.get("params"))
-    built = _build_params(doc, ("params",), pass_name, params)
-    return Preset(file.stem, pass_name, _params_dict(built), str(data.get("description", "")), file)
+    built = _build_params(doc, ("params",), pass_name, params, resolve=False)
+    return Preset(file.stem, pass_name, _params_dict(built, brief=True), str(data.get("description", "")), file)
 
 
-def _params_dict(params: Any) -> dict:
-    return {f.name: getattr(params, f.name) for f in fields(params)}
+def _params_dict(params: Any, brief: bool = False) -> dict:
+    """Every parameter; ``brief`` leaves out the optional ones still at their default (a preset's own listing)."""
+    return {f.name: getattr(params, f.name) for f in fields(params)
+            if not (brief and f.metadata.get("option") and getattr(params, f.name) == f.default)}
 
 
-def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict) -> Any:
-    """Check types and ranges of one pass's parameters and build its frozen params object."""
+def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict, resolve: bool = True) -> Any:
+    """Check types and ranges of one pass's parameters and build its frozen params object.
+
+    ``resolve`` fills in what the pass derives (the time solver's frequency and
+    damping from k, m, d); a preset is not resolved, so that a pass overriding its
+    k still gets a matching frequency.
+    """
     cls = PASS_PARAMS[pass_name]
-    names = tuple(f.name for f in fields(cls))
-    _check_keys(doc, path, values, names)
+    optional = {f.name for f in fields(cls) if f.default is None}
+    _check_keys(doc, path, values, tuple(f.name for f in fields(cls)))
     kwargs: dict[str, Any] = {}
     for key, value in values.items():
-        if key == "falloff":
-            if value not in FALLOFFS:
-                raise doc.error(path + (key,), f"{value!r} is not one of {', '.join(FALLOFFS)}{suggest(str(value), FALLOFFS)}")
+        if key in CHOICES:
+            choices = CHOICES[key]
+            if value not in choices:
+                raise doc.error(path + (key,), f"{value!r} is not one of {', '.join(choices)}{suggest(str(value), choices)}")
             kwargs[key] = value
-        else:
+        elif not (value is None and key in optional):  # null = not given
             kwargs[key] = _number(doc, path + (key,), value)
     params = cls(**kwargs)
     _check_ranges(doc, path, pass_name, params)
+    if resolve and pass_name == "msd":
+        try:
+            params = params.resolved()
+        except ValueError as exc:
+            raise doc.error(path, f"k={params.k}, m={params.m}, d={params.d} have no time-domain equivalent ({exc}): "
+                            "give frequency_hz and damping_ratio for solver: time") from None
     return params
 
 
@@ -209,6 +231,15 @@ def _check_ranges(doc: _Doc, path: tuple, pass_name: str, params: Any) -> None:
         problem = stability_problem(params.k, params.m, params.d)
         if problem:
             raise doc.error(path, f"unstable spring: {problem}")
+        for key in ("frequency_hz", "damping_ratio"):
+            if getattr(params, key) is not None and params.solver != "time":
+                raise doc.error(path + (key,), f"is only used by solver: time (this pass uses solver: {params.solver})")
+        if params.frequency_hz is not None and not params.frequency_hz > 0:
+            raise doc.error(path + ("frequency_hz",), f"must be > 0 Hz (got {params.frequency_hz})")
+        if params.damping_ratio is not None and params.damping_ratio < 0:
+            raise doc.error(path + ("damping_ratio",), f"must be >= 0 (got {params.damping_ratio})")
+        if not params.tolerance > 0:
+            raise doc.error(path + ("tolerance",), f"must be > 0 (channel units; got {params.tolerance})")
 
 
 # --------------------------------------------------------------------------- the config
@@ -255,6 +286,7 @@ class Config:
     reference: Reference | None = None
     preset_dirs: tuple[Path, ...] = ()
     warnings: tuple[str, ...] = field(default=())
+    cyclic: bool = False  # every channel loops, as if it had a Cycles modifier (period: first to last key)
 
     def where(self, path: tuple) -> str:
         return f"{self.path} {format_path(path)}"
@@ -282,6 +314,7 @@ class Config:
             "reference": ({"action": self.reference.action, "file": _str_or_none(self.reference.file)}
                           if self.reference else None),
             "presets": [str(p) for p in self.preset_dirs],
+            "cyclic": self.cyclic,
         }
 
 
@@ -333,6 +366,7 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
         reference=_reference(doc, data.get("reference"), base),
         preset_dirs=all_preset_dirs,
         warnings=tuple(w for p in pipeline for w in _pass_warnings(p)),
+        cyclic=_boolean(doc, ("cyclic",), data.get("cyclic", False)),
     )
 
 
@@ -436,6 +470,10 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
 
 
 def _pass_warnings(spec: PassSpec) -> list[str]:
-    if spec.name == "msd" and spec.params.d == 0.0:
+    if spec.name != "msd":
+        return []
+    if spec.params.solver == "per_frame" and spec.params.d == 0.0:
         return [f"{spec.where}: damping d = 0 is marginally stable: the spring never settles"]
+    if spec.params.solver == "time" and spec.params.damping_ratio == 0.0:
+        return [f"{spec.where}: damping_ratio = 0 is undamped: the spring never settles"]
     return []

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Blender's integer codes for the key enums we create (same on 4.2 ... 5.2).
+# Blender's integer codes for the key enums we create, as foreach_get/foreach_set see them
+# (checked on 4.2 and 5.2: eBezTriple_Handle and eBezTriple_KeyframeType in DNA_curve_types.h).
 INTERP_CONSTANT, INTERP_LINEAR, INTERP_BEZIER = 0, 1, 2
-HANDLE_FREE, HANDLE_ALIGNED, HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED = 0, 1, 2, 3, 4
-KEYTYPE_KEYFRAME, KEYTYPE_BREAKDOWN, KEYTYPE_GENERATED = 0, 1, 5
+HANDLE_FREE, HANDLE_AUTO, HANDLE_VECTOR, HANDLE_ALIGNED, HANDLE_AUTO_CLAMPED = 0, 1, 2, 3, 4
+KEYTYPE_KEYFRAME, KEYTYPE_EXTREME, KEYTYPE_BREAKDOWN, KEYTYPE_GENERATED = 0, 1, 2, 5
 
 # Key attribute -> (width, numpy dtype). Everything that defines a key, so that a
 # backup of these arrays restores the key exactly. Selection is kept too: an
@@ -91,6 +92,8 @@ class Curve:
     ``keys`` maps each name in ``KEY_FIELDS`` to an array with one row per key,
     sorted by frame. ``recalc_handles`` says the auto handles of new keys still
     have to be computed by Blender when written (true after a pass inserts keys).
+    ``cyclic`` says the channel loops (a Cycles modifier, or ``cyclic: true`` in the
+    config): its period is the span from its first to its last key, in frames.
     """
 
     data_path: str
@@ -100,6 +103,7 @@ class Curve:
     keys: dict[str, np.ndarray]
     recalc_handles: bool = False
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
+    cyclic: bool = False
 
     @property
     def key_count(self) -> int:
@@ -136,3 +140,41 @@ def concat_keys(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 def select_keys(keys: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.ndarray]:
     return {name: arr[mask] for name, arr in keys.items()}
+
+
+def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str, np.ndarray]:
+    """Insert a key at ``frame`` (strictly inside segment ``j`` -> ``j+1``) without changing the curve's shape.
+
+    A Bezier segment is cut with de Casteljau at the curve parameter whose x is
+    ``frame`` (Blender solves x(u) = frame the same way), so the two halves trace
+    exactly the original cubic; the new key gets ALIGNED handles (they are
+    collinear) and the two neighbours' facing handles are shortened. Linear and
+    constant segments are cut exactly too; Blender's easing interpolations (sine,
+    back, ...) get a linearly interpolated value (approximate). Handles still to be
+    computed by Blender (``recalc_handles``) give an approximate value as well.
+    """
+    a, b = keys["co"][j], keys["co"][j + 1]
+    new = {name: arr[j : j + 1].copy() for name, arr in keys.items()}
+    out = {name: arr.copy() for name, arr in keys.items()}
+    interp = int(keys["interpolation"][j])
+    if interp == INTERP_BEZIER:
+        p0, p1, p2, p3 = a, keys["handle_right"][j], keys["handle_left"][j + 1], b
+        lo, hi = 0.0, 1.0
+        for _ in range(60):  # x(u) is monotonic on a segment Blender accepts: bisection is safe
+            u = 0.5 * (lo + hi)
+            x = (1 - u) ** 3 * p0[0] + 3 * (1 - u) ** 2 * u * p1[0] + 3 * (1 - u) * u**2 * p2[0] + u**3 * p3[0]
+            lo, hi = (u, hi) if x < frame else (lo, u)
+        u = 0.5 * (lo + hi)
+        p01, p12, p23 = p0 + u * (p1 - p0), p1 + u * (p2 - p1), p2 + u * (p3 - p2)
+        p012, p123 = p01 + u * (p12 - p01), p12 + u * (p23 - p12)
+        point = p012 + u * (p123 - p012)
+        point[0] = frame
+        out["handle_right"][j], out["handle_left"][j + 1] = p01, p23
+        new["handle_left"][0], new["handle_right"][0] = p012, p123
+        new["handle_left_type"][:] = new["handle_right_type"][:] = HANDLE_ALIGNED
+    else:
+        value = a[1] if interp == INTERP_CONSTANT else a[1] + (b[1] - a[1]) * (frame - a[0]) / (b[0] - a[0])
+        point = np.array([frame, value])
+        new["handle_left"][0] = new["handle_right"][0] = point
+    new["co"][0] = point  # the other attributes (interpolation, key type, ...) are key j's
+    return concat_keys([out, new])

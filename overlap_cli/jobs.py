@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import resource
 import time
 from pathlib import Path
 
@@ -93,8 +94,17 @@ def apply(config: Config, paths: Paths) -> dict:
     timings["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, sample_curves)
-    timings["passes"] = time.perf_counter() - started
+    timings["sample"] = 0.0
+
+    def timed_sample(curves, start, end):
+        began = time.perf_counter()
+        try:
+            return sample_curves(curves, start, end)
+        finally:
+            timings["sample"] += time.perf_counter() - began
+
+    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample)
+    timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
@@ -128,6 +138,7 @@ def apply(config: Config, paths: Paths) -> dict:
     timings["save"] = time.perf_counter() - started
     report["output"] = file_entry(paths.output, sha256(paths.output))
     timings["total"] = time.perf_counter() - job_started
+    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
     if paths.report:
         write_report(report, paths.report)
     return report

@@ -1,4 +1,4 @@
-"""Key counts and MSDeval (paper Eq. 7). Pure (no bpy)."""
+"""Key counts, MSDeval (paper Eq. 7), loop seam error and lag. Pure (no bpy)."""
 
 from __future__ import annotations
 
@@ -14,3 +14,48 @@ def msdeval(processed: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 def mean_or_none(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
+
+
+def seam_error(values: np.ndarray, velocities: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Jump in value and in velocity where a loop wraps from its end back to its start, per channel.
+
+    ``values`` (..., frames) is one period at whole frames, the last sample being
+    the same instant of the loop as the first (a loop's first == last key).
+    ``velocities`` (same shape, channel units per frame) should be the motion's own,
+    e.g. a simulation's velocity state: then a seamless loop scores 0. Without them
+    they are estimated with second-order one-sided differences at each end, which
+    leave about h^3 y''''/2 on a smooth loop (1e-3 for 0.5 rad over 24 frames):
+    good for telling a seam from no seam, not for 1e-4 checks. Returns (|value
+    jump| in channel units, |velocity jump| in channel units per frame).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if velocities is None:
+        velocities = np.gradient(values, axis=-1, edge_order=2)
+    velocities = np.asarray(velocities, dtype=np.float64)
+    return np.abs(values[..., -1] - values[..., 0]), np.abs(velocities[..., -1] - velocities[..., 0])
+
+
+def lag_frames(processed: np.ndarray, original: np.ndarray, max_lag: int) -> np.ndarray:
+    """How many frames ``processed`` trails ``original``, per channel (NaN where the original does not move).
+
+    The shift in -max_lag..max_lag frames that maximises the cross-correlation of
+    the two curves' frame-to-frame velocities, refined to a fraction of a frame by
+    a parabola through the peak and its neighbours. Inputs (channels, frames).
+    """
+    dp = np.diff(np.atleast_2d(np.asarray(processed, dtype=np.float64)), axis=-1)
+    dx = np.diff(np.atleast_2d(np.asarray(original, dtype=np.float64)), axis=-1)
+    n = dx.shape[-1]
+    shifts = np.arange(-min(max_lag, n - 1), min(max_lag, n - 1) + 1)
+    out = np.full(dx.shape[0], np.nan)
+    for c in range(dx.shape[0]):
+        if not np.any(dx[c]):
+            continue
+        corr = np.array([dx[c, max(0, -s) : n - max(0, s)] @ dp[c, max(0, s) : n - max(0, -s)] for s in shifts])
+        i = int(np.argmax(corr))
+        out[c] = shifts[i]
+        if 0 < i < len(shifts) - 1:
+            left, mid, right = corr[i - 1 : i + 2]
+            curvature = left - 2.0 * mid + right
+            if curvature < 0.0:
+                out[c] += 0.5 * (left - right) / curvature
+    return out

@@ -15,9 +15,9 @@ import numpy as np
 
 from .config import PassSpec
 from .curves import Curve
-from .passes.offset import offset_chain
+from .passes.offset import is_seamless, offset_chain
 from .passes.overshoot import overshoot_curve
-from .passes.spring import spring_curves
+from .passes.spring import chain_window, spring_chain
 
 # sample(curves, start, end) -> array (len(curves), end - start + 1): values at whole frames start..end.
 Sampler = Callable[[list[Curve], int, int], np.ndarray]
@@ -41,11 +41,14 @@ def run_pipeline(
     passes: tuple[PassSpec, ...],
     frame_range: tuple[int, int],
     sample: Sampler,
+    fps: float = 24.0,
 ) -> tuple[dict[str, Curve], list[PassResult]]:
     """Apply ``passes`` in order. ``curves`` maps channel id -> Curve for every channel of the chains' bones.
 
+    ``fps`` is the scene's frame rate (frames per second), used by msd ``solver: time``.
     Returns the new curves (same keys; untouched channels are the same objects)
-    and one PassResult per pass.
+    and one PassResult per pass; a pass's statistics per chain (offset delays,
+    overshoot counts, msd lag / loop seam / sparse fit errors) are in ``PassResult.chains``.
     """
     state = dict(curves)
     by_bone: dict[str, list[str]] = {}
@@ -63,6 +66,10 @@ def run_pipeline(
         extra: dict[str, dict] = {chain: {} for chain in spec.chains}
         if spec.name == "offset":
             for chain, bone_ids in selected.items():
+                jumps = [cid for ids in bone_ids for cid in ids if state[cid].cyclic and not is_seamless(state[cid])]
+                if jumps:
+                    result.warnings.append(f"pipeline[{spec.index}] (offset): chain {chain!r}: looping channels whose "
+                                           f"first and last keys differ were shifted without wrapping: {', '.join(jumps)}")
                 shifted, delays = offset_chain([[state[c] for c in ids] for ids in bone_ids], spec.params)
                 for ids, new in zip(bone_ids, shifted):
                     state.update(zip(ids, new))
@@ -81,12 +88,17 @@ def run_pipeline(
                 totals["transitions_skipped"] = len(totals["skipped"])
                 extra[chain].update(totals)
         elif spec.name == "msd":
-            ids = [cid for bone_ids in selected.values() for group in bone_ids for cid in group]
-            if ids:
-                start, end = frame_range
+            for chain, bone_ids in selected.items():
+                ids = [cid for group in bone_ids for cid in group]  # root first: the cascade's order
+                if not ids:
+                    continue
+                start, end, cyclic, why = chain_window([state[c] for c in ids], frame_range)
+                if why:
+                    result.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
                 targets = sample([state[c] for c in ids], start, end)
-                new, warnings = spring_curves([state[c] for c in ids], targets, start, spec.params)
+                new, stats, warnings = spring_chain([state[c] for c in ids], targets, start, spec.params, fps, cyclic)
                 state.update(zip(ids, new))
+                extra[chain].update(stats)
                 result.warnings += warnings
         else:  # config validation makes this unreachable
             raise AssertionError(spec.name)

@@ -1,4 +1,8 @@
-"""Pass 1 — hierarchical keyframe offset (SPEC pass 1, paper Eq. 1-3)."""
+"""Pass 1 — hierarchical keyframe offset (SPEC pass 1, paper Eq. 1-3).
+
+A looping channel (``Curve.cyclic``) is shifted around its loop instead of out of
+it: see ``shift_cyclic_curve``.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import Curve
+from ..curves import Curve, concat_keys, select_keys, split_segment
 
 FALLOFFS = ("linear", "ease_in", "ease_out")
 
@@ -31,16 +35,62 @@ def delay_frames(index: int, chain_length: int, base_delay: float, falloff: str)
     raise ValueError(f"unknown falloff {falloff!r}")
 
 
+def _shifted(keys: dict[str, np.ndarray], delay: float) -> dict[str, np.ndarray]:
+    out = dict(keys)
+    for name in ("co", "handle_left", "handle_right"):
+        out[name] = keys[name].copy()
+        out[name][:, 0] += delay
+    return out
+
+
 def shift_curve(curve: Curve, delay: float) -> Curve:
     """Move every key and both its handles ``delay`` frames later; values and count unchanged."""
     if delay == 0.0:
         return curve
-    keys = dict(curve.keys)
-    for name in ("co", "handle_left", "handle_right"):
-        shifted = keys[name].copy()
-        shifted[:, 0] += delay
-        keys[name] = shifted
-    return curve.with_keys(keys)
+    return curve.with_keys(_shifted(curve.keys, delay))
+
+
+def is_seamless(curve: Curve, tolerance: float = 1e-6) -> bool:
+    """True when the first and last keys have the same value (channel units): the loop has no jump."""
+    return curve.key_count >= 2 and abs(curve.values[-1] - curve.values[0]) <= tolerance
+
+
+def shift_cyclic_curve(curve: Curve, delay: float) -> Curve:
+    """Shift a looping curve ``delay`` frames later around its loop: same period, same loop frames.
+
+    The period is the span from the first key to the last (what Blender's Cycles
+    modifier repeats), and the first and last keys hold the same value. Keys pushed
+    past the last key's frame come back one period earlier, and the segment that
+    then crosses the loop boundary is cut exactly at it (``split_segment``): the
+    curve again starts and ends on keys of equal value whose handles mirror each
+    other, so the played loop is the original loop delayed, still seamless, and
+    still inside the original frames. That adds one key (none when a key lands on
+    the boundary). A curve that is not ``is_seamless`` is shifted plainly.
+    """
+    t0, t1 = curve.times[0], curve.times[-1]
+    period = t1 - t0
+    if delay == 0.0 or not is_seamless(curve) or period <= 0.0:
+        return shift_curve(curve, delay)
+    shift = delay % period
+    last = curve.key_count - 1
+    # One period of unique keys: drop the last key (it is the first one, a period later); in the
+    # loop the first key's incoming handle is the last key's, one period earlier.
+    keys = select_keys(curve.keys, np.arange(curve.key_count) < last)
+    keys["handle_left"][0] = curve.keys["handle_left"][last] - np.array([period, 0.0])
+    keys["handle_left_type"][0] = curve.keys["handle_left_type"][last]
+    moved = _shifted(keys, shift)
+    past = moved["co"][:, 0] >= t1 - 1e-9
+    moved = concat_keys([select_keys(moved, ~past), _shifted(select_keys(moved, past), -period)])
+    count = len(moved["co"])
+    first = select_keys(moved, np.arange(count) == 0)
+    if abs(first["co"][0, 0] - t0) <= 1e-9:  # a key sits on the boundary: it also closes the loop
+        return curve.with_keys(concat_keys([moved, _shifted(first, period)]))
+    # Cut the segment from the last key to the first one (a period later) at the loop end.
+    ext = split_segment(concat_keys([moved, _shifted(first, period)]), count - 1, t1)
+    moved["handle_right"][count - 1] = ext["handle_right"][count - 1]
+    moved["handle_left"][0] = ext["handle_left"][count + 1] - np.array([period, 0.0])
+    end = select_keys(ext, np.arange(count + 2) == count)
+    return curve.with_keys(concat_keys([_shifted(end, -period), moved, end]))
 
 
 def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[list[list[Curve]], list[float]]:
@@ -50,7 +100,8 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
     """
     n = len(bone_curves)
     delays = [delay_frames(i, n, params.base_delay, params.falloff) for i in range(n)]
-    shifted = [[shift_curve(c, d) for c in curves] for curves, d in zip(bone_curves, delays)]
+    shifted = [[(shift_cyclic_curve if c.cyclic else shift_curve)(c, d) for c in curves]
+               for curves, d in zip(bone_curves, delays)]
     return shifted, delays
 
 

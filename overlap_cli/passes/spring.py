@@ -10,25 +10,81 @@ is linear in the state (p, v) with matrix [[1-kappa, 1-d], [-kappa, 1-d]],
 kappa = k/m. Its eigenvalues lie inside the unit circle exactly when
 0 < d < 2 and 0 < kappa < 4 - 2d (Jury criterion: det = 1-d, trace = 2-kappa-d).
 The paper's "k/m < 2" is the special case d = 1.
+
+Beyond the paper (all optional; the defaults are the paper's pass): ``solver:
+time`` runs a spring given in seconds so the motion is the same at any frame rate
+(``solvers.time_step``); a looping channel starts from its periodic steady state;
+``mode: cascade`` drives each bone by its parent's lag; ``keys: sparse`` writes a
+few fitted Bezier keys instead of one per frame (``sparse.py``).
+
+Quaternions are simulated per component and renormalised, not in the tangent
+space (log map about the previous simulated rotation). Per component keeps the
+spring linear, which everything here relies on: the stability bound, the exact
+time step, the periodic loop start as a linear solve, the cascade as a change of
+targets and per-channel sparse fitting. What it costs is small: with the targets
+made hemisphere-continuous the simulated quaternion stays close to the target's,
+and normalising a componentwise blend of nearby unit quaternions differs from the
+geodesic (slerp-like) one by O(theta^3) in the lag angle theta, e.g. about 1e-3 rad
+at a 20 degree lag. A tangent-space spring would be nonlinear and need iteration
+for loops, and gain that only for large lags.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..curves import Curve, concat_keys, new_keys, select_keys
+from ..metrics import lag_frames, seam_error
+from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
+from .sparse import sparse_keys
+
+SOLVERS = ("per_frame", "time")
+MODES = ("independent", "cascade")
+KEY_MODES = ("dense", "sparse")
+
+
+def _option(default):
+    """A parameter beyond the paper's k, m, d: presets list it only when they set it."""
+    return field(default=default, metadata={"option": True})
 
 
 @dataclass(frozen=True)
 class SpringParams:
-    """Per-frame spring constants: stiffness ``k``, mass ``m``, damping ``d`` (fraction of velocity lost per frame)."""
+    """Per-frame spring constants: stiffness ``k``, mass ``m``, damping ``d`` (fraction of velocity lost per frame).
+
+    ``solver``: ``per_frame`` (the paper's recurrence, constants per frame as tuned
+    at 24 fps) or ``time``: natural frequency ``frequency_hz`` (Hz) and
+    ``damping_ratio`` (1 = critical), each derived from k, m, d when not given
+    (``resolved``). ``mode``: ``independent`` or ``cascade`` (see ``spring_chain``).
+    ``keys``: ``dense`` (one key per frame) or ``sparse`` (fitted keys within
+    ``tolerance``, channel units: radians, Blender units, ...).
+    """
 
     k: float = 0.15
     m: float = 1.0
     d: float = 0.25
+    solver: str = _option("per_frame")
+    frequency_hz: float | None = _option(None)
+    damping_ratio: float | None = _option(None)
+    mode: str = _option("independent")
+    keys: str = _option("dense")
+    tolerance: float = _option(1e-3)
+
+    def resolved(self) -> SpringParams:
+        """For ``solver: time``, a copy with a missing frequency_hz / damping_ratio taken from k, m, d.
+
+        They are the continuous spring with the recurrence's poles at 24 fps
+        (``solvers.time_constants``), so a paper preset keeps its frequency and
+        damping in seconds. Raises ValueError when k, m, d have no such equivalent.
+        """
+        if self.solver != "time" or None not in (self.frequency_hz, self.damping_ratio):
+            return self
+        frequency_hz, damping_ratio = time_constants(self.k, self.m, self.d, PAPER_FPS)
+        return replace(self, frequency_hz=self.frequency_hz if self.frequency_hz is not None else frequency_hz,
+                       damping_ratio=self.damping_ratio if self.damping_ratio is not None else damping_ratio)
 
 
 def stability_problem(k: float, m: float, d: float) -> str | None:
@@ -78,16 +134,113 @@ def _quaternion_groups(curves: list[Curve]) -> list[list[int]]:
     return [[comps[j] for j in range(4)] for comps in by_bone.values() if sorted(comps) == [0, 1, 2, 3]]
 
 
-def spring_curves(
-    curves: list[Curve], targets: np.ndarray, frame_start: int, params: SpringParams
-) -> tuple[list[Curve], list[str]]:
-    """Simulate each curve against its sampled target and replace its keys in the range by one key per frame.
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions stored as (4, frames) arrays, w first."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
-    ``targets[c, j]`` is curve ``c`` evaluated at frame ``frame_start + j``. Keys
-    outside the range stay as they were. A bone's four quaternion channels are made
+
+def _unit(q: np.ndarray) -> np.ndarray:
+    return q / np.linalg.norm(q, axis=0, keepdims=True)
+
+
+def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: bool):
+    """Positions (channels, frames) and, for a loop, velocities (per frame; else None)."""
+    if params.solver == "per_frame" and not cyclic:
+        return simulate(targets, params.k, params.m, params.d), None  # the paper's recurrence, as it was
+    if params.solver == "per_frame":
+        a, b = per_frame_step(params.k, params.m, params.d)
+        inputs = targets[:, 1:, None]
+    else:
+        time = params.resolved()
+        a, b = time_step(time.frequency_hz, time.damping_ratio, fps)
+        inputs = hermite_inputs(targets, cyclic)
+    initial = periodic_state(a, b, inputs) if cyclic else np.column_stack([targets[:, 0], np.zeros(len(targets))])
+    states = run(a, b, inputs, initial)
+    return states[..., 0], states[..., 1]
+
+
+def _spring(targets, quat_groups, params, fps, cyclic):
+    values, velocities = _simulate(targets, params, fps, cyclic)
+    for group in quat_groups:
+        values[group] = _unit(values[group])
+    return values, velocities
+
+
+def _cascade(curves, targets, quat_groups, params, fps, cyclic):
+    """Bone by bone, root first: each bone's spring target is its own curve plus its parent's lag.
+
+    The lag of a bone is how far its simulated channel is from its own curve,
+    ``p_i - x_i``, so ``target_i = x_i + (p_{i-1} - x_{i-1})`` channel by channel
+    (same property and index; a bone without that channel passes the lag above it
+    on). For a full quaternion the lag is a rotation, ``x^-1 p``, and is composed
+    instead: ``target_i = x_i (x_{i-1}^-1 p_{i-1})``. Each bone then trails the motion
+    its parent actually made, so lag accumulates down the chain.
+    """
+    values = np.empty_like(targets)
+    velocities = np.zeros_like(targets) if cyclic else None
+    lag: dict[tuple[str, int], np.ndarray] = {}
+    quat_lag = None
+    for bone in dict.fromkeys(c.bone for c in curves):
+        rows = [i for i, c in enumerate(curves) if c.bone == bone]
+        groups = [[rows.index(i) for i in g] for g in quat_groups if g[0] in rows]
+        in_group = {j for g in groups for j in g}
+        driven = targets[rows].copy()
+        for j, i in enumerate(rows):
+            if j not in in_group:
+                driven[j] += lag.get((curves[i].prop, curves[i].array_index), 0.0)
+        for g in groups:
+            if quat_lag is not None:
+                driven[g] = hemisphere_continuous(_qmul(driven[g], quat_lag).T).T
+        p, v = _spring(driven, groups, params, fps, cyclic)
+        values[rows] = p
+        if velocities is not None:
+            velocities[rows] = v
+        for j, i in enumerate(rows):
+            if j not in in_group:
+                lag[(curves[i].prop, curves[i].array_index)] = p[j] - targets[i]
+        for g in groups:
+            quat_lag = _qmul(_unit(targets[rows][g]) * np.array([[1.0], [-1.0], [-1.0], [-1.0]]), p[g])
+    return values, velocities
+
+
+def chain_window(curves: list[Curve], frame_range: tuple[int, int]) -> tuple[int, int, bool, str | None]:
+    """The frames a chain is simulated over: ``(start, end, loops, why not looping)``.
+
+    A chain whose channels all loop (``Curve.cyclic``) over the same whole frames
+    (first to last key) is simulated over that loop, whatever ``frame_range`` says,
+    so the keys it gets still span exactly one period. Otherwise it is simulated
+    over ``frame_range`` as not looping, with a reason when some channels loop.
+    """
+    spans = {(float(c.times[0]), float(c.times[-1])) for c in curves if c.cyclic}
+    if not spans:
+        return frame_range[0], frame_range[1], False, None
+    if len(spans) > 1 or not all(c.cyclic for c in curves):
+        return (*frame_range, False, "has channels that loop over different frames or do not loop: "
+                "simulated over the frame range as not looping")
+    (t0, t1), = spans
+    if t0 != int(t0) or t1 != int(t1) or t1 - t0 < 2:
+        return (*frame_range, False, f"loops over frames {t0:g}-{t1:g}, not whole frames (at least 2 apart): "
+                "simulated over the frame range as not looping")
+    return int(t0), int(t1), True, None
+
+
+def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, params: SpringParams,
+                 fps: float = PAPER_FPS, cyclic: bool = False) -> tuple[list[Curve], dict, list[str]]:
+    """Simulate each curve against its sampled target and replace its keys in the range; returns (curves, stats, warnings).
+
+    ``targets[c, j]`` is curve ``c`` evaluated at frame ``frame_start + j``; the
+    curves are given root first by bone (the cascade's order). Keys outside the
+    range stay as they were. A bone's four quaternion channels are made
     hemisphere-continuous before and unit-length after the simulation; Euler
-    channels are unwrapped so no frame-to-frame step exceeds pi. Returns the new
-    curves and warnings.
+    channels are unwrapped so no frame-to-frame step exceeds pi. ``fps`` (frames per
+    second) is only used by ``solver: time``. With ``cyclic`` the range is one loop
+    (last frame = first frame a period later): the spring starts in its periodic
+    steady state and the last key is set equal to the first. ``stats`` go into the
+    report: the range, the per-bone lag in frames behind its own curve, and the
+    loop seam and sparse fit errors when they apply.
     """
     warnings: list[str] = []
     targets = np.array(targets, dtype=np.float64)
@@ -101,17 +254,49 @@ def spring_curves(
     partial = sorted({c.bone for i, c in enumerate(curves) if c.prop == "rotation_quaternion" and i not in grouped})
     if partial:
         warnings.append("quaternion channels not all keyed, left un-normalised on bones: " + ", ".join(partial))
+    if params.solver == "time" and params.resolved().frequency_hz > fps / 2.0:
+        warnings.append(f"msd frequency {params.resolved().frequency_hz:g} Hz is above half the frame rate "
+                        f"({fps / 2.0:g} Hz): whole-frame keys cannot show its oscillation")
 
-    simulated = simulate(targets, params.k, params.m, params.d)
-    for group in quat_groups:
-        quats = simulated[group]
-        simulated[group] = quats / np.linalg.norm(quats, axis=0, keepdims=True)
+    spring = _cascade if params.mode == "cascade" else (lambda c, *rest: _spring(*rest))
+    values, velocities = spring(curves, targets, quat_groups, params, fps, cyclic)
 
-    frames = frame_start + np.arange(targets.shape[1], dtype=np.float64)
-    lo, hi = frames[0], frames[-1]
-    result = []
+    count = targets.shape[1]
+    frames = frame_start + np.arange(count, dtype=np.float64)
+    stats: dict = {"frames": [frame_start, frame_start + count - 1], "cyclic": cyclic}
+    lags = lag_frames(values, targets, max_lag=max(1, round(2.0 * fps)))
+    bone_lags = defaultdict(list)
     for c, curve in enumerate(curves):
+        bone_lags[curve.bone].append(lags[c])
+    stats["lag_frames"] = {b: (float(np.nanmean(v)) if np.isfinite(v).any() else None) for b, v in bone_lags.items()}
+    if cyclic:
+        value_jump, velocity_jump = seam_error(values, velocities)
+        stats["seam_error"] = {"value": float(value_jump.max(initial=0.0)),
+                               "velocity_per_frame": float(velocity_jump.max(initial=0.0))}
+        values[:, -1] = values[:, 0]  # the loop's first == last key, exactly
+
+    lo, hi = frames[0], frames[-1]
+    result, kept, worst, squares = [], 0, 0.0, 0.0
+    for c, curve in enumerate(curves):
+        if params.keys == "sparse":
+            keys, played = sparse_keys(frame_start, values[c], params.tolerance, cyclic)
+            error = played - values[c]
+            kept, worst, squares = kept + len(keys["co"]), max(worst, float(np.abs(error).max())), squares + error @ error
+        else:
+            keys = new_keys(frames, values[c])
         outside = (curve.times < lo) | (curve.times > hi)
-        keys = concat_keys([select_keys(curve.keys, outside), new_keys(frames, simulated[c])])
-        result.append(curve.with_keys(keys, recalc_handles=True))
+        result.append(curve.with_keys(concat_keys([select_keys(curve.keys, outside), keys]), recalc_handles=True))
+    if params.keys == "sparse" and curves:
+        dense = count * len(curves)
+        stats["sparse"] = {"keys": kept, "dense_keys": dense, "key_ratio": kept / dense, "max_error": worst,
+                           "rms_error": float(np.sqrt(squares / dense))}
+    return result, stats, warnings
+
+
+def spring_curves(
+    curves: list[Curve], targets: np.ndarray, frame_start: int, params: SpringParams, fps: float = PAPER_FPS,
+    cyclic: bool = False,
+) -> tuple[list[Curve], list[str]]:
+    """``spring_chain`` without the stats: returns the new curves and warnings."""
+    result, _, warnings = spring_chain(curves, targets, frame_start, params, fps, cyclic)
     return result, warnings
