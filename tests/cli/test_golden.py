@@ -17,7 +17,7 @@ from click.testing import CliRunner
 from overlap_cli.cli import cli
 
 BASELINES = Path(__file__).resolve().parents[1] / "baselines"
-VOLATILE = {"input", "output", "config", "timings_s", "tool", "python", "blender", "time_s"}
+VOLATILE = {"input", "output", "config", "timings_s", "tool", "python", "blender", "time_s", "peak_rss_mb"}
 
 
 def normalise(value):
