@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import resource
 import time
 from pathlib import Path
@@ -74,10 +75,10 @@ def apply(config: Config, paths: Paths) -> dict:
     frame_range = config.frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
                   frame_range=list(frame_range), fps=_fps())
-    if report["fps"] != 24 and any(p.name == "msd" for p in config.pipeline):
+    if report["fps"] != 24 and any(p.name == "msd" and p.params.solver == "per_frame" for p in config.pipeline):
         report["warnings"].append(
             f"the msd spring is per frame and its presets are tuned at 24 fps: at {report['fps']:g} fps its motion "
-            f"is {report['fps'] / 24:.3g}x as fast in seconds")
+            f"is {report['fps'] / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
     skeleton = scene.skeleton_of(armature)
     keyed = scene.keyed_bones(fcurves)
     chains = {name: resolve_chain(spec, skeleton, keyed, armature.name) for name, spec in config.chains.items()}
@@ -88,6 +89,8 @@ def apply(config: Config, paths: Paths) -> dict:
     for fc in fcurves:
         curve = read_curve(fc)
         if curve is not None and curve.bone in chain_bones and curve.key_count:
+            if config.cyclic:
+                curve = dataclasses.replace(curve, cyclic=True)
             by_id[curve.channel_id] = curve
             fcurve_of[curve.channel_id] = fc
     _check_curves(config, action, chains, by_id)
@@ -103,7 +106,7 @@ def apply(config: Config, paths: Paths) -> dict:
         finally:
             timings["sample"] += time.perf_counter() - began
 
-    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample)
+    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample, fps=report["fps"])
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()

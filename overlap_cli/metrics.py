@@ -35,26 +35,29 @@ def seam_error(values: np.ndarray, velocities: np.ndarray | None = None) -> tupl
     return np.abs(values[..., -1] - values[..., 0]), np.abs(velocities[..., -1] - velocities[..., 0])
 
 
-def lag_frames(processed: np.ndarray, original: np.ndarray, max_lag: int) -> np.ndarray:
+def lag_frames(processed: np.ndarray, original: np.ndarray, max_lag: int | None = None) -> np.ndarray:
     """How many frames ``processed`` trails ``original``, per channel (NaN where the original does not move).
 
-    The shift in -max_lag..max_lag frames that maximises the cross-correlation of
-    the two curves' frame-to-frame velocities, refined to a fraction of a frame by
-    a parabola through the peak and its neighbours. Inputs (channels, frames).
+    The shift (within +-``max_lag`` frames, default any) that maximises the
+    cross-correlation of the two curves' frame-to-frame velocities, refined to a
+    fraction of a frame by a parabola through the peak and its neighbours. Inputs
+    (channels, frames); the correlation is computed with an FFT, zero-padded so it
+    does not wrap.
     """
     dp = np.diff(np.atleast_2d(np.asarray(processed, dtype=np.float64)), axis=-1)
     dx = np.diff(np.atleast_2d(np.asarray(original, dtype=np.float64)), axis=-1)
     n = dx.shape[-1]
-    shifts = np.arange(-min(max_lag, n - 1), min(max_lag, n - 1) + 1)
+    reach = n - 1 if max_lag is None else min(max_lag, n - 1)
+    size = 2 * n
+    full = np.fft.irfft(np.conj(np.fft.rfft(dx, size)) * np.fft.rfft(dp, size), size)  # [s] = sum_t dx[t] dp[t+s]
+    shifts = np.arange(-reach, reach + 1)
+    corr = full[:, shifts % size]
     out = np.full(dx.shape[0], np.nan)
-    for c in range(dx.shape[0]):
-        if not np.any(dx[c]):
-            continue
-        corr = np.array([dx[c, max(0, -s) : n - max(0, s)] @ dp[c, max(0, s) : n - max(0, -s)] for s in shifts])
-        i = int(np.argmax(corr))
+    for c in np.flatnonzero(np.any(dx != 0.0, axis=-1)):
+        i = int(np.argmax(corr[c]))
         out[c] = shifts[i]
         if 0 < i < len(shifts) - 1:
-            left, mid, right = corr[i - 1 : i + 2]
+            left, mid, right = corr[c, i - 1 : i + 2]
             curvature = left - 2.0 * mid + right
             if curvature < 0.0:
                 out[c] += 0.5 * (left - right) / curvature

@@ -26,7 +26,20 @@ def read_curve(fcurve) -> Curve | None:
         return None
     bone, prop = parsed
     return Curve(fcurve.data_path, fcurve.array_index, bone, prop, read_keys(fcurve),
-                 extrapolation=fcurve.extrapolation)
+                 extrapolation=fcurve.extrapolation, cyclic=is_cyclic(fcurve))
+
+
+def is_cyclic(fcurve) -> bool:
+    """Blender's BKE_fcurve_is_cyclic, plain repeat only: first modifier an unmuted, valid, unrestricted Cycles.
+
+    "Repeat with offset" is deliberately not a loop: its ends do not meet.
+    """
+    mods = fcurve.modifiers
+    if not len(mods) or mods[0].type != "CYCLES":
+        return False
+    m = mods[0]
+    return (m.is_valid and not m.mute and not m.use_restricted_range and not m.use_influence
+            and m.mode_before == m.mode_after == "REPEAT" and m.cycles_before == m.cycles_after == 0)
 
 
 def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool) -> None:
@@ -67,6 +80,8 @@ def sample_curves(curves: list[Curve], start: int, end: int) -> np.ndarray:
         for i, curve in enumerate(curves):
             fc = fcurves.new(curve.data_path, index=curve.array_index)
             fc.extrapolation = curve.extrapolation
+            if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
+                fc.modifiers.new("CYCLES")
             write_keys(fc, curve.keys, curve.recalc_handles)
             sample_fcurve(fc, start, end, flat)
             out[i] = flat[1::2]
@@ -86,6 +101,7 @@ def sample_fcurve(fcurve, start: int, end: int, flat: np.ndarray) -> None:
 
 def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
     """Values of real F-Curves at whole frames start..end, without changing them."""
-    curves = [Curve(fc.data_path, fc.array_index, "", "", read_keys(fc), extrapolation=fc.extrapolation)
+    curves = [Curve(fc.data_path, fc.array_index, "", "", read_keys(fc), extrapolation=fc.extrapolation,
+                    cyclic=is_cyclic(fc))
               for fc in fcurves]
     return sample_curves(curves, start, end)

@@ -72,6 +72,8 @@ def shift_cyclic_curve(curve: Curve, delay: float) -> Curve:
     if delay == 0.0 or not is_seamless(curve) or period <= 0.0:
         return shift_curve(curve, delay)
     shift = delay % period
+    if shift == 0.0:  # whole periods: the loop plays the same
+        return curve
     last = curve.key_count - 1
     # One period of unique keys: drop the last key (it is the first one, a period later); in the
     # loop the first key's incoming handle is the last key's, one period earlier.

@@ -17,16 +17,20 @@ time`` runs a spring given in seconds so the motion is the same at any frame rat
 ``mode: cascade`` drives each bone by its parent's lag; ``keys: sparse`` writes a
 few fitted Bezier keys instead of one per frame (``sparse.py``).
 
-Quaternions are simulated per component and renormalised, not in the tangent
-space (log map about the previous simulated rotation). Per component keeps the
-spring linear, which everything here relies on: the stability bound, the exact
-time step, the periodic loop start as a linear solve, the cascade as a change of
-targets and per-channel sparse fitting. What it costs is small: with the targets
-made hemisphere-continuous the simulated quaternion stays close to the target's,
-and normalising a componentwise blend of nearby unit quaternions differs from the
-geodesic (slerp-like) one by O(theta^3) in the lag angle theta, e.g. about 1e-3 rad
-at a 20 degree lag. A tangent-space spring would be nonlinear and need iteration
-for loops, and gain that only for large lags.
+Quaternions are simulated per component and renormalised (as the pass always
+did), not in the tangent space (log map about the previous simulated rotation). Per
+component keeps the spring linear, which everything here relies on: the
+stability bound, the exact time step, the loop start as one linear solve, the
+cascade as a change of targets, per-channel sparse fitting, and the default
+staying the paper's pass. The cost is measured against a tangent-space spring
+(same k, m, d, body-frame velocity) on a fast 3-D turn: 1.5e-3 rad apart at a
+7 degree lag, 1.6e-2 at 15 degrees, 0.11 rad at 30 degrees (hair preset, 90 degree
+turn in 6 frames). Single-axis motion is where it shows most: the tangent-space
+spring is then exactly the scalar spring on the angle (what an Euler channel
+does), the componentwise one is not. A tangent-space spring is nonlinear: it
+needs its own integrator (exact steps in a chart moved every frame, with the
+velocity carried over by the exp map's Jacobian) and an iterated loop start, so it
+is left as a follow-up (an opt-in, so that the default does not change).
 """
 
 from __future__ import annotations
@@ -154,8 +158,8 @@ def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: boo
         a, b = per_frame_step(params.k, params.m, params.d)
         inputs = targets[:, 1:, None]
     else:
-        time = params.resolved()
-        a, b = time_step(time.frequency_hz, time.damping_ratio, fps)
+        seconds = params.resolved()
+        a, b = time_step(seconds.frequency_hz, seconds.damping_ratio, fps)
         inputs = hermite_inputs(targets, cyclic)
     initial = periodic_state(a, b, inputs) if cyclic else np.column_stack([targets[:, 0], np.zeros(len(targets))])
     states = run(a, b, inputs, initial)
@@ -177,7 +181,9 @@ def _cascade(curves, targets, quat_groups, params, fps, cyclic):
     (same property and index; a bone without that channel passes the lag above it
     on). For a full quaternion the lag is a rotation, ``x^-1 p``, and is composed
     instead: ``target_i = x_i (x_{i-1}^-1 p_{i-1})``. Each bone then trails the motion
-    its parent actually made, so lag accumulates down the chain.
+    its parent actually made, so lag accumulates down the chain. So does resonance:
+    the parent's lag goes through every spring below it, and an underdamped spring
+    amplifies motion near its own frequency (``cascade_gain``).
     """
     values = np.empty_like(targets)
     velocities = np.zeros_like(targets) if cyclic else None
@@ -204,6 +210,22 @@ def _cascade(curves, targets, quat_groups, params, fps, cyclic):
         for g in groups:
             quat_lag = _qmul(_unit(targets[rows][g]) * np.array([[1.0], [-1.0], [-1.0], [-1.0]]), p[g])
     return values, velocities
+
+
+def cascade_gain(params: SpringParams, bones: int) -> tuple[float, float] | None:
+    """(damping ratio, peak gain of the parent's lag at the last of ``bones``) when a cascade compounds resonance, else None.
+
+    A damped spring's response peaks at 1 / (2 zeta sqrt(1 - zeta^2)) for zeta < 1/sqrt(2);
+    in a cascade the lag of the root passes through bones - 1 further springs.
+    """
+    try:
+        zeta = params.resolved().damping_ratio if params.solver == "time" else time_constants(params.k, params.m, params.d)[1]
+    except ValueError:
+        return None
+    if bones < 2 or zeta >= 0.5**0.5:
+        return None
+    peak = 1.0 / (2.0 * zeta * (1.0 - zeta * zeta) ** 0.5) if zeta > 0.0 else float("inf")
+    return zeta, peak ** (bones - 1)
 
 
 def chain_window(curves: list[Curve], frame_range: tuple[int, int]) -> tuple[int, int, bool, str | None]:
@@ -254,17 +276,25 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     partial = sorted({c.bone for i, c in enumerate(curves) if c.prop == "rotation_quaternion" and i not in grouped})
     if partial:
         warnings.append("quaternion channels not all keyed, left un-normalised on bones: " + ", ".join(partial))
-    if params.solver == "time" and params.resolved().frequency_hz > fps / 2.0:
-        warnings.append(f"msd frequency {params.resolved().frequency_hz:g} Hz is above half the frame rate "
-                        f"({fps / 2.0:g} Hz): whole-frame keys cannot show its oscillation")
+    frequency_hz = params.resolved().frequency_hz if params.solver == "time" else None
+    if frequency_hz is not None and frequency_hz > fps / 2.0:
+        warnings.append(f"msd frequency {frequency_hz:g} Hz is above half the frame rate ({fps / 2.0:g} Hz): "
+                        "whole-frame keys cannot show its oscillation")
 
-    spring = _cascade if params.mode == "cascade" else (lambda c, *rest: _spring(*rest))
-    values, velocities = spring(curves, targets, quat_groups, params, fps, cyclic)
+    if params.mode == "cascade":
+        compounding = cascade_gain(params, len({c.bone for c in curves}))
+        if compounding and compounding[1] > 2.0:
+            warnings.append(f"mode: cascade with damping ratio {compounding[0]:.2g} compounds the spring's resonance "
+                            f"down the chain (up to {compounding[1]:.3g}x at its last bone): expect the tip to whip; "
+                            "a damping ratio of 0.71 or more does not compound")
+        values, velocities = _cascade(curves, targets, quat_groups, params, fps, cyclic)
+    else:
+        values, velocities = _spring(targets, quat_groups, params, fps, cyclic)
 
     count = targets.shape[1]
     frames = frame_start + np.arange(count, dtype=np.float64)
     stats: dict = {"frames": [frame_start, frame_start + count - 1], "cyclic": cyclic}
-    lags = lag_frames(values, targets, max_lag=max(1, round(2.0 * fps)))
+    lags = lag_frames(values, targets)
     bone_lags = defaultdict(list)
     for c, curve in enumerate(curves):
         bone_lags[curve.bone].append(lags[c])

@@ -1,0 +1,79 @@
+"""msd ``keys: sparse``: the per-frame simulation fitted back to a few Bezier keys that Blender plays as fitted."""
+
+import numpy as np
+import pytest
+from unit_scenes import PAPER_MSD, euler_curve, evaluate, scenario_targets
+
+from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER
+from overlap_cli.passes.sparse import fit_frames, hermite, sparse_keys
+from overlap_cli.passes.spring import SpringParams, simulate, spring_chain
+
+# The paper's msd scenarios (Table 3): relaxed fingers with each preset, impact reaction with body.
+PAPER_RUNS = [("Fingers", p) for p in sorted(PAPER_MSD)] + [("Impact", "body")]
+
+
+def chain_curves(count=5):
+    return [euler_curve(f"chain.{i:03d}", times=(1.0, 250.0)) for i in range(count)]
+
+
+@pytest.mark.parametrize("scenario, preset", PAPER_RUNS)
+def test_sparse_keys_on_the_paper_scenarios(scenario, preset):
+    targets = scenario_targets(scenario, 24.0)
+    params = SpringParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
+    out, stats, _ = spring_chain(chain_curves(), targets, 1, params)
+    dense = simulate(targets, *(PAPER_MSD[preset][x] for x in "kmd"))
+    frames = 1.0 + np.arange(targets.shape[1])
+    # what Blender plays (x(t) = frame solved per segment, independently of the fit's own Hermite)
+    played = np.array([evaluate(c.keys, frames) for c in out])
+    assert np.abs(played - dense).max() <= 1e-3
+    assert stats["sparse"]["max_error"] == pytest.approx(np.abs(played - dense).max(), abs=1e-12)
+    assert stats["sparse"]["rms_error"] == pytest.approx(np.sqrt(np.mean((played - dense) ** 2)), abs=1e-12)
+    keys = sum(c.key_count for c in out)
+    assert stats["sparse"]["keys"] == keys and stats["sparse"]["dense_keys"] == dense.size == 1250
+    assert keys <= 0.15 * dense.size, f"{keys} keys = {keys / dense.size:.1%} of the per-frame count"
+
+
+def test_keys_have_aligned_handles_at_the_thirds():
+    values = simulate(scenario_targets("Impact", 24.0), 0.2, 0.5, 0.15)[4]
+    keys, fitted = sparse_keys(1, values, 1e-3)
+    assert (keys["interpolation"] == INTERP_BEZIER).all()
+    assert (keys["handle_left_type"] == HANDLE_ALIGNED).all() and (keys["handle_right_type"] == HANDLE_ALIGNED).all()
+    t = keys["co"][:, 0]
+    np.testing.assert_allclose(keys["handle_right"][:-1, 0], t[:-1] + np.diff(t) / 3, atol=1e-12)
+    np.testing.assert_allclose(keys["handle_left"][1:, 0], t[1:] - np.diff(t) / 3, atol=1e-12)
+    # both handles of a key on one line through it: Blender keeps ALIGNED handles as they are
+    left, right, co = keys["handle_left"], keys["handle_right"], keys["co"]
+    cross = (co[:, 0] - left[:, 0]) * (right[:, 1] - co[:, 1]) - (co[:, 1] - left[:, 1]) * (right[:, 0] - co[:, 0])
+    assert np.abs(cross).max() < 1e-12
+    assert np.abs(evaluate(keys, 1.0 + np.arange(len(values))) - fitted).max() < 1e-12
+
+
+def test_fit_stops_at_the_tolerance_and_keeps_the_ends():
+    values = np.sin(np.arange(200) / 9.0) * np.exp(-np.arange(200) / 80.0)
+    for tolerance in (1e-2, 1e-3, 1e-5):
+        index, slopes = fit_frames(values, tolerance)
+        assert index[0] == 0 and index[-1] == 199
+        assert np.abs(hermite(index, values, slopes) - values).max() <= tolerance
+    assert len(fit_frames(values, 1e-2)[0]) < len(fit_frames(values, 1e-5)[0])
+
+
+def test_a_straight_line_needs_two_keys():
+    index, _ = fit_frames(np.linspace(0.0, 1.0, 100), 1e-9)
+    assert list(index) == [0, 99]
+
+
+def test_a_sparse_loop_is_seamless():
+    values = np.sin(np.linspace(0.0, 2 * np.pi, 25)) * 0.5
+    values[-1] = values[0]  # one period: the last sample is the first one again
+    keys, _ = sparse_keys(1, values, 1e-4, cyclic=True)
+    assert keys["co"][0, 1] == keys["co"][-1, 1]
+    np.testing.assert_allclose(keys["handle_left"][-1] - keys["handle_left"][0], [24.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(keys["handle_right"][-1] - keys["handle_right"][0], [24.0, 0.0], atol=1e-12)
+
+
+def test_keys_outside_the_range_stay():
+    curve = euler_curve("b", times=(-5.0, 1.0, 100.0, 300.0), values=(0.3, 0.0, 1.0, 2.0))
+    targets = np.linspace(0.0, 1.0, 100)[None]
+    (out,), stats, _ = spring_chain([curve], targets, 1, SpringParams(keys="sparse", tolerance=1e-3))
+    assert out.times[0] == -5.0 and out.times[-1] == 300.0
+    assert stats["sparse"]["keys"] == out.key_count - 2 < 20
