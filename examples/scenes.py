@@ -97,8 +97,12 @@ def reference_keys(frames: list[float], values: list[float], index: int) -> tupl
     return [out_t[k] for k in order], [out_v[k] for k in order]
 
 
+# A seamless 24-frame walk-cycle swing (first key == last key), looped with a Cycles modifier.
+WALK_LOOP = ([1, 7, 13, 19, 25], [[0.5 * w, 0.0, -0.5 * w, 0.0, 0.5 * w] for w in _w])
+
+
 def build_chain5(path: Path) -> Path:
-    """The paper's 5-bone chain: armature 'Rig', one action per scenario plus '<scenario>_ref'."""
+    """The paper's 5-bone chain: armature 'Rig', one action per scenario plus '<scenario>_ref', and 'WalkLoop'."""
     reset_scene()
     rig = new_chain_armature("Rig", CHAIN5)
     for scenario, (frames, rows) in SCENARIOS.items():
@@ -106,6 +110,11 @@ def build_chain5(path: Path) -> Path:
             (bone, "rotation_euler", 0, *reference_keys(frames, row, i)) for i, (bone, row) in enumerate(zip(CHAIN5, rows))
         ])
         key_channels(rig, scenario, [(bone, "rotation_euler", 0, frames, row) for bone, row in zip(CHAIN5, rows)])
+    frames, rows = WALK_LOOP
+    loop = key_channels(rig, "WalkLoop", [(bone, "rotation_euler", 0, frames, row) for bone, row in zip(CHAIN5, rows)])
+    slot = loop.slots[0] if compat.LAYERED else None
+    for fc in compat.action_fcurves(loop, slot):
+        fc.modifiers.new("CYCLES")
     compat.assign_action(rig, bpy.data.actions["HeadTurn"])
     bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, 120
     save_blend(path)
@@ -129,5 +138,25 @@ def build_fox(path: Path, glb: Path = FOX_GLB) -> Path:
         action.name = action.name.removesuffix("_root")
         action.use_fake_user = True
     compat.assign_action(bpy.data.objects["root"], bpy.data.actions["Survey"])
+    save_blend(path)
+    return path
+
+
+CMU_BVH = Path(__file__).resolve().parent / "data" / "cmu_131_03_start_hop_stop.bvh"
+
+
+def build_mocap(path: Path, bvh: Path = CMU_BVH) -> Path:
+    """CMU mocap subject 131 "start, hop, stop" (data/CREDITS.md): 31 joints, one key per frame at 120 fps.
+
+    The importer sets the scene to the clip's 120 fps and keys Euler rotations in each joint's BVH order.
+    """
+    reset_scene()
+    result = bpy.ops.import_anim.bvh(filepath=str(bvh), update_scene_fps=True, update_scene_duration=True)
+    if "FINISHED" not in result:
+        raise RuntimeError(f"BVH import of {bvh} failed: {result}")
+    rig = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    rig.name = "Mocap"
+    rig.animation_data.action.name = "Hop"
+    rig.animation_data.action.use_fake_user = True
     save_blend(path)
     return path

@@ -75,7 +75,7 @@ def apply(config: Config, paths: Paths) -> dict:
     frame_range = config.frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
                   frame_range=list(frame_range), fps=_fps())
-    if report["fps"] != 24 and any(p.name == "msd" and p.params.solver == "per_frame" for p in config.pipeline):
+    if abs(report["fps"] - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in config.pipeline):
         report["warnings"].append(
             f"the msd spring is per frame and its presets are tuned at 24 fps: at {report['fps']:g} fps its motion "
             f"is {report['fps'] / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")

@@ -52,6 +52,14 @@ def fox_blend(scenes_dir) -> Path:
     return scenes.build_fox(scenes_dir / "fox.blend")
 
 
+@pytest.fixture(scope="session")
+def mocap_blend(scenes_dir) -> Path:
+    """CMU mocap 131_03 imported from BVH: 120 fps, Euler joints, one key per frame (examples/scenes.py)."""
+    import scenes
+
+    return scenes.build_mocap(scenes_dir / "mocap.blend")
+
+
 @pytest.fixture
 def work(tmp_path, chain5_blend) -> Path:
     """A fresh folder holding a copy of chain5.blend as ``shot.blend``."""

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from overlap_cli.cli import cli
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-CONFIGS = sorted(EXAMPLES.glob("*.yaml")) + sorted((EXAMPLES / "paper").glob("*.yaml"))
+CONFIGS = sorted(EXAMPLES.glob("*.yaml")) + sorted(EXAMPLES.glob("*/*.yaml"))
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
@@ -23,10 +23,21 @@ def test_example_runs(example_tree, config):
     if config.stem == "fox_tail":
         assert report["totals"]["channels_changed"] == 12  # 3 tail bones x 4 quaternion components
         return
+    if config.stem == "mocap_arm_time":
+        assert abs(report["fps"] - 120) < 0.01 and report["totals"]["channels_changed"] == 30
+        return
+    if config.stem == "walk_loop_msd":
+        seam = report["passes"][1]["chains"]["arm"]["seam_error"]
+        assert seam["value"] <= 1e-4 and seam["velocity_per_frame"] <= 1e-4
+        return
+    if config.stem == "impact_body_sparse":
+        sparse = report["passes"][0]["chains"]["chain"]["sparse"]
+        assert report["totals"]["keys_after"] <= 0.15 * 1250 and sparse["max_error"] <= 1e-3
+        return
     assert report["totals"]["keys_before"] == 20
     if "headturn" in config.stem:
         assert report["totals"]["keys_after"] == 28
-    if "msd" in config.stem:
+    if "msd" in config.stem and "time" not in config.stem:
         assert report["totals"]["keys_after"] == 1250
     if "reference" in report["config"] and report["config"]["reference"]:
         assert report["msdeval"]["overall"] is not None and report["msdeval"]["missing_in_reference"] == []
