@@ -102,32 +102,46 @@ def cli():
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
 @click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
               help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
+@click.option("--plot", "plot_dir", type=click.Path(path_type=Path, file_okay=False),
+              help="Write PNGs of the changed curves (original, result, reference) into this folder (needs matplotlib).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, in_place,
-          preset_dirs, as_json, quiet):
+          preset_dirs, plot_dir, as_json, quiet):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
+    if plot_dir is not None:
+        _check_plotting(plot_dir, batch=bool(inputs))
     if not inputs:
-        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet)
+        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir)
         return
     if input_ or output or report:
         raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
                          where="apply")
     plans = plan_batch(inputs, output_dir, output_template, in_place)
     if len(plans) == 1:
-        _apply_one(cfg, plans[0], as_json, quiet)
+        _apply_one(cfg, plans[0], as_json, quiet, plot_dir)
         return
     _apply_many(config.resolve(), preset_dirs, plans, workers, as_json, quiet)
 
 
-def _apply_one(cfg, paths, as_json: bool, quiet: bool) -> None:
+def _check_plotting(plot_dir: Path, batch: bool) -> None:
+    if batch:
+        raise UsageError("--plot draws one file's curves: use it without FILE arguments", where="--plot")
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UsageError("--plot needs matplotlib: pip install 'overlap[plot]'", where="--plot") from None
+    plot_dir.mkdir(parents=True, exist_ok=True)
+
+
+def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None) -> None:
     from . import jobs
 
-    result = jobs.apply(cfg, paths)
+    result = jobs.apply(cfg, paths, plot_dir.resolve() if plot_dir else None)
     for warning in result["warnings"]:
         err.print(f"overlap: warning: {warning}", markup=False)
     if as_json:

@@ -51,8 +51,11 @@ def _target(config: Config):
     return armature, action, slot
 
 
-def apply(config: Config, paths: Paths) -> dict:
-    """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report."""
+def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
+    """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report.
+
+    With ``plot_dir``, also PNGs of the changed channels (original, result, reference).
+    """
     job_started = time.perf_counter()
     report = new_report("apply", BLENDER_VERSION)
     timings = report["timings_s"]
@@ -128,13 +131,17 @@ def apply(config: Config, paths: Paths) -> dict:
     report["passes"] = pass_entries(results)
     report["warnings"] += [w for r in results for w in r.warnings]
 
+    sim, refv = {}, {}
     if config.reference is not None:
         started = time.perf_counter()
-        report["msdeval"] = _msdeval(config.reference, f"{config.path} reference", slot,
-                                     {c: fcurve_of[c] for c in changed}, bone_of, chains, frame_range)
+        report["msdeval"], sim, refv = _msdeval(config.reference, f"{config.path} reference", slot,
+                                                {c: fcurve_of[c] for c in changed}, bone_of, chains, frame_range)
         for chain, value in report["msdeval"]["chains"].items():
             report["chains"][chain]["msdeval"] = value
         timings["msdeval"] = time.perf_counter() - started
+    if plot_dir is not None:
+        report["plots"] = _plot(plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed},
+                                frame_range, sim, refv)
 
     started = time.perf_counter()
     scene.save_blend(paths.output)
@@ -188,10 +195,12 @@ def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
 
 
 def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[str, str],
-             chains: dict[str, list[str]], frame_range: tuple[int, int]) -> dict:
+             chains: dict[str, list[str]], frame_range: tuple[int, int]) -> tuple[dict, dict, dict]:
     """MSDeval of each processed channel (``{channel id: fcurve}``) against the same channel of the reference.
 
     Both are evaluated from their curves at every whole frame of ``frame_range``.
+    Returns the report block and the evaluated values ``{channel id: array}`` of
+    the processed and the reference channels (for pictures).
     """
     start, end = frame_range
     appended = None
@@ -209,6 +218,7 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
         if ref_action is None:
             raise InputError(f"no reference action {ref.action!r}{suggest(ref.action, [a.name for a in bpy.data.actions])}",
                              where=f"{where}.action")
+    sim, refv = {}, {}
     try:
         ref_slot = compat.find_slot(ref_action, compat.slot_identifier(slot))
         if ref_slot is None and compat.LAYERED and len(ref_action.slots):
@@ -217,16 +227,45 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
         ids = sorted(processed)
         present = [c for c in ids if _key(processed[c]) in ref_curves]
         missing = [c for c in ids if c not in present]
-        values = {}
         if present:
-            sim = evaluate_fcurves([processed[c] for c in present], start, end)
-            refv = evaluate_fcurves([ref_curves[_key(processed[c])] for c in present], start, end)
-            values = dict(zip(present, (float(v) for v in msdeval(sim, refv))))
+            sim = dict(zip(present, evaluate_fcurves([processed[c] for c in present], start, end)))
+            refv = dict(zip(present, evaluate_fcurves([ref_curves[_key(processed[c])] for c in present], start, end)))
     finally:
         if appended is not None:
             bpy.data.actions.remove(appended)
-    return msdeval_block(values, bone_of, chains, missing,
-                         {"action": ref.action, "file": str(ref.file) if ref.file else None, "frames": end - start + 1})
+    values = {c: float(v) for c, v in zip(sim, msdeval(list(sim.values()), list(refv.values())))} if sim else {}
+    block = msdeval_block(values, bone_of, chains, missing,
+                          {"action": ref.action, "file": str(ref.file) if ref.file else None, "frames": end - start + 1})
+    return block, sim, refv
+
+
+def _plot(folder: Path, stem: str, chains: dict[str, list[str]], originals: dict, written: dict,
+          frame_range: tuple[int, int], sim: dict, refv: dict) -> list[str]:
+    """One PNG per chain and channel (e.g. rotation_euler[0]): a panel per bone, original / result / reference."""
+    from .plot import plot_chain
+
+    start, end = frame_range
+    frames = range(start, end + 1)
+    ids = sorted(written)
+    before = dict(zip(ids, sample_curves([originals[c] for c in ids], start, end)))
+    after = {c: sim[c] for c in ids if c in sim}
+    rest = [c for c in ids if c not in after]
+    after.update(zip(rest, evaluate_fcurves([written[c] for c in rest], start, end)))
+    pictures = []
+    for chain, bones in chains.items():
+        channels = sorted({(originals[c].prop, originals[c].array_index) for c in ids if originals[c].bone in bones})
+        for prop, index in channels:
+            panels = {}
+            for bone in bones:
+                cid = next((c for c in ids if originals[c].bone == bone and (originals[c].prop, originals[c].array_index)
+                            == (prop, index)), None)
+                if cid is not None:
+                    panels[bone] = {"original": before[cid], "result": after[cid]} | (
+                        {"reference": refv[cid]} if cid in refv else {})
+            path = folder / f"{stem}.{chain}.{prop}[{index}].png"
+            plot_chain(path, f"{stem}: chain {chain}, {prop}[{index}]", frames, panels)
+            pictures.append(str(path))
+    return pictures
 
 
 def _key(fcurve) -> tuple[str, int]:
@@ -256,7 +295,7 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     frame_range = frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
                   frame_range=list(frame_range), fps=_fps())
-    report["msdeval"] = _msdeval(reference, "--reference-action", slot, chosen, bone_of, {}, frame_range)
+    report["msdeval"] = _msdeval(reference, "--reference-action", slot, chosen, bone_of, {}, frame_range)[0]
     return report
 
 

@@ -177,3 +177,25 @@ def test_immutable_output_folder(work, tmp_path):
     assert result.returncode == EXIT_FAILED, result.stderr
     assert "out.blend" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert list(locked.iterdir()) == []
+
+
+def test_plot_writes_one_picture_per_chain_and_channel(work):
+    pytest.importorskip("matplotlib")
+    from click.testing import CliRunner
+
+    from overlap_cli.cli import cli
+
+    config = write_config(work, reference={"action": "HeadTurn_ref"})
+    result = CliRunner().invoke(cli, ["apply", str(config), "--plot", str(work / "plots"), "--json"],
+                                catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output[result.output.index("{"):])
+    pictures = sorted((work / "plots").glob("*.png"))
+    assert [p.name for p in pictures] == ["out.neck.rotation_euler[0].png"]
+    assert report["plots"] == [str(pictures[0])]
+    assert pictures[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and pictures[0].stat().st_size > 10000
+
+
+def test_plot_in_a_batch_is_a_usage_error(work):
+    result = overlap("apply", write_config(work), work / "shot.blend", work / "shot.blend", "--plot", work / "p")
+    assert result.returncode == EXIT_USAGE and "--plot" in result.stderr
