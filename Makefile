@@ -23,7 +23,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q "$(BPY_$(BLENDER))" -e ".[dev]"
+	$(BIN)/pip install -q "$(BPY_$(BLENDER))" -e ".[dev,plot]"
 	touch $(STAMP)
 
 demo: install
@@ -48,3 +48,10 @@ clean:
 
 print-python:
 	@echo $(PYTHON)
+
+# The paper's experiment as a benchmark (bench/README.md): writes bench/results.{json,md} and bench/out/*.png.
+# BENCH_ARGS passes options through, e.g. `make bench BENCH_ARGS=--quick`.
+.PHONY: bench
+bench: install
+	$(BIN)/python -c "import matplotlib" 2>/dev/null || $(BIN)/pip install -q -e ".[plot]"
+	$(BIN)/python bench/run.py $(BENCH_ARGS)

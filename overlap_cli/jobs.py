@@ -90,8 +90,11 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     by_id = {}
     fcurve_of = {}
     for fc in fcurves:
+        parsed = parse_bone_path(fc.data_path)
+        if parsed is None or parsed[0] not in chain_bones:
+            continue  # only the chains' channels are read
         curve = read_curve(fc)
-        if curve is not None and curve.bone in chain_bones and curve.key_count:
+        if curve is not None and curve.key_count:
             if config.cyclic:
                 curve = dataclasses.replace(curve, cyclic=True)
             by_id[curve.channel_id] = curve
@@ -115,9 +118,9 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     started = time.perf_counter()
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
     if changed:
-        backup.save_backup(action, slot, [fcurve_of[c] for c in changed])
+        backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed])
     for cid in changed:
-        write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles)
+        write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles, previous=by_id[cid].keys)
     timings["write_back"] = time.perf_counter() - started
     timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
 

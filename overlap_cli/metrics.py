@@ -48,7 +48,7 @@ def lag_frames(processed: np.ndarray, original: np.ndarray, max_lag: int | None 
     dx = np.diff(np.atleast_2d(np.asarray(original, dtype=np.float64)), axis=-1)
     n = dx.shape[-1]
     reach = n - 1 if max_lag is None else min(max_lag, n - 1)
-    size = 2 * n
+    size = 1 << (2 * n - 1).bit_length()  # >= 2n (no wrap) and a power of two: pocketfft is slow on large primes
     full = np.fft.irfft(np.conj(np.fft.rfft(dx, size)) * np.fft.rfft(dp, size), size)  # [s] = sum_t dx[t] dp[t+s]
     shifts = np.arange(-reach, reach + 1)
     corr = full[:, shifts % size]

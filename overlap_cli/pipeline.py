@@ -88,14 +88,20 @@ def run_pipeline(
                 totals["transitions_skipped"] = len(totals["skipped"])
                 extra[chain].update(totals)
         elif spec.name == "msd":
+            windows = {}
             for chain, bone_ids in selected.items():
                 ids = [cid for group in bone_ids for cid in group]  # root first: the cascade's order
-                if not ids:
-                    continue
-                start, end, cyclic, why = chain_window([state[c] for c in ids], frame_range)
+                if ids:
+                    windows[chain] = (ids, *chain_window([state[c] for c in ids], frame_range))
+            # One sampler call per window, not per chain: each call costs Blender a scratch action.
+            sampled = {}
+            for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
+                ids = [c for chain_ids, start, end, _, _ in windows.values() if (start, end) == window for c in chain_ids]
+                sampled.update(zip(ids, sample([state[c] for c in ids], *window)))
+            for chain, (ids, start, end, cyclic, why) in windows.items():
                 if why:
                     result.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
-                targets = sample([state[c] for c in ids], start, end)
+                targets = np.array([sampled[c] for c in ids])
                 new, stats, warnings = spring_chain([state[c] for c in ids], targets, start, spec.params, fps, cyclic)
                 state.update(zip(ids, new))
                 extra[chain].update(stats)

@@ -41,9 +41,12 @@ def stored_channels(action) -> set[tuple[str, int]] | None:
     return set(zip(data["paths"].split("\n"), data["indices"]))
 
 
-def save_backup(action, slot, fcurves: list) -> None:
-    """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals."""
-    keys = [read_keys(fc) for fc in fcurves]
+def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None) -> None:
+    """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals.
+
+    ``keys``: their key arrays when the caller has just read them (``read_keys``), so they are not read twice.
+    """
+    keys = keys if keys is not None else [read_keys(fc) for fc in fcurves]
     data = {
         "schema": SCHEMA,
         "tool_version": __version__,
@@ -60,7 +63,8 @@ def save_backup(action, slot, fcurves: list) -> None:
         data[name] = [int(getattr(fc, name)) for fc in fcurves]
     for name, (_width, dtype) in KEY_FIELDS.items():
         joined = np.concatenate([k[name].ravel() for k in keys]) if keys else np.empty(0)
-        data["keys"][name] = joined.astype(np.float64 if dtype == np.float64 else np.int64).tolist()
+        # numpy arrays become ID property arrays in one copy (doubles 'd', ints 'i': as lists of them would)
+        data["keys"][name] = np.ascontiguousarray(joined, dtype=np.float64 if dtype == np.float64 else np.int32)
     action[PROP] = data
 
 
@@ -73,8 +77,7 @@ def restore_backup(action) -> list[str]:
     indices = list(data["indices"])
     counts = np.asarray(list(data["counts"]), dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)])
-    arrays = {name: np.asarray(data["keys"][name].to_list() if hasattr(data["keys"][name], "to_list")
-                               else list(data["keys"][name])) for name in KEY_FIELDS}
+    arrays = {name: _array(data["keys"][name]) for name in KEY_FIELDS}
     settings = {name: data[name].split("\n") for name in STRING_SETTINGS}
     bools = {name: list(data[name]) for name in BOOL_SETTINGS}
     colors = np.asarray(list(data["color"]), dtype=np.float64).reshape(-1, 3)
@@ -98,3 +101,11 @@ def restore_backup(action) -> list[str]:
         restored.append(f"{path}[{index}]")
     del action[PROP]
     return restored
+
+
+def _array(prop) -> np.ndarray:
+    """An ID property array as numpy (one copy through the buffer protocol), or a list-like one value by value."""
+    try:
+        return np.array(memoryview(prop))
+    except TypeError:
+        return np.asarray(prop.to_list() if hasattr(prop, "to_list") else list(prop))

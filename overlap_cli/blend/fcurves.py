@@ -4,8 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..curves import KEY_FIELDS, Curve, parse_bone_path
+from ..curves import HANDLE_AUTO, HANDLE_AUTO_CLAMPED, HANDLE_VECTOR, KEY_FIELDS, Curve, parse_bone_path
 from . import compat
+
+# Key attributes Blender keeps as 32-bit floats. They go through float32 buffers, which
+# foreach_get/foreach_set copy as one block; with a float64 buffer Blender converts value
+# by value (3-4x slower). float32 -> float64 is exact, and float64 -> float32 rounds the
+# way Blender's own per-value conversion does, so the keys are bit-identical either way.
+FLOAT32_FIELDS = frozenset(name for name, (_w, dtype) in KEY_FIELDS.items() if dtype == np.float64)
+# What decides how a curve plays back: all a scratch curve needs for sampling.
+PLAYBACK_FIELDS = ("co", "handle_left", "handle_right", "interpolation", "handle_left_type", "handle_right_type",
+                   "easing", "back", "amplitude", "period")
+# Handle types whose positions Blender computes from the keys alone (FCurve.update()), by type code.
+_COMPUTED = np.zeros(max(HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED) + 1, dtype=bool)
+_COMPUTED[[HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED]] = True
+_added_defaults: dict[str, object] | None = None
 
 
 def read_keys(fcurve) -> dict[str, np.ndarray]:
@@ -14,10 +27,41 @@ def read_keys(fcurve) -> dict[str, np.ndarray]:
     count = len(points)
     keys = {}
     for name, (width, dtype) in KEY_FIELDS.items():
-        flat = np.empty(count * width, dtype=dtype)
-        points.foreach_get(name, flat)
+        if name in FLOAT32_FIELDS:
+            flat = np.empty(count * width, dtype=np.float32)
+            points.foreach_get(name, flat)
+            flat = flat.astype(np.float64)
+        else:
+            flat = np.empty(count * width, dtype=dtype)
+            points.foreach_get(name, flat)
         keys[name] = flat.reshape(count, width) if width > 1 else flat
     return keys
+
+
+def added_key_defaults() -> dict[str, object]:
+    """Every attribute but the position of a key made by ``keyframe_points.add()`` (probed once per process)."""
+    global _added_defaults
+    if _added_defaults is None:
+        import bpy
+
+        action, fcurves = compat.new_scratch_fcurves("overlap-probe")
+        try:
+            fc = fcurves.new("overlap_probe", index=0)
+            fc.keyframe_points.add(1)
+            probe = read_keys(fc)
+        finally:
+            bpy.data.actions.remove(action)
+        _added_defaults = {name: probe[name][0] for name in KEY_FIELDS
+                           if name not in ("co", "handle_left", "handle_right")}
+    return _added_defaults
+
+
+def _computed(types: np.ndarray) -> bool:
+    """Every handle type in ``types`` is vector or auto: its position is Blender's to compute."""
+    try:
+        return bool(_COMPUTED[types].all())
+    except IndexError:  # a type code this table does not know
+        return False
 
 
 def read_curve(fcurve) -> Curve | None:
@@ -42,19 +86,39 @@ def is_cyclic(fcurve) -> bool:
             and m.mode_before == m.mode_after == "REPEAT" and m.cycles_before == m.cycles_after == 0)
 
 
-def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool) -> None:
-    """Replace all keys of ``fcurve`` with ``keys``.
+def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool, fields=None, previous=None) -> None:
+    """Replace all keys of ``fcurve`` with ``keys`` (only the attributes in ``fields``, default all).
 
     With ``recalc_handles`` Blender recomputes auto/vector handles (new keys);
     without it the arrays are written exactly as given (reset, pure time shifts).
+    Writes that would change nothing are skipped: attributes whose array is the
+    very array in ``previous`` (the keys ``fcurve`` holds now, as read), attributes
+    of freshly added keys already at ``keyframe_points.add()``'s values, and handle
+    positions Blender is about to compute (``recalc_handles`` and every handle
+    vector or auto).
     """
     points = fcurve.keyframe_points
     count = len(keys["co"])
-    if len(points) != count:
+    fresh = len(points) != count
+    if fresh:
         points.clear()
         points.add(count)
-    for name in KEY_FIELDS:
-        points.foreach_set(name, np.ascontiguousarray(keys[name]).ravel())
+    skip = set()
+    if fresh:
+        for name, value in added_key_defaults().items():
+            values = keys[name]
+            if name not in FLOAT32_FIELDS and values[0] == value and (values == value).all():
+                skip.add(name)
+    elif previous is not None:
+        skip = {name for name in KEY_FIELDS if keys[name] is previous[name]}
+    if recalc_handles and all(_computed(keys[t]) for t in ("handle_left_type", "handle_right_type")):
+        skip.update(("handle_left", "handle_right"))
+    for name in fields or KEY_FIELDS:
+        if name in skip:
+            continue
+        values = keys[name]
+        values = values.astype(np.float32) if name in FLOAT32_FIELDS else np.ascontiguousarray(values)
+        points.foreach_set(name, values.ravel())
     if recalc_handles:
         fcurve.update()
 
@@ -76,13 +140,13 @@ def sample_curves(curves: list[Curve], start: int, end: int) -> np.ndarray:
         return out
     action, fcurves = compat.new_scratch_fcurves("overlap-scratch")
     try:
-        flat = np.empty(frames * 2, dtype=np.float64)
+        flat = np.empty(frames * 2, dtype=np.float32)  # sampled points are float32 (see FLOAT32_FIELDS)
         for i, curve in enumerate(curves):
             fc = fcurves.new(curve.data_path, index=curve.array_index)
             fc.extrapolation = curve.extrapolation
             if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
                 fc.modifiers.new("CYCLES")
-            write_keys(fc, curve.keys, curve.recalc_handles)
+            write_keys(fc, curve.keys, curve.recalc_handles, PLAYBACK_FIELDS)
             sample_fcurve(fc, start, end, flat)
             out[i] = flat[1::2]
             fcurves.remove(fc)  # two curves may share a data path

@@ -35,6 +35,7 @@ is left as a follow-up (an opt-in, so that the default does not change).
 
 from __future__ import annotations
 
+import functools
 from collections import defaultdict
 from dataclasses import dataclass, field, replace
 
@@ -104,14 +105,46 @@ def stability_problem(k: float, m: float, d: float) -> str | None:
     return None
 
 
+# Up to this many frames and channels, ``simulate`` multiplies by the recurrence's response matrix.
+RESPONSE_MAX_FRAMES = 1024
+RESPONSE_MAX_CHANNELS = 64
+
+
+@functools.lru_cache(maxsize=16)
+def _response(kappa: float, keep: float, frames: int) -> np.ndarray | None:
+    """The recurrence as a matrix: ``simulate(x) == x @ R`` (None when R is not finite: far outside the stable region).
+
+    The recurrence is linear in its targets, start state included (p_0 = x_0,
+    v_0 = 0), so row j of R is its response to a unit target at frame j alone.
+    """
+    response = _recurrence(np.eye(frames), kappa, keep)
+    if not np.isfinite(response).all():
+        return None
+    response.setflags(write=False)
+    return response
+
+
 def simulate(targets: np.ndarray, k: float, m: float, d: float) -> np.ndarray:
     """Run the recurrence on ``targets`` of shape (channels, frames); returns p of the same shape.
 
-    Vectorised over channels; the loop runs over frames because each frame depends
-    on the one before.
+    A chain's few channels are one matrix product with the cached response
+    (``_response``): the per-frame loop costs about 1 ms for 5 channels as for 500,
+    the product about 50 us. Many channels, long ranges and non-finite targets run
+    the loop (vectorised over channels; it runs over frames because each frame
+    depends on the one before). Both agree to rounding (1e-15 relative).
     """
     targets = np.asarray(targets, dtype=np.float64)
     kappa, keep = k / m, 1.0 - d
+    channels, frames = targets.shape
+    if 0 < channels <= RESPONSE_MAX_CHANNELS and 1 < frames <= RESPONSE_MAX_FRAMES and np.isfinite(targets).all():
+        response = _response(kappa, keep, frames)
+        if response is not None:
+            return targets @ response
+    return _recurrence(targets, kappa, keep)
+
+
+def _recurrence(targets: np.ndarray, kappa: float, keep: float) -> np.ndarray:
+    """The paper's recurrence, frame by frame, vectorised over channels."""
     out = np.empty_like(targets)
     pos = targets[:, 0].copy()
     vel = np.zeros_like(pos)
@@ -266,9 +299,9 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     """
     warnings: list[str] = []
     targets = np.array(targets, dtype=np.float64)
-    for c, curve in enumerate(curves):
-        if curve.prop == "rotation_euler":
-            targets[c] = np.unwrap(targets[c])
+    euler = [c for c, curve in enumerate(curves) if curve.prop == "rotation_euler"]
+    if euler:
+        targets[euler] = np.unwrap(targets[euler], axis=-1)
     quat_groups = _quaternion_groups(curves)
     for group in quat_groups:
         targets[group] = hemisphere_continuous(targets[group].T).T
@@ -315,7 +348,9 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
         else:
             keys = new_keys(frames, values[c])
         outside = (curve.times < lo) | (curve.times > hi)
-        result.append(curve.with_keys(concat_keys([select_keys(curve.keys, outside), keys]), recalc_handles=True))
+        if outside.any():  # keys outside the range stay
+            keys = concat_keys([select_keys(curve.keys, outside), keys])
+        result.append(curve.with_keys(keys, recalc_handles=True))
     if params.keys == "sparse" and curves:
         dense = count * len(curves)
         stats["sparse"] = {"keys": kept, "dense_keys": dense, "key_ratio": kept / dense, "max_error": worst,

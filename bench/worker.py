@@ -1,0 +1,278 @@
+"""One Blender process of the benchmark: every measurement on one scene. Started by ``run.py``.
+
+``python bench/worker.py JOB.json`` reads a job (scene file, configs, what to run) and
+writes its results to the job's ``out``. overlap runs through its real code path:
+``overlap_cli.jobs.apply`` with a ``Config`` from ``overlap_cli.config.load_config``,
+in this process, so load and save are timed apart from the processing (the
+report's ``timings_s``). The only addition is a timer around the sampler that
+``jobs.apply`` hands to the pipeline (``jobs.sample_curves``), which splits the
+msd pass into sampling and simulation.
+
+Every configuration is run once untimed first (warm-up), then ours and the naive
+listing alternate run by run, so machine noise hits both alike.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+_STARTED = time.perf_counter()
+from overlap_cli import jobs  # noqa: E402  (imports bpy; jobs.IMPORT_BPY_S times that alone)
+
+IMPORT_JOBS_S = time.perf_counter() - _STARTED
+
+import baselines  # noqa: E402
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from overlap_cli.blend import compat, scene  # noqa: E402
+from overlap_cli.blend.fcurves import evaluate_fcurves  # noqa: E402
+from overlap_cli.config import load_config  # noqa: E402
+from overlap_cli.curves import parse_bone_path  # noqa: E402
+from overlap_cli.paths import Paths  # noqa: E402
+from overlap_cli.stdio import captured_blender_output  # noqa: E402
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+
+
+class SampleTimer:
+    """Time spent in the sampler ``jobs.apply`` passes to the pipeline (msd targets: Blender evaluates the curves)."""
+
+    def __init__(self):
+        self.seconds = 0.0
+        self.calls = 0
+        self.installed = False
+        original = getattr(jobs, "sample_curves", None)
+        if original is None:
+            return
+
+        def timed(*args, **kwargs):
+            started = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - started
+                self.calls += 1
+
+        jobs.sample_curves = timed
+        self.installed = True
+
+    def reset(self) -> None:
+        self.seconds, self.calls = 0.0, 0
+
+
+TIMER = SampleTimer()
+
+
+# ----------------------------------------------------------------------------- helpers on the open file
+def target_fcurves(cfg):
+    rig = scene.find_armature(cfg.armature, "bench")
+    action, slot = scene.find_action(rig, cfg.action, "bench")
+    return rig, action, slot, compat.action_fcurves(action, slot)
+
+
+def chain_channels(fcurves, bones: set[str]) -> dict[str, object]:
+    """``{channel id: fcurve}`` of every keyed F-Curve of ``bones``."""
+    out = {}
+    for fc in fcurves:
+        parsed = parse_bone_path(fc.data_path)
+        if parsed and parsed[0] in bones and len(fc.keyframe_points):
+            out[f"{fc.data_path}[{fc.array_index}]"] = fc
+    return out
+
+
+def evaluate(channels: dict[str, object], frame_range) -> dict[str, np.ndarray]:
+    ids = sorted(channels)
+    with captured_blender_output():
+        values = evaluate_fcurves([channels[c] for c in ids], *frame_range) if ids else np.empty((0, 0))
+    return dict(zip(ids, values))
+
+
+def key_total(channels: dict[str, object]) -> int:
+    return sum(len(fc.keyframe_points) for fc in channels.values())
+
+
+def uses(cfg, name: str) -> bool:
+    return any(p.name == name for p in cfg.pipeline)
+
+
+# ----------------------------------------------------------------------------- one run of each contender
+def run_ours(cfg, blend: Path, out: Path) -> tuple[dict, dict]:
+    TIMER.reset()
+    report = jobs.apply(cfg, Paths(blend, out, None))
+    t = {k: v for k, v in report["timings_s"].items() if isinstance(v, (int, float))}
+    if not uses(cfg, "msd"):
+        t["sample"] = 0.0
+    elif "sample" not in t and TIMER.installed and TIMER.calls:  # older jobs.apply: no timings_s.sample
+        t["sample"] = TIMER.seconds
+    if "sample" in t and "passes" in t:
+        t["simulate"] = t["passes"] - t["sample"]  # the passes without the sampling: the passes' own work
+    run = {"timings_s": t, "keys_before": report["totals"].get("keys_before"),
+           "keys_after": report["totals"].get("keys_after"), "channels_changed": report["totals"].get("channels_changed"),
+           "msdeval": (report.get("msdeval") or {}).get("overall")}
+    return run, report
+
+
+def run_naive(cfg, blend: Path, chains: dict[str, list[str]], frame_range, evaluate_original: bool = False):
+    started = time.perf_counter()
+    scene.open_blend(blend)
+    load = time.perf_counter() - started
+    original = None
+    if evaluate_original:
+        _, _, _, fcurves = target_fcurves(cfg)
+        original = evaluate(chain_channels(fcurves, {b for c in chains.values() for b in c}), frame_range)
+    started = time.perf_counter()
+    _, _, _, fcurves = target_fcurves(cfg)
+    baselines.run_naive(fcurves, chains, cfg.pipeline, frame_range)
+    process = time.perf_counter() - started
+    return {"load_s": load, "process_s": process}, original
+
+
+def frame_range_of(cfg, report) -> tuple[int, int]:
+    return tuple(report["frame_range"]) if report.get("frame_range") else tuple(cfg.frame_range)
+
+
+# ----------------------------------------------------------------------------- a configuration
+def measure_config(job: dict, item: dict) -> dict:
+    blend = Path(job["blend"])
+    out = Path(job["tmp"]) / "ours.blend"
+    cfg = load_config(Path(item["config"]))
+    naive = job.get("naive", True)
+    runs = item.get("runs", job["runs"])
+    result = {"config": item["config"], "name": item["name"], "ours": [], "naive": []}
+
+    _, report = run_ours(cfg, blend, out)  # warm-up (not reported)
+    chains = {name: list(c["bones"]) for name, c in report["chains"].items()}
+    frame_range = frame_range_of(cfg, report)
+    result.update(chains=chains, frame_range=list(frame_range), fcurves=report["totals"].get("channels"),
+                  warnings=report.get("warnings", []))
+    if naive:
+        run_naive(cfg, blend, chains, frame_range)
+    original = None
+    for i in range(runs):
+        run, report = run_ours(cfg, blend, out)
+        result["ours"].append(run)
+        if i == runs - 1:  # the file in memory now holds our result
+            _, _, _, fcurves = target_fcurves(cfg)
+            bones = {b for c in chains.values() for b in c}
+            ours_channels = chain_channels(fcurves, bones)
+            ours_values = evaluate(ours_channels, frame_range)
+        if naive:
+            timing, original_i = run_naive(cfg, blend, chains, frame_range, evaluate_original=(i == runs - 1))
+            _, _, _, fcurves = target_fcurves(cfg)
+            naive_channels = chain_channels(fcurves, {b for c in chains.values() for b in c})
+            timing["keys_after"] = key_total(naive_channels)
+            result["naive"].append(timing)
+            if i == runs - 1:
+                original = original_i
+                naive_values = evaluate(naive_channels, frame_range)
+                diffs = [float(np.max(np.abs(ours_values[c] - naive_values[c]))) for c in ours_values
+                         if c in naive_values]
+                result["ours_vs_naive_max_abs"] = max(diffs) if diffs else None
+    result["peak_rss_mb"] = peak_rss_mb()
+    if item.get("curves"):
+        if original is None:
+            scene.open_blend(blend)
+            _, _, _, fcurves = target_fcurves(cfg)
+            original = evaluate(chain_channels(fcurves, {b for c in chains.values() for b in c}), frame_range)
+        result["curves"] = curve_data(cfg, chains, frame_range, original, ours_values)
+    return result
+
+
+def curve_data(cfg, chains, frame_range, original: dict, result: dict) -> dict:
+    """Per chain bone, the channel that moves most: original, result and (if any) reference, at every frame."""
+    reference = {}
+    if cfg.reference is not None and cfg.reference.action in bpy.data.actions:
+        ref_action = bpy.data.actions[cfg.reference.action]
+        ref_slot = compat.find_slot(ref_action, compat.slot_identifier(target_fcurves(cfg)[2]))
+        if ref_slot is None and compat.LAYERED and len(ref_action.slots):
+            ref_slot = ref_action.slots[0]
+        ref_channels = {f"{fc.data_path}[{fc.array_index}]": fc for fc in compat.action_fcurves(ref_action, ref_slot)}
+        reference = evaluate({c: fc for c, fc in ref_channels.items() if c in result}, frame_range)
+    panels = {}
+    for _chain, bones in chains.items():
+        for bone in bones:
+            ids = [c for c in result if parse_bone_path(c.rsplit("[", 1)[0])[0] == bone
+                   and "rotation" in c and c in original]
+            if not ids:
+                continue
+            best = max(ids, key=lambda c: float(np.ptp(original[c])) + float(np.ptp(result[c])))
+            prop = best[best.index("].") + 2:]
+            series = {"original": original[best].tolist(), "result": result[best].tolist()}
+            if best in reference:
+                series["reference"] = reference[best].tolist()
+            panels[f"{bone} · {prop}"] = series
+        if len(chains) > 1:
+            break  # one chain is enough for a picture
+    return {"frames": list(range(frame_range[0], frame_range[1] + 1)), "bones": panels}
+
+
+# ----------------------------------------------------------------------------- bake
+def measure_bake(job: dict, item: dict) -> dict:
+    blend = Path(job["blend"])
+    cfg = load_config(Path(item["config"]))
+    frame_range = tuple(item["frame_range"])
+    result = {"name": item["name"], "bones": item["bones"], "frame_range": list(frame_range), "runs": []}
+    for i in range(item.get("runs", job["runs"]) + 1):
+        with captured_blender_output():
+            scene.open_blend(blend)
+            rig, action, _slot, _ = target_fcurves(cfg)
+            run = baselines.bake(rig, action, item["bones"], frame_range)
+        if i:  # the first is a warm-up
+            result["runs"].append(run)
+    result["peak_rss_mb"] = peak_rss_mb()
+    return result
+
+
+# ----------------------------------------------------------------------------- ours only, round robin
+def measure_targets(job: dict, items: list[dict]) -> dict:
+    blend = Path(job["blend"])
+    out = Path(job["tmp"]) / "target.blend"
+    configs = [(item["name"], load_config(Path(item["config"]))) for item in items]
+    runs = {name: [] for name, _ in configs}
+    for _ in range(job["target_runs"]):
+        for name, cfg in configs:
+            run, _ = run_ours(cfg, blend, out)
+            runs[name].append(run["timings_s"])
+    return runs
+
+
+def main() -> None:
+    job = json.loads(Path(sys.argv[1]).read_text())
+    Path(job["tmp"]).mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    out = {"scene": job["scene"], "blend": job["blend"], "blender": bpy.app.version_string,
+           "python": sys.version.split()[0], "overlap_cli": str(Path(jobs.__file__).resolve().parent),
+           "import_bpy_s": jobs.IMPORT_BPY_S, "import_overlap_jobs_s": IMPORT_JOBS_S,
+           "sample_timer": TIMER.installed, "rss_mb": {"after_import": peak_rss_mb()},
+           "configs": {}, "bakes": {}, "targets": {}}
+    for item in job.get("configs", []):
+        out["configs"][item["name"]] = measure_config(job, item)
+        print(f"[{job['scene']}] {item['name']}: done", file=sys.stderr, flush=True)
+    out["rss_mb"]["after_configs"] = peak_rss_mb()
+    if job.get("target_configs"):
+        out["targets"] = measure_targets(job, job["target_configs"])
+        print(f"[{job['scene']}] targets: done", file=sys.stderr, flush=True)
+    for item in job.get("bakes", []):
+        out["bakes"][item["name"]] = measure_bake(job, item)
+        print(f"[{job['scene']}] bake {item['name']}: done", file=sys.stderr, flush=True)
+    out["rss_mb"]["after_bakes"] = peak_rss_mb()
+    out["seconds"] = time.perf_counter() - started
+    Path(job["out"]).write_text(json.dumps(out))
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)  # Blender 4.2 can crash and 4.5 hang at interpreter exit
+
+
+if __name__ == "__main__":
+    main()
