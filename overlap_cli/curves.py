@@ -67,6 +67,8 @@ def empty_keys(count: int) -> dict[str, np.ndarray]:
     keys["back"][:] = 1.70158  # Blender's default "back" easing overshoot
     keys["amplitude"][:] = 0.8
     keys["period"][:] = 4.1
+    for name in ("select_control_point", "select_left_handle", "select_right_handle"):
+        keys[name][:] = True  # Blender selects the keys it inserts (and those keyframe_points.add() makes)
     return keys
 
 

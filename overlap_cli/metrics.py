@@ -52,13 +52,13 @@ def lag_frames(processed: np.ndarray, original: np.ndarray, max_lag: int | None 
     full = np.fft.irfft(np.conj(np.fft.rfft(dx, size)) * np.fft.rfft(dp, size), size)  # [s] = sum_t dx[t] dp[t+s]
     shifts = np.arange(-reach, reach + 1)
     corr = full[:, shifts % size]
-    out = np.full(dx.shape[0], np.nan)
-    for c in np.flatnonzero(np.any(dx != 0.0, axis=-1)):
-        i = int(np.argmax(corr[c]))
-        out[c] = shifts[i]
-        if 0 < i < len(shifts) - 1:
-            left, mid, right = corr[c, i - 1 : i + 2]
-            curvature = left - 2.0 * mid + right
-            if curvature < 0.0:
-                out[c] += 0.5 * (left - right) / curvature
-    return out
+    rows = np.arange(dx.shape[0])
+    peak = np.argmax(corr, axis=-1)
+    inner = (peak > 0) & (peak < len(shifts) - 1)
+    left = corr[rows, np.where(inner, peak - 1, peak)]
+    mid = corr[rows, peak]
+    right = corr[rows, np.where(inner, peak + 1, peak)]
+    curvature = left - 2.0 * mid + right
+    refine = inner & (curvature < 0.0)
+    out = shifts[peak] + np.where(refine, 0.5 * (left - right) / np.where(refine, curvature, 1.0), 0.0)
+    return np.where(np.any(dx != 0.0, axis=-1), out, np.nan)

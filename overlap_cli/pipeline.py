@@ -96,7 +96,7 @@ def run_pipeline(
             # One sampler call per window, not per chain: each call costs Blender a scratch action.
             sampled = {}
             for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
-                ids = [c for chain_ids, start, end, _, _ in windows.values() if (start, end) == window for c in chain_ids]
+                ids = [c for chain_ids, *span, _, _ in windows.values() if tuple(span) == window for c in chain_ids]
                 sampled.update(zip(ids, sample([state[c] for c in ids], *window)))
             for chain, (ids, start, end, cyclic, why) in windows.items():
                 if why:
