@@ -294,7 +294,7 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     second) is only used by ``solver: time``. With ``cyclic`` the range is one loop
     (last frame = first frame a period later): the spring starts in its periodic
     steady state and the last key is set equal to the first. ``stats`` go into the
-    report: the range, the per-bone lag in frames behind its own curve, and the
+    report: the range, the per-bone lag in frames behind its own curve (cascade mode), and the
     loop seam and sparse fit errors when they apply.
     """
     warnings: list[str] = []
@@ -327,11 +327,13 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     count = targets.shape[1]
     frames = frame_start + np.arange(count, dtype=np.float64)
     stats: dict = {"frames": [frame_start, frame_start + count - 1], "cyclic": cyclic}
-    lags = lag_frames(values, targets)
-    bone_lags = defaultdict(list)
-    for c, curve in enumerate(curves):
-        bone_lags[curve.bone].append(lags[c])
-    stats["lag_frames"] = {b: (float(np.nanmean(v)) if np.isfinite(v).any() else None) for b, v in bone_lags.items()}
+    if params.mode == "cascade":  # the lag down the chain is what a cascade is for; on a whole rig it costs ~20 ms
+        lags = lag_frames(values, targets)
+        bone_lags = defaultdict(list)
+        for c, curve in enumerate(curves):
+            bone_lags[curve.bone].append(lags[c])
+        stats["lag_frames"] = {b: (float(np.nanmean(v)) if np.isfinite(v).any() else None)
+                               for b, v in bone_lags.items()}
     if cyclic:
         value_jump, velocity_jump = seam_error(values, velocities)
         stats["seam_error"] = {"value": float(value_jump.max(initial=0.0)),

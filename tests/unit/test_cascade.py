@@ -40,9 +40,10 @@ def test_lag_grows_down_the_chain_in_cascade_mode(preset, solver):
     values, stats = run_chain(targets, params)
     lags = [stats["lag_frames"][b] for b in BONES]
     assert all(b - a > 0.5 for a, b in zip(lags, lags[1:])), lags
-    independent = run_chain(targets, SpringParams(**PAPER_MSD[preset], solver=solver).resolved())[1]["lag_frames"]
-    assert max(independent.values()) - min(independent.values()) < 1e-9  # the same spring on the same curve
-    assert lags[0] == pytest.approx(independent[BONES[0]])  # the root has no parent
+    independent = lag_frames(run_chain(targets, SpringParams(**PAPER_MSD[preset], solver=solver).resolved())[0],
+                             targets)
+    assert independent.max() - independent.min() < 1e-9  # the same spring on the same curve
+    assert lags[0] == pytest.approx(independent[0])  # the root has no parent
 
 
 @pytest.mark.parametrize("preset", DAMPED)
