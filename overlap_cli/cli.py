@@ -16,17 +16,24 @@ import traceback
 from pathlib import Path
 
 import click
-from rich.console import Console
-from rich.progress import Progress, TextColumn
-from rich.table import Table
 
 from . import __version__
 from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
 
-out = Console(highlight=False, soft_wrap=True)
-err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+def _say(line: str) -> None:
+    """One plain line on stderr (errors, warnings, summaries)."""
+    click.echo(line, err=True)
+
+
+def _rich():
+    """rich's console and table, imported only when a table or progress bar is shown (keeps start-up short)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    return Console(highlight=False, soft_wrap=True), Table
 
 
 class BatchFailed(OverlapError):
@@ -53,18 +60,17 @@ def guarded(command):
         except BatchFailed:
             code = BatchFailed.exit_code
         except OverlapError as exc:
-            err.print(f"overlap: error: {exc}", markup=False)
+            _say(f"overlap: error: {exc}")
             code = exc.exit_code
         except (Interrupted, KeyboardInterrupt) as exc:
-            err.print(f"overlap: interrupted ({exc or 'SIGINT'}): unfinished outputs were removed, finished ones are "
-                      "complete; rerun to finish", markup=False)
+            _say(f"overlap: interrupted ({exc or 'SIGINT'}): unfinished outputs were removed, finished ones are "
+                 "complete; rerun to finish")
             code = EXIT_INTERRUPTED
         except click.exceptions.Exit:
             raise
         except Exception:  # a bug: keep the traceback
             traceback.print_exc()
-            err.print("overlap: internal error (a bug in overlap): please report it with the traceback above",
-                      markup=False)
+            _say("overlap: internal error (a bug in overlap): please report it with the traceback above")
             code = EXIT_BUG
         finally:
             for s, handler in previous.items():
@@ -143,7 +149,7 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
     result = jobs.apply(cfg, paths, plot_dir.resolve() if plot_dir else None)
     for warning in result["warnings"]:
-        err.print(f"overlap: warning: {warning}", markup=False)
+        _say(f"overlap: warning: {warning}")
     if as_json:
         _print_json(result)
     elif not quiet:
@@ -156,8 +162,12 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, as_json: bool, q
 
     started = time.perf_counter()
     progress = None
-    if err.is_terminal and not quiet:
-        progress = Progress(*Progress.get_default_columns(), TextColumn("{task.fields[last]}"), console=err)
+    if sys.stderr.isatty() and not quiet:
+        from rich.console import Console
+        from rich.progress import Progress, TextColumn
+
+        progress = Progress(*Progress.get_default_columns(), TextColumn("{task.fields[last]}"),
+                            console=Console(stderr=True))
         task = progress.add_task("overlap", total=len(plans), last="")
         progress.start()
 
@@ -181,14 +191,14 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, as_json: bool, q
             progress.stop()
     failed = [r for r in results if r["status"] != "ok"]
     seconds = time.perf_counter() - started
-    err.print(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files in "
-              f"{seconds:.1f}s ({len(results) / seconds:.2f} files/s, {min(workers, len(plans))} workers)",
-              markup=False)
+    _say(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files in "
+         f"{seconds:.1f}s ({len(results) / seconds:.2f} files/s, {min(workers, len(plans))} workers)")
     if failed:
         raise BatchFailed(f"{len(failed)} of {len(plans)} files failed")
 
 
 def _print_apply_summary(report: dict, report_path: Path) -> None:
+    out, Table = _rich()
     table = Table(title=f"{report['armature']} / {report['action']}  frames {report['frame_range']}", box=None)
     for column in ("chain", "bones", "keys before", "keys after", "MSDeval"):
         table.add_column(column, justify="left" if column == "chain" else "right")
@@ -198,10 +208,10 @@ def _print_apply_summary(report: dict, report_path: Path) -> None:
                       "-" if msd is None else f"{msd:.6f}")
     out.print(table)
     t = report["timings_s"]
-    out.print(f"load {t['load']:.3f}s  process {t['process'] * 1000:.1f}ms  save {t['save']:.3f}s  "
-              f"total {t['total']:.3f}s", markup=False)
-    out.print(f"wrote {report['output']['path']}", markup=False)
-    out.print(f"report {report_path}", markup=False)
+    click.echo(f"load {t['load']:.3f}s  process {t['process'] * 1000:.1f}ms  save {t['save']:.3f}s  "
+           f"total {t['total']:.3f}s")
+    click.echo(f"wrote {report['output']['path']}")
+    click.echo(f"report {report_path}")
 
 
 @cli.command()
@@ -224,8 +234,8 @@ def reset(file, output, in_place, action_name, as_json):
         _print_json(result)
     else:
         for action, channels in result["restored"].items():
-            out.print(f"{action}: restored {len(channels)} channels", markup=False)
-        out.print(f"wrote {dst}", markup=False)
+            click.echo(f"{action}: restored {len(channels)} channels")
+        click.echo(f"wrote {dst}")
 
 
 @cli.command()
@@ -240,6 +250,7 @@ def inspect(file, as_json):
     if as_json:
         _print_json(info)
         return
+    out, Table = _rich()
     out.print(f"[bold]{info['file']}[/]  (Blender {info['blender']}, {info['fps']:g} fps)")
     actions = Table(title="actions", box=None)
     for column in ("action", "slots", "frames", "channels", "keys", "overlap"):
@@ -286,6 +297,7 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
         _print_json(result)
         return
     block = result["msdeval"]
+    out, Table = _rich()
     table = Table(title=f"MSDeval of {result['action']} against {reference_action}, frames {result['frame_range']}",
                   box=None)
     table.add_column("bone")
@@ -294,9 +306,9 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
         table.add_row(bone, f"{value:.6g}")
     out.print(table)
     overall = block["overall"]
-    out.print(f"overall {overall:.6g}" if overall is not None else "overall -", markup=False)
+    click.echo(f"overall {overall:.6g}" if overall is not None else "overall -")
     if block["missing_in_reference"]:
-        out.print(f"missing in the reference: {', '.join(block['missing_in_reference'])}", markup=False)
+        click.echo(f"missing in the reference: {', '.join(block['missing_in_reference'])}")
 
 
 @cli.command()
@@ -312,6 +324,7 @@ def presets(preset_dirs, as_json):
     if as_json:
         _print_json(rows)
         return
+    out, Table = _rich()
     table = Table(box=None)
     for column in ("pass", "preset", "parameters", "description", "source"):
         table.add_column(column)
