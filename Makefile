@@ -53,5 +53,6 @@ print-python:
 # BENCH_ARGS passes options through, e.g. `make bench BENCH_ARGS=--quick`.
 .PHONY: bench
 bench: install
-	$(BIN)/python -c "import matplotlib" 2>/dev/null || $(BIN)/pip install -q -e ".[plot]"
 	$(BIN)/python bench/run.py $(BENCH_ARGS)
+	$(BIN)/python bench/production.py
+	$(BIN)/python bench/batch_throughput.py

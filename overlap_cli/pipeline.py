@@ -98,7 +98,7 @@ def run_pipeline(
             for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
                 ids = [c for chain_ids, *span, _, _ in windows.values() if tuple(span) == window for c in chain_ids]
                 sampled.update(zip(ids, sample([state[c] for c in ids], *window)))
-            for chain, (ids, start, end, cyclic, why) in windows.items():
+            for chain, (ids, start, _end, cyclic, why) in windows.items():
                 if why:
                     result.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
                 targets = np.array([sampled[c] for c in ids])
