@@ -33,7 +33,10 @@ def resolve_paths(config: Config, input_: Path | None, output: Path | None, repo
     dst = output or config.output or (src if in_place else src.with_name(DEFAULT_TEMPLATE.format(stem=src.stem)))
     dst = dst.resolve()
     _check_output(src, dst, in_place)
-    return Paths(src, dst, (report or config.report or report_for(dst)).resolve())
+    rep = (report or config.report or report_for(dst)).resolve()
+    if not rep.parent.is_dir():
+        raise UsageError("report folder does not exist", where=str(rep.parent))
+    return Paths(src, dst, rep)
 
 
 def plan_batch(inputs: list[Path], output_dir: Path | None, template: str, in_place: bool) -> list[Paths]:

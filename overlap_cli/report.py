@@ -8,6 +8,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from . import __version__
+from .errors import OutputError
 from .files import write_text_atomic
 from .metrics import mean_or_none
 
@@ -105,4 +106,7 @@ def msdeval_block(per_channel: dict[str, float], channel_bone: dict[str, str], c
 
 
 def write_report(report: dict, path: Path) -> None:
-    write_text_atomic(path, json.dumps(report, indent=2, sort_keys=False) + "\n")
+    try:
+        write_text_atomic(path, json.dumps(report, indent=2, sort_keys=False) + "\n")
+    except OSError as exc:
+        raise OutputError(f"cannot write the report: {exc.strerror}", where=str(path)) from None

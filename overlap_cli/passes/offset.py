@@ -105,7 +105,3 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
     shifted = [[(shift_cyclic_curve if c.cyclic else shift_curve)(c, d) for c in curves]
                for curves, d in zip(bone_curves, delays)]
     return shifted, delays
-
-
-def keys_are_finite(curve: Curve) -> bool:
-    return bool(np.isfinite(curve.keys["co"]).all())

@@ -199,3 +199,9 @@ def test_plot_writes_one_picture_per_chain_and_channel(work):
 def test_plot_in_a_batch_is_a_usage_error(work):
     result = overlap("apply", write_config(work), work / "shot.blend", work / "shot.blend", "--plot", work / "p")
     assert result.returncode == EXIT_USAGE and "--plot" in result.stderr
+
+
+def test_missing_report_folder_is_a_usage_error(work):
+    result = overlap("apply", write_config(work), "--report", work / "nope" / "r.json")
+    assert result.returncode == EXIT_USAGE and "report folder does not exist" in result.stderr
+    assert not (work / "out.blend").exists()
