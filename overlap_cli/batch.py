@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import queue
+import select
 import signal
 import subprocess
 import sys
@@ -35,23 +36,31 @@ class _Worker:
         return subprocess.Popen([sys.executable, "-m", "overlap_cli.worker"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1)
 
-    def run(self, job: dict) -> Result:
+    def run(self, job: dict, timeout: float | None) -> Result:
+        """Process one job; a crash or a job over ``timeout`` seconds is a failed result (the worker is replaced)."""
         if self.process is None or self.process.poll() is not None:
             self.process = self._start()
+        line, timed_out = "", False
         try:
             self.process.stdin.write(json.dumps(job) + "\n")
             self.process.stdin.flush()
-            line = self.process.stdout.readline()
+            if timeout is None or select.select([self.process.stdout], [], [], timeout)[0]:
+                line = self.process.stdout.readline()
+            else:
+                timed_out = True
         except (BrokenPipeError, OSError):
-            line = ""
+            pass
         if line:
             return json.loads(line)
-        code = self.process.wait()
+        if timed_out:
+            self.stop()  # SIGTERM: the worker removes its temporary output; SIGKILL if it does not stop
+            what = f"took longer than --timeout {timeout:g} s and was stopped"
+        else:
+            what = f"crashed Blender ({_describe_exit(self.process.wait())}{self._last_log_line()})"
         self.process = None
         return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "failed",
                 "exit_code": EXIT_FAILED, "seconds": None,
-                "error": f"{job['input']}: Blender crashed while processing this file ({_describe_exit(code)}"
-                         f"{self._last_log_line()}); the output was not written"}
+                "error": f"{job['input']}: processing this file {what}; the output was not written"}
 
     def _last_log_line(self) -> str:
         self.log.seek(0)
@@ -67,6 +76,9 @@ class _Worker:
             except (subprocess.TimeoutExpired, OSError):
                 self.process.kill()
                 self.process.wait()
+
+    def close(self) -> None:
+        self.stop()
         self.log.close()
 
 
@@ -80,8 +92,10 @@ def _describe_exit(code: int) -> str:
 
 
 def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], workers: int,
-              on_result: Callable[[Result], None]) -> list[Result]:
+              on_result: Callable[[Result], None], timeout: float | None = None) -> list[Result]:
     """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
+
+    ``timeout``: seconds one file may take before its worker is stopped (None: no limit).
 
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose
     unfinished outputs are removed, and propagates.
@@ -100,7 +114,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
                 job = todo.get_nowait()
             except queue.Empty:
                 return
-            done.put(worker.run(job))
+            done.put(worker.run(job, timeout))
 
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
     for t in threads:
@@ -119,5 +133,5 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
     finally:
         stopping.set()
         for w in pool:
-            w.stop()
+            w.close()
     return results

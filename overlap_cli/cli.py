@@ -105,6 +105,8 @@ def cli():
               help="Batch: output file name; {stem} and {name} are the input's.")
 @click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), default=os.cpu_count() or 1,
               show_default="number of cores", help="Batch: parallel Blender worker processes.")
+@click.option("--timeout", type=click.FloatRange(min=0, min_open=True),
+              help="Batch: seconds one file may take before its worker is stopped and the file reported failed.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
 @click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
               help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
@@ -113,8 +115,8 @@ def cli():
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
-def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, in_place,
-          preset_dirs, plot_dir, as_json, quiet):
+def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
+          in_place, preset_dirs, plot_dir, as_json, quiet):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -131,7 +133,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     if len(plans) == 1:
         _apply_one(cfg, plans[0], as_json, quiet, plot_dir)
         return
-    _apply_many(config.resolve(), preset_dirs, plans, workers, as_json, quiet)
+    _apply_many(config.resolve(), preset_dirs, plans, workers, timeout, as_json, quiet)
 
 
 def _check_plotting(plot_dir: Path, batch: bool) -> None:
@@ -156,7 +158,8 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
         _print_apply_summary(result, paths.report)
 
 
-def _apply_many(config: Path, preset_dirs, plans, workers: int, as_json: bool, quiet: bool) -> None:
+def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
+                quiet: bool) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr."""
     from .batch import run_batch
 
@@ -185,7 +188,7 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, as_json: bool, q
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
-        results = run_batch(config, preset_dirs, plans, workers, show)
+        results = run_batch(config, preset_dirs, plans, workers, show, timeout)
     finally:
         if progress is not None:
             progress.stop()

@@ -26,6 +26,14 @@ def _on_term(_signum, _frame):
     raise Stop()
 
 
+def _inject_fault(path: str) -> None:
+    """Fault injection for the tests: a real crash (or hang) of this worker on the named file."""
+    if os.environ.get("OVERLAP_FAULT_CRASH", "\0") in path:
+        os.abort()
+    if os.environ.get("OVERLAP_FAULT_HANG", "\0") in path:
+        time.sleep(3600)
+
+
 def main() -> None:
     protocol = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)
@@ -43,8 +51,7 @@ def main() -> None:
             started = time.perf_counter()
             result = {"input": job["input"], "output": job["output"], "report": job["report"]}
             try:
-                if os.environ.get("OVERLAP_FAULT_CRASH") and os.environ["OVERLAP_FAULT_CRASH"] in job["input"]:
-                    os.abort()  # fault injection for the tests: a real crash of this worker process
+                _inject_fault(job["input"])
                 key = (job["config"], tuple(job["preset_dirs"]))
                 if key not in configs:
                     configs[key] = load_config(Path(job["config"]), tuple(Path(p) for p in job["preset_dirs"]))

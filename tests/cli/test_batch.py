@@ -84,10 +84,22 @@ def test_a_crashing_file_does_not_stop_the_others(shots, tmp_path):
     result = overlap("apply", config, *paths, "--jobs", 1, "--json", env={"OVERLAP_FAULT_CRASH": "sh001"})
     assert result.returncode == EXIT_FAILED
     lines = {os.path.basename(r["input"]): r for r in map(json.loads, result.stdout.splitlines())}
-    assert lines["sh001.blend"]["status"] == "failed" and "Blender crashed" in lines["sh001.blend"]["error"]
+    assert lines["sh001.blend"]["status"] == "failed" and "crashed Blender" in lines["sh001.blend"]["error"]
     assert "SIGABRT" in lines["sh001.blend"]["error"]
     assert [lines[f"sh00{i}.blend"]["status"] for i in (0, 2, 3)] == ["ok", "ok", "ok"]
     assert not (tmp_path / "shots" / "sh001.overlap.blend").exists()
+    assert temp_files(tmp_path) == []
+
+
+def test_a_hanging_file_is_stopped_by_the_timeout(shots, tmp_path):
+    config, paths = shots(3)
+    started = time.perf_counter()
+    result = overlap("apply", config, *paths, "--jobs", 1, "--timeout", 10, "--json", env={"OVERLAP_FAULT_HANG": "sh001"})
+    assert time.perf_counter() - started < 60
+    assert result.returncode == EXIT_FAILED
+    lines = {os.path.basename(r["input"]): r for r in map(json.loads, result.stdout.splitlines())}
+    assert "longer than --timeout 10 s" in lines["sh001.blend"]["error"]
+    assert [lines[f"sh00{i}.blend"]["status"] for i in (0, 2)] == ["ok", "ok"]
     assert temp_files(tmp_path) == []
 
 
@@ -135,7 +147,6 @@ def test_interrupted_batch_leaves_no_partial_output_and_reruns(shots, tmp_path, 
     rerun = overlap("apply", config, *paths, "--output-dir", out, "--jobs", 2)
     assert rerun.returncode == EXIT_OK, rerun.stderr
     assert len(list(out.glob("*.overlap.blend"))) == 40
-    time.sleep(0)
 
 
 def test_rerun_on_outputs_is_idempotent(shots, tmp_path):
