@@ -15,3 +15,14 @@ def chain5_config(**overrides) -> dict:
     }
     config.update(overrides)
     return config
+
+
+# Python source that makes any later ``import bpy`` fail: for subprocess tests of the pure modules.
+BLOCK_BPY = (
+    "import sys\n"
+    "class Block:\n"
+    "    def find_spec(self, name, path=None, target=None):\n"
+    "        if name == 'bpy' or name.startswith(('bpy.', 'bpy_extras')):\n"
+    "            raise ImportError('bpy is blocked in this test')\n"
+    "sys.meta_path.insert(0, Block())\n"
+)

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import BLOCK_BPY
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 RESULT_KEYS = {"schema", "created", "command", "environment", "plan", "startup", "scenes", "peak_rss_mb", "rows",
@@ -71,16 +72,6 @@ def test_quick_bench_writes_results(tmp_path):
 
 
 # --------------------------------------------------------------------------- overlap_cli.plot
-BLOCK_BPY = (
-    "import sys\n"
-    "class Block:\n"
-    "    def find_spec(self, name, path=None, target=None):\n"
-    "        if name == 'bpy' or name.startswith(('bpy.', 'bpy_extras')):\n"
-    "            raise ImportError('bpy is blocked in this test')\n"
-    "sys.meta_path.insert(0, Block())\n"
-)
-
-
 def test_plot_module_imports_without_bpy_or_matplotlib():
     code = BLOCK_BPY + "import overlap_cli.plot\nassert 'bpy' not in sys.modules\nassert 'matplotlib' not in sys.modules\n"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+from helpers import BLOCK_BPY
+
 PURE = ["overlap_cli.errors", "overlap_cli.curves", "overlap_cli.config", "overlap_cli.chains",
         "overlap_cli.pipeline", "overlap_cli.metrics", "overlap_cli.report", "overlap_cli.files", "overlap_cli.stdio", "overlap_cli.paths", "overlap_cli.batch",
         "overlap_cli.passes.offset", "overlap_cli.passes.overshoot", "overlap_cli.passes.spring",
@@ -10,13 +12,7 @@ PURE = ["overlap_cli.errors", "overlap_cli.curves", "overlap_cli.config", "overl
 
 
 def test_pure_modules_import_without_bpy():
-    code = (
-        "import sys\n"
-        "class Block:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'bpy' or name.startswith(('bpy.', 'bpy_extras')):\n"
-        "            raise ImportError('bpy is blocked in this test')\n"
-        "sys.meta_path.insert(0, Block())\n"
+    code = BLOCK_BPY + (
         f"for m in {PURE!r}:\n"
         "    __import__(m)\n"
         "assert 'bpy' not in sys.modules\n"
