@@ -25,7 +25,7 @@ with captured_blender_output():  # bpy may log at import (e.g. "Using OCIO=..." 
     import bpy  # (timed: importing bpy is a large share of a short run)
 
 from .blend import backup, compat, scene  # noqa: E402
-from .blend.fcurves import evaluate_fcurves, fcurve_index, read_curve, sample_curves, write_keys  # noqa: E402
+from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys  # noqa: E402
 
 IMPORT_BPY_S = time.perf_counter() - _T_START
 BLENDER_VERSION = bpy.app.version_string
@@ -106,9 +106,18 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     timings["sample"] = 0.0
 
     def timed_sample(curves, start, end):
+        """Curves no pass has changed yet are sampled from their real F-Curves (one action copy, no rewrite)."""
         began = time.perf_counter()
         try:
-            return sample_curves(curves, start, end)
+            pristine = [i for i, c in enumerate(curves) if by_id.get(c.channel_id) is c
+                        and c.cyclic == is_cyclic(fcurve_of[c.channel_id])]  # `cyclic: true` needs the scratch loop
+            changed = [i for i in range(len(curves)) if i not in set(pristine)]
+            out = np.empty((len(curves), end - start + 1))
+            if pristine:
+                out[pristine] = evaluate_fcurves([fcurve_of[curves[i].channel_id] for i in pristine], start, end)
+            if changed:
+                out[changed] = sample_curves([curves[i] for i in changed], start, end)
+            return out
         finally:
             timings["sample"] += time.perf_counter() - began
 

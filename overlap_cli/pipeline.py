@@ -35,6 +35,18 @@ def _count(curves: list[Curve]) -> int:
     return sum(c.key_count for c in curves)
 
 
+def _spring_groups(windows: dict, params) -> list[list[str]]:
+    """Chains simulated in one spring call. Independent, dense, non-looping chains over the same frames share one
+    call (their statistics are the same: the range), which on a whole rig saves ~100 per-chain calls; every
+    other chain gets its own call, so its per-chain statistics (lag, seam, sparse fit) stay its own."""
+    if params.mode != "independent" or params.keys != "dense":
+        return [[chain] for chain in windows]
+    groups: dict = {}
+    for chain, (_ids, start, end, cyclic, _why) in windows.items():
+        groups.setdefault((start, end) if not cyclic else chain, []).append(chain)
+    return list(groups.values())
+
+
 def run_pipeline(
     curves: dict[str, Curve],
     chains: dict[str, list[str]],
@@ -98,13 +110,17 @@ def run_pipeline(
             for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
                 ids = [c for chain_ids, *span, _, _ in windows.values() if tuple(span) == window for c in chain_ids]
                 sampled.update(zip(ids, sample([state[c] for c in ids], *window)))
-            for chain, (ids, start, _end, cyclic, why) in windows.items():
+            for chain, (_ids, _start, _end, _cyclic, why) in windows.items():
                 if why:
                     result.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
+            for group in _spring_groups(windows, spec.params):
+                ids = [c for chain in group for c in windows[chain][0]]
+                _, start, _end, cyclic, _why = windows[group[0]]
                 targets = np.array([sampled[c] for c in ids])
                 new, stats, warnings = spring_chain([state[c] for c in ids], targets, start, spec.params, fps, cyclic)
                 state.update(zip(ids, new))
-                extra[chain].update(stats)
+                for chain in group:
+                    extra[chain].update(stats)
                 result.warnings += warnings
         else:  # config validation makes this unreachable
             raise AssertionError(spec.name)

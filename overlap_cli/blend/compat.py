@@ -100,3 +100,19 @@ class ChannelWriter:
         fcurve = self.bag.fcurves.new(data_path, index=index)
         fcurve.group = self.bag.groups.get(group) or self.bag.groups.new(group)
         return fcurve
+
+
+def fcurve_locations(action) -> dict[int, tuple[int, ...]]:
+    """Where each F-Curve of ``action`` sits (by ``as_pointer()``), so its twin in ``action.copy()`` can be found."""
+    if not LAYERED:
+        return {fc.as_pointer(): (m,) for m, fc in enumerate(action.fcurves)}
+    return {fc.as_pointer(): (i, j, k, m)
+            for i, layer in enumerate(action.layers) for j, strip in enumerate(layer.strips)
+            for k, bag in enumerate(strip.channelbags) for m, fc in enumerate(bag.fcurves)}
+
+
+def fcurve_at(action, location: tuple[int, ...]):
+    if not LAYERED:
+        return action.fcurves[location[0]]
+    i, j, k, m = location
+    return action.layers[i].strips[j].channelbags[k].fcurves[m]

@@ -164,8 +164,26 @@ def sample_fcurve(fcurve, start: int, end: int, flat: np.ndarray) -> None:
 
 
 def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
-    """Values of real F-Curves at whole frames start..end, without changing them."""
-    curves = [Curve(fc.data_path, fc.array_index, "", "", read_keys(fc), extrapolation=fc.extrapolation,
-                    cyclic=is_cyclic(fc))
-              for fc in fcurves]
-    return sample_curves(curves, start, end)
+    """Values of real F-Curves at whole frames start..end, without changing them.
+
+    Each owning action is copied once (one C call for all its curves) and the
+    copies are sampled in place — modifiers included, exactly as Blender plays
+    them — then removed.
+    """
+    import bpy
+
+    out = np.empty((len(fcurves), end - start + 1), dtype=np.float64)
+    flat = np.empty(out.shape[1] * 2, dtype=np.float32)
+    by_action: dict[int, tuple[object, list[int]]] = {}
+    for i, fc in enumerate(fcurves):
+        by_action.setdefault(fc.id_data.as_pointer(), (fc.id_data, []))[1].append(i)
+    for original, rows in by_action.values():
+        where = compat.fcurve_locations(original)
+        copy = original.copy()
+        try:
+            for i in rows:
+                sample_fcurve(compat.fcurve_at(copy, where[fcurves[i].as_pointer()]), start, end, flat)
+                out[i] = flat[1::2]
+        finally:
+            bpy.data.actions.remove(copy)
+    return out
