@@ -44,6 +44,19 @@ def shots(tmp_path, chain5_blend):
     return make
 
 
+def curves_of(path):
+    """Every key attribute of every F-Curve of HeadTurn in ``path``, as comparable tuples."""
+    import bpy
+
+    from overlap_cli.blend import compat
+    from overlap_cli.blend.fcurves import read_keys
+
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    action = bpy.data.actions["HeadTurn"]
+    fcurves = compat.action_fcurves(action, action.slots[0] if compat.LAYERED else None)
+    return {(fc.data_path, fc.array_index): {k: v.tobytes() for k, v in read_keys(fc).items()} for fc in fcurves}
+
+
 def temp_files(folder):
     return [p for p in folder.rglob("*") if ".overlap-tmp-" in p.name]
 
@@ -147,6 +160,14 @@ def test_interrupted_batch_leaves_no_partial_output_and_reruns(shots, tmp_path, 
     rerun = overlap("apply", config, *paths, "--output-dir", out, "--jobs", 2)
     assert rerun.returncode == EXIT_OK, rerun.stderr
     assert len(list(out.glob("*.overlap.blend"))) == 40
+    # the same curves as an uninterrupted run (the .blend bytes themselves differ from run to run)
+    clean = tmp_path / "clean"
+    clean.mkdir()
+    picks = [paths[0], paths[len(paths) // 2], paths[-1]]
+    assert overlap("apply", config, *picks, "--output-dir", clean, "--jobs", 1).returncode == EXIT_OK
+    for path in picks:
+        name = f"{path.stem}.overlap.blend"
+        assert curves_of(out / name) == curves_of(clean / name), name
 
 
 def test_rerun_on_outputs_is_idempotent(shots, tmp_path):
