@@ -435,6 +435,8 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
         path = ("pipeline", index)
         item = _mapping(doc, path, item)
         name = item.get("pass")
+        if name is None:
+            raise doc.error(path, f"missing 'pass': one of {', '.join(PASS_PARAMS)}")
         if name not in PASS_PARAMS:
             raise doc.error(path + ("pass",), f"{name!r} is not one of {', '.join(PASS_PARAMS)}{suggest(str(name), PASS_PARAMS)}")
         param_names = tuple(f.name for f in fields(PASS_PARAMS[name]))

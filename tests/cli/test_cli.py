@@ -205,3 +205,11 @@ def test_missing_report_folder_is_a_usage_error(work):
     result = overlap("apply", write_config(work), "--report", work / "nope" / "r.json")
     assert result.returncode == EXIT_USAGE and "report folder does not exist" in result.stderr
     assert not (work / "out.blend").exists()
+
+
+def test_reset_in_place(work):
+    assert overlap("apply", write_config(work)).returncode == EXIT_OK
+    result = overlap("reset", work / "out.blend", "--in-place")
+    assert result.returncode == EXIT_OK, result.stderr
+    assert json.loads(overlap("inspect", work / "out.blend", "--json").stdout)["processed"] is False
+    assert leftovers(work) == []

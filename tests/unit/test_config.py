@@ -137,3 +137,8 @@ def test_unstable_user_preset_is_refused(tmp_path):
     (folder / "wild.yaml").write_text("params: {k: 3.0, m: 1.0, d: 0.9}\n")
     with pytest.raises(ConfigError, match=r"wild.yaml:1 params: unstable spring"):
         load_presets((tmp_path / "mine",))
+
+
+def test_pass_without_name(make_config):
+    message = error_of(make_config, GOOD.replace("  - pass: offset\n    chains: [tail]\n", "  - chains: [tail]\n"))
+    assert "pipeline[0]: missing 'pass': one of offset, overshoot, msd" in message
