@@ -9,6 +9,7 @@ unchanged.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 from dataclasses import dataclass
 
@@ -79,11 +80,25 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
     written with ``recalc_handles=True`` so Blender computes the auto handles.
     """
     co = np.column_stack([np.asarray(times, dtype=np.float64), np.asarray(values, dtype=np.float64)])
-    keys = empty_keys(len(co))
+    keys = dict(_default_keys(len(co), key_type))
     keys["co"] = co
     keys["handle_left"] = co.copy()
     keys["handle_right"] = co.copy()
+    return keys
+
+
+@functools.lru_cache(maxsize=None)
+def _default_keys(count: int, key_type: int) -> dict[str, np.ndarray]:
+    """The default attribute arrays of ``count`` new keys, shared by every curve that gets them.
+
+    Read-only: a pass that wants other values assigns a new array (writing into a
+    shared one raises instead of changing other curves). Sharing makes a whole
+    rig's per-frame keys cheap to build and lets ``write_keys`` check them once.
+    """
+    keys = empty_keys(count)
     keys["type"][:] = key_type
+    for array in keys.values():
+        array.flags.writeable = False
     return keys
 
 

@@ -56,6 +56,19 @@ def added_key_defaults() -> dict[str, object]:
     return _added_defaults
 
 
+_checked: dict[int, tuple[np.ndarray, bool]] = {}
+
+
+def _all_equal(values: np.ndarray, value) -> bool:
+    """``(values == value).all()``, remembered for read-only arrays (the shared defaults of new keys)."""
+    if values.flags.writeable:
+        return bool(values[0] == value and (values == value).all()) if len(values) else True
+    hit = _checked.get(id(values))
+    if hit is None or hit[0] is not values:
+        hit = _checked[id(values)] = (values, bool((values == value).all()))  # keeps the array alive: id stays valid
+    return hit[1]
+
+
 def _computed(types: np.ndarray) -> bool:
     """Every handle type in ``types`` is vector or auto: its position is Blender's to compute."""
     try:
@@ -106,8 +119,7 @@ def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool, fields
     skip = set()
     if fresh:
         for name, value in added_key_defaults().items():
-            values = keys[name]
-            if name not in FLOAT32_FIELDS and values[0] == value and (values == value).all():
+            if name not in FLOAT32_FIELDS and _all_equal(keys[name], value):
                 skip.add(name)
     elif previous is not None:
         skip = {name for name in KEY_FIELDS if keys[name] is previous[name]}

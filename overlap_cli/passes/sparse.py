@@ -70,6 +70,6 @@ def sparse_keys(frame_start: int, values: np.ndarray, tolerance: float,
     keys = new_keys(times, y)
     keys["handle_left"] = np.column_stack([times - before / 3.0, y - m * before / 3.0])
     keys["handle_right"] = np.column_stack([times + after / 3.0, y + m * after / 3.0])
-    keys["handle_left_type"][:] = HANDLE_ALIGNED
-    keys["handle_right_type"][:] = HANDLE_ALIGNED
+    keys["handle_left_type"] = np.full(len(times), HANDLE_ALIGNED, dtype=np.int32)  # new arrays: defaults are shared
+    keys["handle_right_type"] = keys["handle_left_type"].copy()
     return keys, hermite(index, values, slopes)

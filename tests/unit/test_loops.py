@@ -28,7 +28,8 @@ def loop_curve(times=WALK_TIMES, values=WALK_VALUES, slopes=(0.02, 0.0, -0.1, 0.
     before, after = np.r_[seg[-1], seg], np.r_[seg, seg[0]]
     keys["handle_left"] = np.column_stack([times - before / 3, values - slopes * before / 3])
     keys["handle_right"] = np.column_stack([times + after / 3, values + slopes * after / 3])
-    keys["handle_left_type"][:] = keys["handle_right_type"][:] = HANDLE_ALIGNED
+    keys["handle_left_type"] = np.full(len(times), HANDLE_ALIGNED, dtype=np.int32)  # new arrays: defaults are shared
+    keys["handle_right_type"] = keys["handle_left_type"].copy()
     return Curve(f'pose.bones["{bone}"].rotation_euler', 0, bone, "rotation_euler", keys, cyclic=True)
 
 
