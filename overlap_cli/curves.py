@@ -87,7 +87,7 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
     return keys
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _default_keys(count: int, key_type: int) -> dict[str, np.ndarray]:
     """The default attribute arrays of ``count`` new keys, shared by every curve that gets them.
 
