@@ -102,17 +102,8 @@ class ChannelWriter:
         return fcurve
 
 
-def fcurve_locations(action) -> dict[int, tuple[int, ...]]:
-    """Where each F-Curve of ``action`` sits (by ``as_pointer()``), so its twin in ``action.copy()`` can be found."""
+def all_fcurves(action) -> list:
+    """Every F-Curve of ``action`` (all slots), in a fixed order that ``action.copy()`` keeps."""
     if not LAYERED:
-        return {fc.as_pointer(): (m,) for m, fc in enumerate(action.fcurves)}
-    return {fc.as_pointer(): (i, j, k, m)
-            for i, layer in enumerate(action.layers) for j, strip in enumerate(layer.strips)
-            for k, bag in enumerate(strip.channelbags) for m, fc in enumerate(bag.fcurves)}
-
-
-def fcurve_at(action, location: tuple[int, ...]):
-    if not LAYERED:
-        return action.fcurves[location[0]]
-    i, j, k, m = location
-    return action.layers[i].strips[j].channelbags[k].fcurves[m]
+        return list(action.fcurves)
+    return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags for fc in bag.fcurves]

@@ -190,11 +190,12 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
     for i, fc in enumerate(fcurves):
         by_action.setdefault(fc.id_data.as_pointer(), (fc.id_data, []))[1].append(i)
     for original, rows in by_action.values():
-        where = compat.fcurve_locations(original)
+        position = {fc.as_pointer(): n for n, fc in enumerate(compat.all_fcurves(original))}
         copy = original.copy()
         try:
+            twins = compat.all_fcurves(copy)
             for i in rows:
-                sample_fcurve(compat.fcurve_at(copy, where[fcurves[i].as_pointer()]), start, end, flat)
+                sample_fcurve(twins[position[fcurves[i].as_pointer()]], start, end, flat)
                 out[i] = flat[1::2]
         finally:
             bpy.data.actions.remove(copy)
