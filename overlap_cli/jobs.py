@@ -109,9 +109,10 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
         """Curves no pass has changed yet are sampled from their real F-Curves (one action copy, no rewrite)."""
         began = time.perf_counter()
         try:
-            pristine = [i for i, c in enumerate(curves) if by_id.get(c.channel_id) is c
-                        and c.cyclic == is_cyclic(fcurve_of[c.channel_id])]  # `cyclic: true` needs the scratch loop
-            changed = [i for i in range(len(curves)) if i not in set(pristine)]
+            pristine, changed = [], []
+            for i, c in enumerate(curves):  # `cyclic: true` on a curve without a Cycles modifier needs the scratch loop
+                as_read = by_id.get(c.channel_id) is c and c.cyclic == is_cyclic(fcurve_of[c.channel_id])
+                (pristine if as_read else changed).append(i)
             out = np.empty((len(curves), end - start + 1))
             if pristine:
                 out[pristine] = evaluate_fcurves([fcurve_of[curves[i].channel_id] for i in pristine], start, end)
