@@ -160,3 +160,48 @@ def build_mocap(path: Path, bvh: Path = CMU_BVH) -> Path:
     rig.animation_data.action.use_fake_user = True
     save_blend(path)
     return path
+
+
+TAIL4 = [f"tail.{i:03d}" for i in range(4)]
+# The tail bones' rotation modes: one of each kind, so a test sees every conversion.
+TAIL4_MODES = ("QUATERNION", "XYZ", "ZXY", "AXIS_ANGLE")
+# The body's motion in seconds: (time s, location x m, rotation z rad) -- a turn one way, then the other.
+BODY_MOTION = [(0.0, 0.0, 0.0), (0.5, 0.3, 0.9), (1.0, 0.5, -0.6), (1.5, 0.2, 0.4), (2.0, 0.0, 0.0)]
+
+
+def build_swing_tail(path: Path, fps: int = 60) -> Path:
+    """A keyed 'body' bone turning and sliding, with an unkeyed 4-bone tail 'tail.000'..'tail.003' behind it.
+
+    Armature 'Rig', action 'Swing' (keys only on 'body', at BODY_MOTION's seconds * fps),
+    bone 'body' lying along +Y at 1 m height, the tail hanging back along -Y
+    (0.25 m bones, each parented and connected to the one before, the first to
+    'body'), the tail bones' rotation modes TAIL4_MODES. ``fps`` sets the scene
+    rate and where the keys fall, so every rate plays the same motion in seconds.
+    """
+    reset_scene()
+    scene = bpy.context.scene
+    scene.render.fps = fps
+    data = bpy.data.armatures.new("Rig")
+    rig = bpy.data.objects.new("Rig", data)
+    scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    body = data.edit_bones.new("body")
+    body.head, body.tail = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0)
+    parent = body
+    for i, name in enumerate(TAIL4):
+        eb = data.edit_bones.new(name)
+        eb.head, eb.tail = (0.0, -0.25 * i, 1.0), (0.0, -0.25 * (i + 1), 1.0)
+        eb.parent = parent
+        eb.use_connect = i > 0
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    rig.pose.bones["body"].rotation_mode = "XYZ"
+    for name, mode in zip(TAIL4, TAIL4_MODES):
+        rig.pose.bones[name].rotation_mode = mode
+    frames = [1 + t * fps for t, _, _ in BODY_MOTION]
+    key_channels(rig, "Swing", [("body", "location", 0, frames, [x for _, x, _ in BODY_MOTION]),
+                                ("body", "rotation_euler", 2, frames, [z for _, _, z in BODY_MOTION])])
+    scene.frame_start, scene.frame_end = 1, int(frames[-1])
+    save_blend(path)
+    return path

@@ -15,26 +15,20 @@ import yaml
 
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
-from .passes.offset import FALLOFFS, OffsetParams
-from .passes.overshoot import OvershootParams
-from .passes.spring import KEY_MODES, MODES, SOLVERS, SpringParams, stability_problem
+from .passes import PASSES
+from .passes.registry import params_dict as _params_dict
+from .passes.registry import plain as _plain
+from .passes.dynamics import Collider, Wind
 
 CONFIG_VERSION = 1
 BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"
 
-PASS_PARAMS: dict[str, type] = {"offset": OffsetParams, "overshoot": OvershootParams, "msd": SpringParams}
-# Parameters that name a choice rather than a number, and their choices.
-CHOICES = {"falloff": FALLOFFS, "solver": SOLVERS, "mode": MODES, "keys": KEY_MODES}
-# Which channels a pass changes when the config does not say (README "Channels").
-DEFAULT_CHANNELS = {
-    "offset": TRANSFORM_PROPS,  # the whole bone moves in time, or its parts drift apart
-    "overshoot": ("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
-    "msd": ("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
-}
 TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame_range", "chains", "pipeline",
-            "reference", "presets", "cyclic")
+            "reference", "presets", "cyclic", "colliders")
 PASS_KEYS = ("pass", "chains", "preset", "channels")
 CHAIN_KEYS = ("root", "end", "exclude")
+COLLIDER_KEYS = ("bone", "offset", "radius", "tail", "normal")
+WIND_KEYS = ("dir", "strength", "turbulence", "seed")
 
 
 # --------------------------------------------------------------------------- YAML with line numbers
@@ -176,70 +170,144 @@ def _load_preset(file: Path) -> Preset:
     pass_name = file.parent.name
     if data.get("pass", pass_name) != pass_name:
         raise doc.error(("pass",), f"preset is in folder {pass_name!r} but says pass {data['pass']!r}")
-    if pass_name not in PASS_PARAMS:
-        raise doc.error((), f"folder {pass_name!r} is not a pass{suggest(pass_name, PASS_PARAMS)}")
+    if pass_name not in PASSES:
+        raise doc.error((), f"folder {pass_name!r} is not a pass{suggest(pass_name, PASSES)}")
     params = _mapping(doc, ("params",), data.get("params"))
     built = _build_params(doc, ("params",), pass_name, params, resolve=False)
     return Preset(file.stem, pass_name, _params_dict(built, brief=True), str(data.get("description", "")), file)
 
 
-def _params_dict(params: Any, brief: bool = False) -> dict:
-    """Every parameter; ``brief`` leaves out the optional ones still at their default (a preset's own listing)."""
-    return {f.name: getattr(params, f.name) for f in fields(params)
-            if not (brief and f.metadata.get("option") and getattr(params, f.name) == f.default)}
-
-
-def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict, resolve: bool = True) -> Any:
-    """Check types and ranges of one pass's parameters and build its frozen params object.
+def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict, resolve: bool = True,
+                  collider_groups: dict | None = None) -> Any:
+    """Check types and ranges of one pass's parameters (its fields' ``param`` metadata) and build its params.
 
     ``resolve`` fills in what the pass derives (the time solver's frequency and
     damping from k, m, d); a preset is not resolved, so that a pass overriding its
-    k still gets a matching frequency.
+    k still gets a matching frequency. ``collider_groups``: the config's, which a
+    pass's ``colliders`` must name (None for a preset: checked where it is used).
     """
-    cls = PASS_PARAMS[pass_name]
-    optional = {f.name for f in fields(cls) if f.default is None}
-    _check_keys(doc, path, values, tuple(f.name for f in fields(cls)))
-    kwargs: dict[str, Any] = {}
-    for key, value in values.items():
-        if key in CHOICES:
-            choices = CHOICES[key]
-            if value not in choices:
-                raise doc.error(path + (key,), f"{value!r} is not one of {', '.join(choices)}{suggest(str(value), choices)}")
-            kwargs[key] = value
-        elif not (value is None and key in optional):  # null = not given
-            kwargs[key] = _number(doc, path + (key,), value)
-    params = cls(**kwargs)
-    _check_ranges(doc, path, pass_name, params)
-    if resolve and pass_name == "msd":
+    info = PASSES[pass_name]
+    spec = {f.name: f for f in fields(info.params)}
+    _check_keys(doc, path, values, tuple(spec))
+    kwargs = {key: _value(doc, path + (key,), spec[key], value) for key, value in values.items()}
+    params = info.params(**kwargs)
+    for key, message in info.check(params):
+        raise doc.error(path + ((key,) if key else ()), message)
+    if collider_groups is not None:
+        for i, group in enumerate(getattr(params, "colliders", ())):
+            if group not in collider_groups:
+                known = ", ".join(collider_groups) or "none (add a top-level 'colliders:')"
+                raise doc.error(path + ("colliders", i), f"no collider group {group!r}"
+                                f"{suggest(group, collider_groups)}; known: {known}")
+    if resolve:
         try:
-            params = params.resolved()
+            params = info.resolve(params)
         except ValueError as exc:
             raise doc.error(path, f"k={params.k}, m={params.m}, d={params.d} have no time-domain equivalent ({exc}): "
                             "give frequency_hz and damping_ratio for solver: time") from None
     return params
 
 
-def _check_ranges(doc: _Doc, path: tuple, pass_name: str, params: Any) -> None:
-    if pass_name == "overshoot":
-        if params.frames <= 0:
-            raise doc.error(path + ("frames",), f"must be > 0 frames (got {params.frames})")
-        if not 0.0 <= params.decay <= 1.0:
-            raise doc.error(path + ("decay",), f"must be between 0 and 1 (got {params.decay})")
-        if params.threshold < 0:
-            raise doc.error(path + ("threshold",), f"must be >= 0 (got {params.threshold})")
-    if pass_name == "msd":
-        problem = stability_problem(params.k, params.m, params.d)
-        if problem:
-            raise doc.error(path, f"unstable spring: {problem}")
-        for key in ("frequency_hz", "damping_ratio"):
-            if getattr(params, key) is not None and params.solver != "time":
-                raise doc.error(path + (key,), f"is only used by solver: time (this pass uses solver: {params.solver})")
-        if params.frequency_hz is not None and not params.frequency_hz > 0:
-            raise doc.error(path + ("frequency_hz",), f"must be > 0 Hz (got {params.frequency_hz})")
-        if params.damping_ratio is not None and params.damping_ratio < 0:
-            raise doc.error(path + ("damping_ratio",), f"must be >= 0 (got {params.damping_ratio})")
-        if not params.tolerance > 0:
-            raise doc.error(path + ("tolerance",), f"must be > 0 (channel units; got {params.tolerance})")
+def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
+    """One parameter's value, checked against its field's metadata (passes/registry.param)."""
+    meta = spec.metadata
+    kind = meta["kind"]
+    if value is None and spec.default is None:
+        return None  # null = not given
+    if kind == "choice":
+        choices = meta["choices"]
+        if value not in choices:
+            raise doc.error(path, f"{value!r} is not one of {', '.join(choices)}{suggest(str(value), choices)}")
+        return value
+    if kind == "bool":
+        return _boolean(doc, path, value)
+    if kind == "names":
+        return _string_list(doc, path, value) if value != [] else ()
+    if kind == "vector":
+        return _vector(doc, path, value)
+    if kind == "mapping":
+        return _wind(doc, path, value)
+    if kind == "pair" and isinstance(value, (list, tuple)):
+        if len(value) != 2:
+            raise doc.error(path, f"expected a number or [root, tip], got {_describe(value)}")
+        return tuple(_in_range(doc, path + (i,), meta, _number(doc, path + (i,), v)) for i, v in enumerate(value))
+    return _in_range(doc, path, meta, _number(doc, path, value))
+
+
+def _in_range(doc: _Doc, path: tuple, meta: dict, value: float) -> float:
+    low, high, unit = meta["low"], meta["high"], (" " + meta["unit"]) if meta["unit"] else ""
+    if low is not None and high is not None and not low <= value <= high:
+        raise doc.error(path, f"must be between {low:g} and {high:g}{unit} (got {value})")
+    if low is not None and meta["low_open"] and not value > low:
+        raise doc.error(path, f"must be > {low:g}{unit} (got {value})")
+    if low is not None and not value >= low:
+        raise doc.error(path, f"must be >= {low:g}{unit} (got {value})")
+    return value
+
+
+def _vector(doc: _Doc, path: tuple, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise doc.error(path, f"expected [x, y, z], got {_describe(value)}")
+    return tuple(_number(doc, path + (i,), v) for i, v in enumerate(value))
+
+
+def _wind(doc: _Doc, path: tuple, value: Any) -> Wind:
+    data = _mapping(doc, path, value)
+    _check_keys(doc, path, data, WIND_KEYS)
+    kwargs: dict[str, Any] = {}
+    if "dir" in data:
+        kwargs["dir"] = _vector(doc, path + ("dir",), data["dir"])
+    for key in ("strength", "turbulence"):
+        if key in data:
+            kwargs[key] = _in_range(doc, path + (key,), {"low": 0.0, "high": None, "low_open": False, "unit": ""},
+                                    _number(doc, path + (key,), data[key]))
+    if "seed" in data:
+        seed = data["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise doc.error(path + ("seed",), f"expected a whole number >= 0, got {_describe(seed)}")
+        kwargs["seed"] = seed
+    return Wind(**kwargs)
+
+
+def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
+    """Top-level ``colliders: {group: [shape, ...]}``; a shape is a sphere, a capsule (``tail``) or a plane (``normal``)."""
+    if value is None:
+        return {}
+    groups = {}
+    for name, shapes in _mapping(doc, ("colliders",), value).items():
+        path = ("colliders", name)
+        if not isinstance(shapes, list) or not shapes:
+            raise doc.error(path, f"expected a non-empty list of collider shapes, got {_describe(shapes)}")
+        built = []
+        for i, shape in enumerate(shapes):
+            where = path + (i,)
+            shape = _mapping(doc, where, shape)
+            _check_keys(doc, where, shape, COLLIDER_KEYS)
+            if "bone" not in shape:
+                raise doc.error(where, "missing 'bone': the bone the shape moves with")
+            if "tail" in shape and "normal" in shape:
+                raise doc.error(where, "give 'tail' (a capsule) or 'normal' (a plane), not both")
+            kwargs: dict[str, Any] = {"bone": _string(doc, where + ("bone",), shape["bone"])}
+            if "offset" in shape:
+                kwargs["offset"] = _vector(doc, where + ("offset",), shape["offset"])
+            if "normal" in shape:
+                normal = _vector(doc, where + ("normal",), shape["normal"])
+                if not math.hypot(*normal) > 0:
+                    raise doc.error(where + ("normal",), "must not be the zero vector")
+                kwargs["normal"] = normal
+                if "radius" in shape:
+                    raise doc.error(where + ("radius",), "a plane has no radius (the joints' hit_radius still counts)")
+            else:
+                if "radius" not in shape:
+                    raise doc.error(where, "missing 'radius' (m)")
+                kwargs["radius"] = _in_range(doc, where + ("radius",), {"low": 0.0, "high": None, "low_open": False,
+                                                                         "unit": "m"},
+                                             _number(doc, where + ("radius",), shape["radius"]))
+                if "tail" in shape:
+                    kwargs["tail"] = _vector(doc, where + ("tail",), shape["tail"])
+            built.append(Collider(**kwargs))
+        groups[str(name)] = tuple(built)
+    return groups
 
 
 # --------------------------------------------------------------------------- the config
@@ -287,6 +355,7 @@ class Config:
     preset_dirs: tuple[Path, ...] = ()
     warnings: tuple[str, ...] = field(default=())
     cyclic: bool = False  # every channel loops, as if it had a Cycles modifier (period: first to last key)
+    colliders: dict[str, tuple[Collider, ...]] = field(default_factory=dict)  # group name -> shapes
 
     def where(self, path: tuple) -> str:
         return f"{self.path} {format_path(path)}"
@@ -315,6 +384,7 @@ class Config:
                           if self.reference else None),
             "presets": [str(p) for p in self.preset_dirs],
             "cyclic": self.cyclic,
+            "colliders": {name: [_plain(c) for c in shapes] for name, shapes in self.colliders.items()},
         }
 
 
@@ -352,7 +422,8 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
         raise doc.error(("presets",), exc.message + f": {exc.where}") from None
 
     chains = _load_chains(doc, data.get("chains"))
-    pipeline = _load_pipeline(doc, data.get("pipeline"), chains, presets)
+    colliders = _collider_groups(doc, data.get("colliders"))
+    pipeline = _load_pipeline(doc, data.get("pipeline"), chains, presets, colliders)
     return Config(
         path=path,
         input=file_key("input"),
@@ -367,6 +438,7 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
         preset_dirs=all_preset_dirs,
         warnings=tuple(w for p in pipeline for w in _pass_warnings(p)),
         cyclic=_boolean(doc, ("cyclic",), data.get("cyclic", False)),
+        colliders=colliders,
     )
 
 
@@ -425,7 +497,8 @@ def _load_chains(doc: _Doc, value: Any) -> dict[str, ChainSpec]:
     return chains
 
 
-def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets: dict) -> tuple[PassSpec, ...]:
+def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets: dict,
+                   colliders: dict) -> tuple[PassSpec, ...]:
     if value is None:
         raise doc.error(("pipeline",), "missing: list at least one pass")
     if not isinstance(value, list) or not value:
@@ -436,10 +509,10 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
         item = _mapping(doc, path, item)
         name = item.get("pass")
         if name is None:
-            raise doc.error(path, f"missing 'pass': one of {', '.join(PASS_PARAMS)}")
-        if name not in PASS_PARAMS:
-            raise doc.error(path + ("pass",), f"{name!r} is not one of {', '.join(PASS_PARAMS)}{suggest(str(name), PASS_PARAMS)}")
-        param_names = tuple(f.name for f in fields(PASS_PARAMS[name]))
+            raise doc.error(path, f"missing 'pass': one of {', '.join(PASSES)}")
+        if name not in PASSES:
+            raise doc.error(path + ("pass",), f"{name!r} is not one of {', '.join(PASSES)}{suggest(str(name), PASSES)}")
+        param_names = tuple(f.name for f in fields(PASSES[name].params))
         _check_keys(doc, path, item, PASS_KEYS + param_names)
         merged: dict = {}
         preset_name = None
@@ -452,7 +525,7 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
                                 f"known: {', '.join(known)}")
             merged.update(preset.params)
         merged.update({k: v for k, v in item.items() if k in param_names})
-        params = _build_params(doc, path, name, merged)
+        params = _build_params(doc, path, name, merged, collider_groups=colliders)
 
         pass_chains = tuple(chains)
         if item.get("chains") is not None:
@@ -460,7 +533,7 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
             for i, chain in enumerate(pass_chains):
                 if chain not in chains:
                     raise doc.error(path + ("chains", i), f"no chain named {chain!r}{suggest(chain, chains)}")
-        channels = DEFAULT_CHANNELS[name]
+        channels = PASSES[name].channels
         if item.get("channels") is not None:
             channels = _string_list(doc, path + ("channels",), item["channels"])
             for i, prop in enumerate(channels):
@@ -472,10 +545,4 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
 
 
 def _pass_warnings(spec: PassSpec) -> list[str]:
-    if spec.name != "msd":
-        return []
-    if spec.params.solver == "per_frame" and spec.params.d == 0.0:
-        return [f"{spec.where}: damping d = 0 is marginally stable: the spring never settles"]
-    if spec.params.solver == "time" and spec.params.damping_ratio == 0.0:
-        return [f"{spec.where}: damping_ratio = 0 is undamped: the spring never settles"]
-    return []
+    return [f"{spec.where}: {message}" for message in PASSES[spec.name].warn(spec.params)]

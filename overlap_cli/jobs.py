@@ -25,6 +25,7 @@ with captured_blender_output():  # bpy may log at import (e.g. "Using OCIO=..." 
     import bpy  # (timed: importing bpy is a large share of a short run)
 
 from .blend import backup, compat, scene  # noqa: E402
+from .blend.rig import BlenderRig  # noqa: E402
 from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys  # noqa: E402
 
 IMPORT_BPY_S = time.perf_counter() - _T_START
@@ -84,8 +85,11 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
             f"is {report['fps'] / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
     skeleton = scene.skeleton_of(armature)
     keyed = scene.keyed_bones(fcurves)
-    chains = {name: resolve_chain(spec, skeleton, keyed, armature.name) for name, spec in config.chains.items()}
+    simulated = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}  # need no keys of their own
+    chains = {name: resolve_chain(spec, skeleton, set(skeleton.bones) if name in simulated else keyed, armature.name)
+              for name, spec in config.chains.items()}
     _check_disjoint(config, chains)
+    _check_world_inputs(config, chains, skeleton)
     chain_bones = {b for bones in chains.values() for b in bones}
     by_id = {}
     fcurve_of = {}
@@ -122,25 +126,36 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
         finally:
             timings["sample"] += time.perf_counter() - began
 
-    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample, fps=report["fps"])
+    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample, fps=report["fps"],
+                                      rig=BlenderRig(armature), collider_groups=config.colliders, cyclic=config.cyclic)
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
-    if changed:
-        backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed])
+    created = [cid for cid in new_state if cid not in by_id]
+    if changed or created:
+        groups = compat.channel_groups(action, slot)
+        new_groups = sorted({new_state[c].bone for c in created} - groups)
+        backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed],
+                           created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
+                           created_groups=new_groups)
     for cid in changed:
         write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles, previous=by_id[cid].keys)
+    for cid in created:
+        curve = new_state[cid]
+        fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
+        write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
     timings["write_back"] = time.perf_counter() - started
     timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
 
-    bone_of = {cid: curve.bone for cid, curve in by_id.items()}
+    bone_of = {cid: curve.bone for cid, curve in new_state.items()}
     before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
     after = _by_bone({cid: len(fc.keyframe_points) for cid, fc in fcurve_of.items()}, bone_of)
     report["chains"] = chain_summary(chains, before, after)
     report["totals"] = totals(report["chains"])
     report["totals"]["channels_changed"] = len(changed)
-    report["resettable"] = bool(changed)  # the originals of every changed channel are kept in the output
+    report["totals"]["channels_created"] = len(created)
+    report["resettable"] = bool(changed or created)  # the originals of every changed channel are kept in the output
     report["passes"] = pass_entries(results)
     report["warnings"] += [w for r in results for w in r.warnings]
 
@@ -148,7 +163,8 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     if config.reference is not None:
         started = time.perf_counter()
         report["msdeval"], sim, refv = _msdeval(config.reference, f"{config.path} reference", slot,
-                                                {c: fcurve_of[c] for c in changed}, bone_of, chains, frame_range)
+                                                {c: fcurve_of[c] for c in changed + created}, bone_of, chains,
+                                                frame_range)
         for chain, value in report["msdeval"]["chains"].items():
             report["chains"][chain]["msdeval"] = value
         timings["msdeval"] = time.perf_counter() - started
@@ -181,10 +197,12 @@ def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[
 
 
 def _check_curves(config: Config, action, chains: dict[str, list[str]], curves: dict) -> None:
-    """Every chain has keys in the action, and no key holds NaN or infinity (a pass would spread it)."""
+    """Every chain a key-based pass uses has keys in the action, and no key holds NaN or infinity (a pass would
+    spread it). A chain dynamics simulates needs no keys: the body's motion drives it."""
     keyed = {c.bone for c in curves.values()}
+    simulated = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}
     for name, bones in chains.items():
-        if not keyed.intersection(bones):
+        if name not in simulated and not keyed.intersection(bones):
             raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
                              where=config.chains[name].where)
     for cid, curve in curves.items():
@@ -205,6 +223,26 @@ def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
                     raise InputError(f"bone {bone!r} is in chains {owner[bone]!r} and {chain!r} of this pass",
                                      where=spec.where)
                 owner[bone] = chain
+
+
+def _check_world_inputs(config: Config, chains: dict[str, list[str]], skeleton) -> None:
+    """A dynamics pass simulates the rig as the file plays it: no earlier pass may change a bone it depends on
+    (its chains, the colliders' bones, and every bone above them)."""
+    for spec in config.pipeline:
+        if spec.name != "dynamics":
+            continue
+        needs = set()
+        for bone in [b for c in spec.chains for b in chains[c]] + [
+                s.bone for g in spec.params.colliders for s in config.colliders[g]]:
+            while bone is not None and bone not in needs:
+                needs.add(bone)
+                bone = skeleton.parents.get(bone)
+        for earlier in config.pipeline[:spec.index]:
+            touched = sorted(needs.intersection(b for c in earlier.chains for b in chains[c]))
+            if touched:
+                raise InputError(f"this dynamics pass follows the rig as the file plays it, but pipeline"
+                                 f"[{earlier.index}] ({earlier.name}) first changes bone {touched[0]!r} it depends on: "
+                                 "put the dynamics pass before it", where=spec.where)
 
 
 def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[str, str],

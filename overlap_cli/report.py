@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 import platform
-from dataclasses import fields
 from pathlib import Path
 
 from . import __version__
 from .errors import OutputError
 from .files import write_text_atomic
 from .metrics import mean_or_none
+from .passes.registry import params_dict
 
 SCHEMA = "overlap.report/1"
 
@@ -53,7 +53,7 @@ def pass_entries(results) -> list[dict]:
             "index": r.spec.index,
             "pass": r.spec.name,
             "preset": r.spec.preset,
-            "params": {f.name: getattr(r.spec.params, f.name) for f in fields(r.spec.params)},
+            "params": params_dict(r.spec.params),
             "channels": list(r.spec.channels),
             "chains": r.chains,
             "time_s": r.seconds,

@@ -30,21 +30,29 @@ def backup_info(action) -> dict | None:
         return None
     data = action[PROP]
     return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
-            "channels": len(data["indices"])}
+            "channels": len(data["indices"]), "created_channels": len(_created(data))}
 
 
 def stored_channels(action) -> set[tuple[str, int]] | None:
-    """(data_path, array_index) of every channel kept in the backup; None when there is no backup."""
+    """(data_path, array_index) of every channel overlap changed or created; None when there is no backup."""
     if not has_backup(action):
         return None
     data = action[PROP]
-    return set(zip(data["paths"].split("\n"), data["indices"]))
+    return set(zip(data["paths"].split("\n"), data["indices"])) | set(_created(data))
 
 
-def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None) -> None:
+def _created(data) -> list[tuple[str, int]]:
+    paths = data.get("created_paths", "")
+    return list(zip(paths.split("\n"), data["created_indices"])) if paths else []
+
+
+def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None, created: list = (),
+                created_groups: list[str] = ()) -> None:
     """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals.
 
     ``keys``: their key arrays when the caller has just read them (``read_keys``), so they are not read twice.
+    ``created``: (data_path, index) of channels overlap adds, and ``created_groups`` the channel groups it adds
+    for them: reset deletes both.
     """
     keys = keys if keys is not None else [read_keys(fc) for fc in fcurves]
     data = {
@@ -56,6 +64,9 @@ def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None) -> 
         "counts": [len(k["co"]) for k in keys],
         "color": np.array([tuple(fc.color) for fc in fcurves], dtype=np.float64).ravel().tolist(),
         "keys": {},
+        "created_paths": "\n".join(path for path, _ in created),
+        "created_indices": [index for _, index in created],
+        "created_groups": "\n".join(created_groups),
     }
     for name in STRING_SETTINGS:
         data[name] = "\n".join(getattr(fc, name) for fc in fcurves)
@@ -98,6 +109,12 @@ def restore_backup(action) -> list[str]:
             setattr(fcurve, name, bool(bools[name][i]))
         fcurve.color = colors[i]
         write_keys(fcurve, keys, recalc_handles=False)
+        restored.append(f"{path}[{index}]")
+    groups = set(filter(None, data.get("created_groups", "").split("\n")))
+    for path, index in _created(data):
+        fcurve = existing.get((path, index))
+        if fcurve is not None:  # deleted by hand since: nothing to take back
+            compat.remove_fcurve(action, slot, fcurve, drop_group=fcurve.group is not None and fcurve.group.name in groups)
         restored.append(f"{path}[{index}]")
     del action[PROP]
     return restored

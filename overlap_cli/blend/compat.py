@@ -57,6 +57,31 @@ def action_fcurves(action, slot=None):
     return bag.fcurves if bag is not None else []
 
 
+def new_fcurve(action, slot, data_path: str, index: int, group: str):
+    """A new F-Curve on ``slot`` of ``action`` (its channelbag made when missing), in the channel group ``group``."""
+    if not LAYERED:
+        return action.fcurves.new(data_path, index=index, action_group=group)
+    bag = _channelbag(action, slot, create=True)
+    fcurve = bag.fcurves.new(data_path, index=index)
+    fcurve.group = bag.groups.get(group) or bag.groups.new(group)
+    return fcurve
+
+
+def channel_groups(action, slot) -> set[str]:
+    """Names of the channel groups on ``slot`` of ``action``."""
+    owner = action if not LAYERED else _channelbag(action, slot, create=False)
+    return {g.name for g in owner.groups} if owner is not None else set()
+
+
+def remove_fcurve(action, slot, fcurve, drop_group: bool) -> None:
+    """Delete ``fcurve`` from ``slot`` of ``action``; with ``drop_group`` also its group once that is empty."""
+    owner = action if not LAYERED else _channelbag(action, slot, create=False)
+    group = fcurve.group
+    owner.fcurves.remove(fcurve)
+    if drop_group and group is not None and not len(group.channels):
+        owner.groups.remove(group)
+
+
 def new_scratch_fcurves(name: str):
     """A fresh action to hold temporary F-Curves, and its F-Curve collection (has ``new(data_path, index=)``)."""
     action = bpy.data.actions.new(name)
@@ -85,21 +110,16 @@ class ChannelWriter:
 
     def __init__(self, obj, action):
         assign_action(obj, action)
-        self.bag = None
+        self.slot = None
         if LAYERED:
-            slot = obj.animation_data.action_slot
-            if slot is None:
-                slot = action.slots.new(id_type="OBJECT", name=obj.name)
-                obj.animation_data.action_slot = slot
-            self.bag = _channelbag(action, slot, create=True)
+            self.slot = obj.animation_data.action_slot
+            if self.slot is None:
+                self.slot = action.slots.new(id_type="OBJECT", name=obj.name)
+                obj.animation_data.action_slot = self.slot
         self.action = action
 
     def new(self, data_path: str, index: int, group: str):
-        if self.bag is None:
-            return self.action.fcurves.new(data_path, index=index, action_group=group)
-        fcurve = self.bag.fcurves.new(data_path, index=index)
-        fcurve.group = self.bag.groups.get(group) or self.bag.groups.new(group)
-        return fcurve
+        return new_fcurve(self.action, self.slot, data_path, index, group)
 
 
 def all_fcurves(action) -> list:

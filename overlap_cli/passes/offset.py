@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import Curve, concat_keys, select_keys, split_segment
+from ..curves import TRANSFORM_PROPS, Curve, concat_keys, select_keys, split_segment
+from .registry import PassInfo, param
 
 FALLOFFS = ("linear", "ease_in", "ease_out")
 
@@ -19,8 +20,8 @@ FALLOFFS = ("linear", "ease_in", "ease_out")
 class OffsetParams:
     """``base_delay`` in frames (may be fractional or negative); ``falloff`` one of FALLOFFS."""
 
-    base_delay: float = 2.0
-    falloff: str = "linear"
+    base_delay: float = param(2.0, unit="frames", help="delay of bone i is base_delay * i (shaped by falloff)")
+    falloff: str = param("linear", kind="choice", choices=FALLOFFS, help="how the delay grows down the chain")
 
 
 def delay_frames(index: int, chain_length: int, base_delay: float, falloff: str) -> float:
@@ -105,3 +106,27 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
     shifted = [[(shift_cyclic_curve if c.cyclic else shift_curve)(c, d) for c in curves]
                for curves, d in zip(bone_curves, delays)]
     return shifted, delays
+
+
+def run_pass(spec, ctx) -> dict[str, dict]:
+    """Shift each chain's bones later by their delays; stats: the delay of each bone in frames."""
+    out = {}
+    for chain, bone_ids in ctx.selected.items():
+        jumps = [cid for ids in bone_ids for cid in ids if ctx.state[cid].cyclic and not is_seamless(ctx.state[cid])]
+        if jumps:
+            ctx.warnings.append(f"pipeline[{spec.index}] (offset): chain {chain!r}: looping channels whose "
+                                f"first and last keys differ were shifted without wrapping: {', '.join(jumps)}")
+        shifted, delays = offset_chain([[ctx.state[c] for c in ids] for ids in bone_ids], spec.params)
+        for ids, new in zip(bone_ids, shifted):
+            ctx.state.update(zip(ids, new))
+        out[chain] = {"delay_frames": dict(zip(ctx.chains[chain], delays))}
+    return out
+
+
+PASS = PassInfo(
+    name="offset",
+    params=OffsetParams,
+    channels=TRANSFORM_PROPS,  # the whole bone moves in time, or its parts drift apart
+    run=run_pass,
+    summary="hierarchical keyframe offset: each bone's keys later by its delay (paper Eq. 1-3)",
+)

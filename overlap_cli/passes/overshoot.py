@@ -4,17 +4,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..curves import KEYTYPE_BREAKDOWN, Curve, concat_keys, new_keys
+from ..curves import KEYTYPE_BREAKDOWN, ROTATION_PROPS, Curve, concat_keys, new_keys
+from .registry import PassInfo, param
 
 
 @dataclass(frozen=True)
 class OvershootParams:
     """``strength`` fraction of the transition; ``frames`` spacing in frames; ``decay`` amplitude lost per half-swing."""
 
-    strength: float = 0.15
-    frames: float = 3.0
-    decay: float = 0.5
-    threshold: float = 1e-6
+    strength: float = param(0.15, help="overshoot as a fraction of the transition")
+    frames: float = param(3.0, unit="frames", low=0.0, low_open=True, help="spacing of the overshoot and rebound keys")
+    decay: float = param(0.5, low=0.0, high=1.0, help="fraction of amplitude lost per half-swing")
+    threshold: float = param(1e-6, low=0.0, help="smallest transition that gets an overshoot (channel units)")
 
 
 @dataclass
@@ -61,3 +62,30 @@ def overshoot_curve(curve: Curve, params: OvershootParams) -> tuple[Curve, Overs
     stats.keys_added = len(new_times)
     added = new_keys(new_times, new_values, KEYTYPE_BREAKDOWN)
     return curve.with_keys(concat_keys([curve.keys, added]), recalc_handles=True), stats
+
+
+def run_pass(spec, ctx) -> dict[str, dict]:
+    """Overshoot every significant transition of each selected channel; stats: counts per chain."""
+    out = {}
+    for chain, bone_ids in ctx.selected.items():
+        totals = {"transitions": 0, "keys_added": 0, "compressed": 0, "skipped": [], "past_end": []}
+        for ids in bone_ids:
+            for cid in ids:
+                ctx.state[cid], stats = overshoot_curve(ctx.state[cid], spec.params)
+                totals["transitions"] += stats.transitions
+                totals["keys_added"] += stats.keys_added
+                totals["compressed"] += stats.compressed
+                totals["skipped"] += [{"channel": cid, "frame": f} for f in stats.skipped]
+                totals["past_end"] += [{"channel": cid, "frame": f} for f in stats.past_end]
+        totals["transitions_skipped"] = len(totals["skipped"])
+        out[chain] = totals
+    return out
+
+
+PASS = PassInfo(
+    name="overshoot",
+    params=OvershootParams,
+    channels=ROTATION_PROPS,
+    run=run_pass,
+    summary="parametric overshoot: an overshoot and a rebound key after each transition (paper Table 1)",
+)

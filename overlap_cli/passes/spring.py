@@ -37,23 +37,19 @@ from __future__ import annotations
 
 import functools
 from collections import defaultdict
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..curves import Curve, concat_keys, new_keys, select_keys
+from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys, select_keys
 from ..metrics import lag_frames, seam_error
 from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
+from .registry import PassInfo, param
 from .sparse import sparse_keys
 
 SOLVERS = ("per_frame", "time")
 MODES = ("independent", "cascade")
 KEY_MODES = ("dense", "sparse")
-
-
-def _option(default):
-    """A parameter beyond the paper's k, m, d: presets list it only when they set it."""
-    return field(default=default, metadata={"option": True})
 
 
 @dataclass(frozen=True)
@@ -68,15 +64,20 @@ class SpringParams:
     ``tolerance``, channel units: radians, Blender units, ...).
     """
 
-    k: float = 0.15
-    m: float = 1.0
-    d: float = 0.25
-    solver: str = _option("per_frame")
-    frequency_hz: float | None = _option(None)
-    damping_ratio: float | None = _option(None)
-    mode: str = _option("independent")
-    keys: str = _option("dense")
-    tolerance: float = _option(1e-3)
+    k: float = param(0.15, help="stiffness (per frame)")
+    m: float = param(1.0, help="mass")
+    d: float = param(0.25, help="damping: fraction of velocity lost per frame")
+    solver: str = param("per_frame", kind="choice", choices=SOLVERS, option=True,
+                        help="per_frame: the paper's recurrence; time: a spring in seconds")
+    frequency_hz: float | None = param(None, unit="Hz", low=0.0, low_open=True, option=True,
+                                       help="solver: time natural frequency (default from k, m, d)")
+    damping_ratio: float | None = param(None, low=0.0, option=True, help="solver: time, 1 = critical")
+    mode: str = param("independent", kind="choice", choices=MODES, option=True,
+                      help="independent: each channel its own target; cascade: each bone driven by its parent's lag")
+    keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True,
+                      help="dense: a key per frame; sparse: fitted keys within tolerance")
+    tolerance: float = param(1e-3, unit="channel units", low=0.0, low_open=True, option=True,
+                             help="keys: sparse, largest error")
 
     def resolved(self) -> SpringParams:
         """For ``solver: time``, a copy with a missing frequency_hz / damping_ratio taken from k, m, d.
@@ -367,3 +368,71 @@ def spring_curves(
     """``spring_chain`` without the stats: returns the new curves and warnings."""
     result, _, warnings = spring_chain(curves, targets, frame_start, params, fps, cyclic)
     return result, warnings
+
+
+def _spring_groups(windows: dict, params) -> list[list[str]]:
+    """Chains simulated in one spring call. Independent, dense, non-looping chains over the same frames share one
+    call (their statistics are the same: the range), which on a whole rig saves ~100 per-chain calls; every
+    other chain gets its own call, so its per-chain statistics (lag, seam, sparse fit) stay its own."""
+    if params.mode != "independent" or params.keys != "dense":
+        return [[chain] for chain in windows]
+    groups: dict = {}
+    for chain, (_ids, start, end, cyclic, _why) in windows.items():
+        groups.setdefault((start, end) if not cyclic else chain, []).append(chain)
+    return list(groups.values())
+
+
+def run_pass(spec, ctx) -> dict[str, dict]:
+    """Spring every selected channel against its own curve sampled at whole frames; stats per chain."""
+    windows = {}
+    for chain, bone_ids in ctx.selected.items():
+        ids = [cid for group in bone_ids for cid in group]  # root first: the cascade's order
+        if ids:
+            windows[chain] = (ids, *chain_window([ctx.state[c] for c in ids], ctx.frame_range))
+    # One sampler call per window, not per chain: each call costs Blender a scratch action.
+    sampled = {}
+    for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
+        ids = [c for chain_ids, *span, _, _ in windows.values() if tuple(span) == window for c in chain_ids]
+        sampled.update(zip(ids, ctx.sample([ctx.state[c] for c in ids], *window)))
+    for chain, (_ids, _start, _end, _cyclic, why) in windows.items():
+        if why:
+            ctx.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
+    out: dict[str, dict] = {chain: {} for chain in ctx.selected}
+    for group in _spring_groups(windows, spec.params):
+        ids = [c for chain in group for c in windows[chain][0]]
+        _, start, _end, cyclic, _why = windows[group[0]]
+        targets = np.array([sampled[c] for c in ids])
+        new, stats, warnings = spring_chain([ctx.state[c] for c in ids], targets, start, spec.params, ctx.fps, cyclic)
+        ctx.state.update(zip(ids, new))
+        for chain in group:
+            out[chain].update(stats)
+        ctx.warnings.extend(warnings)
+    return out
+
+
+def _check(params: SpringParams) -> list[tuple[str | None, str]]:
+    problem = stability_problem(params.k, params.m, params.d)
+    if problem:
+        return [(None, f"unstable spring: {problem}")]
+    return [(key, f"is only used by solver: time (this pass uses solver: {params.solver})")
+            for key in ("frequency_hz", "damping_ratio") if getattr(params, key) is not None and params.solver != "time"]
+
+
+def _warn(params: SpringParams) -> list[str]:
+    if params.solver == "per_frame" and params.d == 0.0:
+        return ["damping d = 0 is marginally stable: the spring never settles"]
+    if params.solver == "time" and params.damping_ratio == 0.0:
+        return ["damping_ratio = 0 is undamped: the spring never settles"]
+    return []
+
+
+PASS = PassInfo(
+    name="msd",
+    params=SpringParams,
+    channels=ROTATION_PROPS,
+    run=run_pass,
+    summary="mass-spring-damper follow-through on the chain's own curves (paper Eq. 4-6)",
+    check=_check,
+    resolve=SpringParams.resolved,
+    warn=_warn,
+)

@@ -1,0 +1,116 @@
+"""The armature as Blender evaluates it, for world-space passes: rest data, and poses at any (sub)frame."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..errors import InputError, suggest
+from ..passes.dynamics import ChainRest
+
+# Constraints that leave a bone's own rotation alone (they move or limit something else).
+_HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE", "COPY_SCALE", "MAINTAIN_VOLUME"}
+
+
+@dataclass
+class RigSamples:
+    """``world[e, w]``: world matrix (4x4) of ``world_bones[w]`` at eval frame ``e`` (None: the armature object);
+    ``basis[e, b]``: the animated local matrix of chain bone ``b``; ``rotation[e, b]``: its raw rotation values
+    (quaternion w x y z; Euler x y z and 0; axis-angle angle x y z)."""
+
+    world: np.ndarray
+    basis: np.ndarray
+    rotation: np.ndarray
+
+
+class BlenderRig:
+    """``ctx.rig`` for the pipeline: answers from the armature object ``obj`` in the open file."""
+
+    def __init__(self, obj):
+        self.obj = obj
+
+    def _bone(self, name: str, where: str):
+        bone = self.obj.data.bones.get(name)
+        if bone is None:
+            raise InputError(f"no bone {name!r} in armature {self.obj.name!r}"
+                             f"{suggest(name, [b.name for b in self.obj.data.bones])}", where=where)
+        return bone
+
+    def check_bones(self, names: list[str], where: str) -> None:
+        for name in names:
+            self._bone(name, where)
+
+    def chain_rest(self, bones: list[str], where: str) -> ChainRest:
+        """Rest data of a chain whose bones are each the child of the one before (the spec's joints)."""
+        data = [self._bone(b, where) for b in bones]
+        for prev, bone in zip(data, data[1:]):
+            if bone.parent != prev:
+                raise InputError(f"bone {bone.name!r} is not the child of {prev.name!r}: a dynamics chain is a "
+                                 "parent-child line (list the bones in between too)", where=where)
+        for bone in data:
+            if not bone.use_inherit_rotation or bone.inherit_scale != "FULL":
+                raise InputError(f"bone {bone.name!r} does not inherit rotation and scale from its parent fully "
+                                 "(Bone > Relations): dynamics needs plain parenting on its chains", where=where)
+        parent = data[0].parent
+        rest = []
+        for bone in data:
+            local = np.array(bone.matrix_local)
+            rest.append(local if bone.parent is None else np.linalg.inv(np.array(bone.parent.matrix_local)) @ local)
+        pose = self.obj.pose.bones
+        return ChainRest(parent.name if parent is not None else None, np.array(rest),
+                         np.array([b.length for b in data]), tuple(pose[b].rotation_mode for b in bones))
+
+    def warnings(self, chain_names: list[str], chains: dict[str, list[str]], where: str) -> list[str]:
+        """What makes the result differ from what plays: constraints on chain bones, scaled chain bones."""
+        out = []
+        for chain in chain_names:
+            for name in chains[chain]:
+                pb = self.obj.pose.bones[name]
+                for con in pb.constraints:
+                    if not con.mute and con.influence > 0 and con.type not in _HARMLESS:
+                        out.append(f"{where}: bone {name!r}: constraint {con.name!r} ({con.type}) overrides its "
+                                   "rotation: the dynamics keys may not show")
+                if any(not math.isclose(s, 1.0, abs_tol=1e-6) for s in pb.scale):
+                    out.append(f"{where}: bone {name!r} is scaled {tuple(round(s, 4) for s in pb.scale)}: its length "
+                               "is measured in world space at the first frame and kept rigid")
+        return out
+
+    def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str]) -> RigSamples:
+        """Blender's evaluation at each (fractional) frame: ``scene.frame_set`` with a subframe, then read.
+
+        The scene's current frame is put back afterwards.
+        """
+        scene = bpy.context.scene
+        kept = (scene.frame_current, scene.frame_subframe)
+        pose = self.obj.pose.bones
+        world_pb = [pose[b] if b is not None else None for b in world_bones]
+        chain_pb = [pose[b] for b in chain_bones]
+        world = np.empty((len(frames), len(world_bones), 4, 4))
+        basis = np.empty((len(frames), len(chain_bones), 4, 4))
+        rotation = np.zeros((len(frames), len(chain_bones), 4))
+        getters = [_rotation_getter(pb) for pb in chain_pb]
+        try:
+            for e, frame in enumerate(frames):
+                whole = math.floor(frame)
+                scene.frame_set(int(whole), subframe=float(frame - whole))
+                object_world = np.array(self.obj.matrix_world)
+                for w, pb in enumerate(world_pb):
+                    world[e, w] = object_world if pb is None else object_world @ np.array(pb.matrix)
+                for b, pb in enumerate(chain_pb):
+                    basis[e, b] = np.array(pb.matrix_basis)
+                    rotation[e, b] = getters[b]()
+        finally:
+            scene.frame_set(kept[0], subframe=kept[1])
+        return RigSamples(world, basis, rotation)
+
+
+def _rotation_getter(pb):
+    mode = pb.rotation_mode
+    if mode == "QUATERNION":
+        return lambda: tuple(pb.rotation_quaternion)
+    if mode == "AXIS_ANGLE":
+        return lambda: tuple(pb.rotation_axis_angle)
+    return lambda: (*pb.rotation_euler, 0.0)

@@ -1,0 +1,504 @@
+"""Pass 4 — world-space dynamics: spring chains driven by the body's motion (SPEC pass 4, VRMC_springBone 1.0).
+
+Each chain bone is a joint whose *tail* is simulated in world space with the
+Verlet update of the VRMC_springBone 1.0 specification, joint by joint from the
+root, per internal step of ``dt = 1 / step_hz`` seconds:
+
+    axis      = bone's +Y in its animated frame (parent as simulated, own animated rotation)
+    next_tail = tail + (tail - prev_tail) (1 - drag) + axis stiffness dt + gravity_dir gravity dt + wind dt
+    next_tail = head + normalize(next_tail - head) length            # rigid length
+    each collider: push next_tail out of (shape + hit_radius), then back to the length
+    rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
+
+The spec's parameters are per update (inertia is not scaled by dt), so they
+mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
+step is fixed in seconds, so the motion is the same at any frame rate. Whole
+frames between steps get the swing blended (nlerp) between the two steps around
+them. The parent's and the colliders' world matrices and the chain's animated
+local transforms come from Blender's evaluation at every step (``ctx.rig``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..curves import Curve, concat_keys, new_keys, select_keys
+from ..errors import InputError
+from ..rotations import (
+    angle_of,
+    euler_to_matrix,
+    hemisphere_continuous,
+    matrix_to_euler,
+    matrix_to_quat,
+    nlerp,
+    normalize,
+    qmul,
+    quat_to_axis_angle,
+    quat_to_matrix,
+    swing,
+)
+from .registry import PassInfo, param
+from .sparse import sparse_keys
+
+KEY_MODES = ("dense", "sparse")
+Y_AXIS = np.array([0.0, 1.0, 0.0])
+WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
+WARMUP_MAX_CYCLES = 200
+# The channels each rotation mode keys: property and its number of components.
+MODE_CHANNELS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
+
+
+def mode_channels(mode: str) -> tuple[str, int]:
+    return MODE_CHANNELS.get(mode, ("rotation_euler", 3))
+
+
+@dataclass(frozen=True)
+class Collider:
+    """A shape on a bone, in that bone's local space (metres): a sphere ``offset, radius``; a capsule
+    ``offset, tail, radius`` (the segment offset-tail, swept); a plane ``offset, normal`` (the solid side is
+    behind the normal)."""
+
+    bone: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius: float = 0.0
+    tail: tuple[float, float, float] | None = None
+    normal: tuple[float, float, float] | None = None
+
+    @property
+    def kind(self) -> str:
+        return "plane" if self.normal is not None else "capsule" if self.tail is not None else "sphere"
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A force like gravity (m/s per step-second, as gravity): ``strength`` along ``dir``, plus deterministic
+    ``turbulence`` (a fraction of the strength) seeded by ``seed``."""
+
+    dir: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    strength: float = 0.0
+    turbulence: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class DynamicsParams:
+    """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
+    ``[root, tip]``, linear over bone index / (n - 1)), the step rate, colliders, wind, loop and key output."""
+
+    stiffness: float | tuple = param(1.0, kind="pair", low=0.0, help="pull back to the animated direction (spec stiffnessForce)")
+    drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
+    gravity: float | tuple = param(0.0, kind="pair", low=0.0, help="spec gravityPower, along gravity_dir")
+    gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", help="world direction of gravity (Blender's down)")
+    hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, help="joint radius against colliders")
+    step_hz: float = param(60.0, unit="Hz", low=0.0, low_open=True, help="internal steps per second")
+    colliders: tuple = param((), kind="names", help="collider groups (top-level 'colliders:') this pass uses")
+    wind: Wind | None = param(None, kind="mapping", help="{dir, strength, turbulence, seed}")
+    cyclic: bool = param(False, kind="bool", help="the range loops: start from the periodic steady state")
+    keys: str = param("dense", kind="choice", choices=KEY_MODES, help="dense: a key per frame; sparse: fitted keys")
+    tolerance: float = param(0.5, unit="degrees", low=0.0, low_open=True,
+                             help="keys: sparse, most a bone's direction may be off")
+
+
+def along_chain(value, count: int) -> np.ndarray:
+    """A number, or a ``[root, tip]`` pair linear in bone index / (count - 1), as one value per bone."""
+    if isinstance(value, (tuple, list)):
+        t = np.arange(count) / (count - 1) if count > 1 else np.zeros(count)
+        return value[0] + (value[1] - value[0]) * t
+    return np.full(count, float(value))
+
+
+# --------------------------------------------------------------------------- time
+def step_frames(start: int, end: int, fps: float, step_hz: float, cyclic: bool) -> tuple[np.ndarray, float]:
+    """Frames (fractional) of the internal steps from ``start`` on, and the step in seconds.
+
+    The steps cover ``end`` (the last one may lie past it). A loop gets a whole
+    number of steps per period (``dt`` rounded to fit), so its state can repeat.
+    """
+    span_s = (end - start) / fps
+    if cyclic:
+        count = max(1, round(span_s * step_hz))
+        dt = span_s / count
+    else:
+        dt = 1.0 / step_hz
+        count = int(np.ceil(span_s / dt - 1e-9))
+    return start + np.arange(count + 1) * dt * fps, dt
+
+
+def wind_force(wind: Wind | None, seconds: np.ndarray) -> np.ndarray:
+    """Wind per step ``(S, 3)``: ``strength (dir + turbulence noise(t))``, noise a seeded sum of sines per axis.
+
+    numpy's legacy RandomState keeps its stream across versions and machines, so
+    the same seed gives the same gusts everywhere.
+    """
+    if wind is None or wind.strength == 0.0:
+        return np.zeros((len(seconds), 3))
+    direction = normalize(np.asarray(wind.dir, dtype=np.float64))
+    rng = np.random.RandomState(wind.seed)
+    freqs = rng.uniform(0.1, 1.5, size=(3, 4))  # Hz: slow gusts
+    phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, 4))
+    noise = np.sin(2.0 * np.pi * freqs[None] * seconds[:, None, None] + phases[None]).sum(axis=-1) / 2.0
+    return wind.strength * (direction[None] + wind.turbulence * noise)
+
+
+# --------------------------------------------------------------------------- the simulation
+@dataclass
+class ChainRest:
+    """A chain's rest data: ``parent`` bone of its root (None: the armature), ``rest[i]`` bone i's rest matrix
+    relative to its parent's (4x4), ``length[i]`` its rest length (bone units), ``modes[i]`` its rotation mode."""
+
+    parent: str | None
+    rest: np.ndarray
+    length: np.ndarray
+    modes: tuple[str, ...]
+
+
+@dataclass
+class SimResult:
+    swing: np.ndarray  # (S, C, N, 4) correction of each bone in its animated frame
+    tail: np.ndarray  # (S, C, N, 3) world tails
+    contacts: np.ndarray  # (C, G) steps with a push by a collider of group g
+    penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (m)
+    state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
+
+
+def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local matrices ``T R S`` -> (``T R`` as 4x4, ``S`` as 4x4 diagonal)."""
+    scale = np.linalg.norm(basis[..., :3, :3], axis=-2)  # column lengths
+    tr = basis.copy()
+    tr[..., :3, :3] = basis[..., :3, :3] / scale[..., None, :]
+    s = np.zeros(basis.shape)
+    s[..., 0, 0], s[..., 1, 1], s[..., 2, 2], s[..., 3, 3] = scale[..., 0], scale[..., 1], scale[..., 2], 1.0
+    return tr, s
+
+
+def _rot4(q: np.ndarray) -> np.ndarray:
+    m = np.zeros(q.shape[:-1] + (4, 4))
+    m[..., :3, :3] = quat_to_matrix(q)
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def _point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return (m[..., :3, :3] @ p[..., None])[..., 0] + m[..., :3, 3]
+
+
+def _collider_geometry(colliders: list[Collider], world: np.ndarray) -> list[tuple]:
+    """Per collider, world-space shape per step: (kind, a (S,3), b (S,3) or normal, radius)."""
+    out = []
+    for k, c in enumerate(colliders):
+        w = world[:, k]
+        a = _point(w, np.asarray(c.offset, float))
+        if c.kind == "capsule":
+            out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), c.radius))
+        elif c.kind == "plane":
+            out.append(("plane", a, normalize((w[:, :3, :3] @ np.asarray(c.normal, float)[:, None])[..., 0]), 0.0))
+        else:
+            out.append(("sphere", a, None, c.radius))
+    return out
+
+
+def _signed_distance(kind, a, b, radius, p, hit):
+    """Distance of points ``p`` (C,3) outside the collider (negative inside) and the push direction."""
+    if kind == "plane":
+        return np.sum((p - a) * b, axis=-1) - hit, np.broadcast_to(b, p.shape)
+    centre = a
+    if kind == "capsule":
+        seg = b - a
+        t = np.clip(np.sum((p - a) * seg, axis=-1) / max(float(seg @ seg), 1e-300), 0.0, 1.0)
+        centre = a + t[..., None] * seg
+    d = p - centre
+    return np.linalg.norm(d, axis=-1) - (radius + hit), normalize(d)
+
+
+def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
+             colliders: list[Collider], collider_world, collider_group, chain_groups, state=None) -> SimResult:
+    """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
+
+    ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
+    ``rest (C,N,4,4)``, ``length (C,N)`` (bone units; 0 pads); ``basis (S,C,N,4,4)``
+    the animated local matrices; per-joint ``stiffness drag gravity hit_radius (C,N)``;
+    ``wind (S,3)``; ``collider_world (S,K,4,4)``, ``collider_group (K,)`` its group
+    index, ``chain_groups (C,G)`` which groups act on which chain. Step 0 is the
+    animated pose at rest (``state=None``) or the given ``(tail, prev_tail)``.
+    """
+    steps, chains, joints = basis.shape[:3]
+    moving, scales = _split_basis(basis)
+    geometry = _collider_geometry(colliders, collider_world)
+    acting = chain_groups[:, collider_group] if len(colliders) else np.zeros((chains, 0), bool)  # (C, K)
+    out_swing = np.zeros((steps, chains, joints, 4))
+    out_tail = np.zeros((steps, chains, joints, 3))
+    contacts = np.zeros(chain_groups.shape, dtype=np.int64)
+    penetration = np.zeros(chains)
+    tail = np.zeros((chains, joints, 3))
+    prev = np.zeros((chains, joints, 3))
+    world_length = np.zeros((chains, joints))  # the spec's boneLength: world distance head -> tail at step 0
+    gravity_step = gravity[..., None] * np.asarray(gravity_dir, float) * dt
+    for s in range(steps):
+        frame_parent = parent_world[s]
+        pushed = np.zeros(chain_groups.shape, dtype=bool)
+        for i in range(joints):
+            frame = frame_parent @ rest[:, i] @ moving[s, :, i]  # animated frame of joint i (no scale)
+            head = frame[:, :3, 3]
+            lin = frame[:, :3, :3]
+            animated_tail = head + (lin @ scales[s, :, i, :3, :3] @ (length[:, i, None] * Y_AXIS)[..., None])[..., 0]
+            if s == 0:
+                world_length[:, i] = np.linalg.norm(animated_tail - head, axis=-1)
+                if state is None:
+                    nxt = animated_tail
+                    prev_i = nxt
+                else:
+                    nxt = head + normalize(state[0][:, i] - head) * world_length[:, i, None]
+                    prev_i = state[1][:, i]
+            else:
+                axis = normalize(lin[:, :, 1])
+                nxt = (tail[:, i] + (tail[:, i] - prev[:, i]) * (1.0 - drag[:, i, None])
+                       + axis * (stiffness[:, i, None] * dt) + gravity_step[:, i] + wind[s] * dt)
+                nxt = head + normalize(nxt - head) * world_length[:, i, None]
+                prev_i = tail[:, i].copy()
+            for k, (kind, a, b, radius) in enumerate(geometry):
+                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt,
+                                                   hit_radius[:, i])
+                hit = (dist < 0.0) & acting[:, k] & (length[:, i] > 0)
+                if hit.any():
+                    nxt = np.where(hit[:, None], nxt - direction * dist[:, None], nxt)
+                    nxt = head + normalize(nxt - head) * world_length[:, i, None]
+                    pushed[:, collider_group[k]] |= hit
+            for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
+                dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt, hit_radius[:, i])
+                inside = acting[:, k] & (length[:, i] > 0)
+                penetration = np.maximum(penetration, np.where(inside, -dist, 0.0))
+            local = normalize(np.linalg.solve(lin, (nxt - head)[..., None])[..., 0])
+            q = swing(Y_AXIS, local)
+            q[length[:, i] <= 0] = (1.0, 0.0, 0.0, 0.0)
+            if s == 0 and state is None:
+                q[:] = (1.0, 0.0, 0.0, 0.0)  # exactly the animated pose
+            out_swing[s, :, i], out_tail[s, :, i] = q, nxt
+            tail[:, i], prev[:, i] = nxt, prev_i
+            frame_parent = frame @ _rot4(q) @ scales[s, :, i]
+        if s > 0:
+            contacts += pushed
+    return SimResult(out_swing, out_tail, contacts, penetration, (tail.copy(), prev.copy()))
+
+
+def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES) -> tuple[SimResult, int, float]:
+    """Warm a looping simulation up: run a cycle, start the next from its end state, until the start state repeats.
+
+    ``run(state)`` simulates one cycle from ``state`` (None: the animated pose at rest).
+    Returns the last cycle, the cycles run and the last change of the start state (m).
+    """
+    result = run(None)
+    change = np.inf
+    for count in range(2, cycles + 1):
+        start = result.state
+        result = run(start)
+        change = float(max(np.abs(result.state[0] - start[0]).max(), np.abs(result.state[1] - start[1]).max()))
+        if change <= WARMUP_TOLERANCE:
+            return result, count, change
+    return result, cycles, change
+
+
+def frame_blend(step_at_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whole frames as positions among the steps: index of the step at or before, and the fraction to the next."""
+    lower = np.floor(step_at_frame + 1e-9).astype(int)
+    return lower, np.clip(step_at_frame - lower, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------- output channels
+def rotation_values(mode: str, q: np.ndarray, animated: np.ndarray) -> np.ndarray:
+    """Quaternions over time ``(F, 4)`` -> the bone's channel values in ``mode``, each frame nearest the
+    animated values ``animated (F, 3 or 4)`` (quaternion sign, Euler turns and flips, axis-angle sign)."""
+    if mode == "QUATERNION":
+        sign = np.where(np.sum(q * animated, axis=-1) < 0, -1.0, 1.0)
+        return q * sign[:, None]
+    if mode == "AXIS_ANGLE":
+        aa = quat_to_axis_angle(q)
+        flip = np.sum(aa[:, 1:] * animated[:, 1:], axis=-1) < 0
+        aa[flip] *= -1.0
+        aa[:, 0] += 2.0 * np.pi * np.round((animated[:, 0] - aa[:, 0]) / (2.0 * np.pi))
+        return aa
+    return matrix_to_euler(quat_to_matrix(q), mode, compat=animated[:, :3])
+
+
+def animated_quaternions(mode: str, values: np.ndarray) -> np.ndarray:
+    """A bone's raw rotation values ``(F, 4)`` (quaternion; Euler x y z and a pad; axis-angle) -> unit quaternions."""
+    if mode == "QUATERNION":
+        return normalize(values)
+    if mode == "AXIS_ANGLE":
+        half = 0.5 * values[:, 0]
+        return np.concatenate([np.cos(half)[:, None], normalize(values[:, 1:]) * np.sin(half)[:, None]], axis=1)
+    return matrix_to_quat(euler_to_matrix(values[:, :3], mode))
+
+
+def bone_data_path(bone: str, prop: str) -> str:
+    escaped = bone.replace("\\", "\\\\").replace('"', '\\"')
+    return f'pose.bones["{escaped}"].{prop}'
+
+
+def _fit(frame_start: int, values: np.ndarray, mode: str, tolerance_deg: float, cyclic: bool):
+    """Sparse keys per channel, tolerances chosen so the rotation (and so the bone's direction) stays within
+    ``tolerance_deg``: a quaternion moves at most 4x its largest component change, Euler angles add up."""
+    per_channel = np.radians(tolerance_deg) / (3.0 if values.shape[1] == 3 else 4.0)
+    fitted = [sparse_keys(frame_start, values[:, c], per_channel, cyclic) for c in range(values.shape[1])]
+    return [k for k, _ in fitted], np.stack([p for _, p in fitted], axis=1)
+
+
+# --------------------------------------------------------------------------- the pass
+def run_pass(spec, ctx) -> dict[str, dict]:
+    """Simulate every chain of the pass together and replace its bones' rotation keys over the frame range."""
+    params: DynamicsParams = spec.params
+    where = spec.where
+    names = list(spec.chains)
+    start, end = ctx.frame_range
+    cyclic = params.cyclic or ctx.cyclic
+    rests = [ctx.rig.chain_rest(ctx.chains[c], f"{where} chain {c!r}") for c in names]
+    counts = [len(ctx.chains[c]) for c in names]
+    joints, chains = max(counts), len(names)
+
+    groups = list(params.colliders)
+    colliders, collider_group = [], []
+    for g, group in enumerate(groups):
+        for shape in ctx.collider_groups[group]:
+            colliders.append(shape)
+            collider_group.append(g)
+    chain_bones = {b for c in names for b in ctx.chains[c]}
+    for shape in colliders:
+        if shape.bone in chain_bones:
+            raise InputError(f"collider bone {shape.bone!r} is in a chain this pass simulates: it cannot collide "
+                             "with itself", where=where)
+    ctx.rig.check_bones([s.bone for s in colliders], f"{where} colliders")
+    ctx.warnings.extend(ctx.rig.warnings(names, ctx.chains, where))
+
+    frames_step, dt = step_frames(start, end, ctx.fps, params.step_hz, cyclic)
+    whole = np.arange(start, end + 1, dtype=np.float64)
+    eval_frames = np.unique(np.round(np.concatenate([frames_step, whole]), 9))
+    step_index = np.searchsorted(eval_frames, np.round(frames_step, 9))
+    frame_index = np.searchsorted(eval_frames, whole)
+    parents = [r.parent for r in rests]
+    flat_bones = [b for c in names for b in ctx.chains[c]]
+    world_bones = list(dict.fromkeys(parents + [s.bone for s in colliders]))
+    sampled = ctx.rig.evaluate(eval_frames, world_bones, flat_bones)
+
+    # padded per-chain arrays
+    rest = np.tile(np.eye(4), (chains, joints, 1, 1))
+    length = np.zeros((chains, joints))
+    basis = np.tile(np.eye(4), (len(eval_frames), chains, joints, 1, 1))
+    raw = np.zeros((len(eval_frames), chains, joints, 4))
+    per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius")}
+    offset = 0
+    for c, (r, n) in enumerate(zip(rests, counts)):
+        rest[c, :n], length[c, :n] = r.rest, r.length
+        basis[:, c, :n] = sampled.basis[:, offset:offset + n]
+        raw[:, c, :n] = sampled.rotation[:, offset:offset + n]
+        for name, table in per_joint.items():
+            table[c, :n] = along_chain(getattr(params, name), n)
+        offset += n
+    parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
+    collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
+        np.zeros((len(eval_frames), 0, 4, 4))
+    chain_groups = np.ones((chains, len(groups)), dtype=bool)
+    seconds = (frames_step - start) / ctx.fps
+    wind = wind_force(params.wind, seconds)
+
+    def cycle(state):
+        return simulate(parent_world[step_index], rest, basis[step_index], length, per_joint["stiffness"],
+                        per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], params.gravity_dir, wind, dt,
+                        colliders, collider_world[step_index], np.array(collider_group, dtype=int), chain_groups,
+                        state)
+
+    stats_loop = None
+    if cyclic:
+        result, cycles, change = simulate_loop(cycle)
+        stats_loop = {"warmup_cycles": cycles, "start_state_change_m": change}
+        if change > WARMUP_TOLERANCE:
+            ctx.warnings.append(f"{where}: the loop did not settle in {cycles} cycles (its start state still moves "
+                                f"{change:.3g} m per cycle): the seam may show")
+    else:
+        result = cycle(None)
+
+    # swing at whole frames, blended between the steps around each frame
+    lower, frac = frame_blend((whole - start) / ctx.fps / dt)
+    upper = np.minimum(lower + 1, len(frames_step) - 1)
+    swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
+    out: dict[str, dict] = {}
+    offset = 0
+    for c, chain in enumerate(names):
+        bones = ctx.chains[chain]
+        stats: dict = {"steps": len(frames_step) - 1, "step_s": dt, "deviation_deg": {}, "contacts": {}}
+        deviation = np.degrees(angle_of(swing_f[:, c, :counts[c]]))  # (F, n)
+        worst_fit = 0.0
+        for i, bone in enumerate(bones):
+            mode = rests[c].modes[i]
+            anim_raw = raw[frame_index, c, i]
+            q_anim = matrix_to_quat(_split_basis(basis[frame_index, c, i])[0][:, :3, :3])
+            q_new = hemisphere_continuous(qmul(q_anim, swing_f[:, c, i]))
+            values = rotation_values(mode, q_new, anim_raw)
+            if cyclic:
+                values[-1] = values[0]
+            prop, width = mode_channels(mode)
+            if params.keys == "sparse":
+                keys_list, played = _fit(start, values, mode, params.tolerance, cyclic)
+                error = _direction_error(mode, values, played)
+                worst_fit = max(worst_fit, float(error.max(initial=0.0)))
+            else:
+                keys_list = [new_keys(whole, values[:, j]) for j in range(width)]
+            for j in range(width):
+                _put(ctx, bone, prop, j, keys_list[j], start, end)
+            stats["deviation_deg"][bone] = {"max": float(deviation[:, i].max()), "mean": float(deviation[:, i].mean())}
+        for g, group in enumerate(groups):
+            stats["contacts"][group] = int(result.contacts[c, g])
+        stats["max_penetration_m"] = float(result.penetration[c])
+        if params.keys == "sparse":
+            stats["sparse_max_direction_error_deg"] = worst_fit
+        if cyclic:
+            tails = result.tail[:, c, :counts[c]]
+            stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max())
+            stats.update(stats_loop)
+        out[chain] = stats
+        offset += counts[c]
+    return out
+
+
+def _direction_error(mode: str, exact: np.ndarray, played: np.ndarray) -> np.ndarray:
+    """Degrees between the bone direction (+Y) the exact values give and the one the fitted keys play."""
+    a = quat_to_matrix(animated_quaternions(mode, _pad(exact)))[..., :, 1]
+    b = quat_to_matrix(animated_quaternions(mode, _pad(played)))[..., :, 1]
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def _pad(values: np.ndarray) -> np.ndarray:
+    return values if values.shape[1] == 4 else np.column_stack([values, np.zeros(len(values))])
+
+
+def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int) -> None:
+    """Replace ``bone.prop[index]``'s keys over ``start..end`` (keys outside stay); create the channel if absent."""
+    path = bone_data_path(bone, prop)
+    cid = f"{path}[{index}]"
+    curve = ctx.state.get(cid)
+    if curve is None:
+        ctx.state[cid] = Curve(path, index, bone, prop, keys, recalc_handles=True)
+        return
+    outside = (curve.times < start) | (curve.times > end)
+    if outside.any():
+        keys = concat_keys([select_keys(curve.keys, outside), keys])
+    ctx.state[cid] = curve.with_keys(keys, recalc_handles=True)
+
+
+def check(params: DynamicsParams) -> list[tuple[str | None, str]]:
+    problems = []
+    if not np.linalg.norm(params.gravity_dir) > 0:
+        problems.append(("gravity_dir", "must not be the zero vector"))
+    if params.wind is not None and params.wind.strength and not np.linalg.norm(params.wind.dir) > 0:
+        problems.append(("wind", "dir must not be the zero vector"))
+    return problems
+
+
+PASS = PassInfo(
+    name="dynamics",
+    params=DynamicsParams,
+    channels=("rotation_euler", "rotation_quaternion", "rotation_axis_angle"),
+    run=run_pass,
+    summary="world-space spring chains driven by the body's motion (VRMC_springBone 1.0), colliders, wind",
+    check=check,
+)

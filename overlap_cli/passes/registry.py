@@ -1,0 +1,84 @@
+"""What a pass is: its parameters (types, ranges, defaults, units), default channels and function. Pure.
+
+Each pass module declares one ``PassInfo``; ``PASSES`` (in ``passes/__init__``)
+is the one table the config loader, the pipeline and ``overlap presets`` read.
+A parameter is a dataclass field whose metadata (``param(...)``) says how the
+config loader checks it, so adding a pass means writing one module.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+# Parameter kinds the config loader knows (config._value).
+KINDS = ("number", "choice", "bool", "pair", "vector", "names", "mapping")
+
+
+def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,
+          low_open: bool = False, choices: tuple = (), option: bool = False, help: str = ""):
+    """A pass parameter. ``low``/``high`` bound it (``low_open``: strictly above ``low``); ``option``: beyond
+    the paper (presets list it only when they set it); ``kind`` one of KINDS (``pair``: a number or
+    ``[root, tip]``, linear over the chain; ``vector``: three numbers; ``names``: a list of names)."""
+    assert kind in KINDS, kind
+    meta = {"kind": kind, "unit": unit, "low": low, "high": high, "low_open": low_open, "choices": choices,
+            "option": option, "help": help}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass
+class PassContext:
+    """What a pass's ``run`` sees and changes: the pipeline's state of every channel, and the rig.
+
+    ``state`` maps channel id -> Curve (a pass replaces entries, never mutates a Curve);
+    ``selected[chain]`` lists, per bone root first, the channel ids of that bone the pass works on;
+    ``sample(curves, start, end)`` evaluates curves at whole frames as Blender plays them;
+    ``rig`` evaluates the armature (world-space passes); a pass that creates a channel adds a new id to ``state``.
+    """
+
+    state: dict
+    chains: dict[str, list[str]]
+    selected: dict[str, list[list[str]]]
+    frame_range: tuple[int, int]
+    fps: float
+    sample: Callable[..., np.ndarray]
+    rig: Any = None
+    collider_groups: dict = field(default_factory=dict)
+    cyclic: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PassInfo:
+    """One pass. ``run(spec, ctx) -> {chain: stats}``; ``check(params) -> [(param or None, message)]`` for rules
+    across parameters; ``resolve(params)`` derives values (may raise ValueError); ``warn(params) -> [message]``."""
+
+    name: str
+    params: type
+    channels: tuple[str, ...]
+    run: Callable
+    summary: str
+    check: Callable = lambda params: []
+    resolve: Callable = lambda params: params
+    warn: Callable = lambda params: []
+
+
+def params_dict(params: Any, brief: bool = False) -> dict:
+    """Every parameter as plain YAML/JSON values; ``brief`` leaves out the optional ones still at their default
+    (a preset's own listing)."""
+    return {f.name: plain(getattr(params, f.name)) for f in fields(params)
+            if not (brief and f.metadata.get("option") and getattr(params, f.name) == f.default)}
+
+
+def plain(value: Any) -> Any:
+    """Tuples -> lists, dataclasses -> dicts: what YAML and JSON hold."""
+    if isinstance(value, tuple):
+        return [plain(v) for v in value]
+    if hasattr(value, "__dataclass_fields__"):
+        return {f.name: plain(getattr(value, f.name)) for f in fields(value)}
+    return value

@@ -1,0 +1,186 @@
+"""Dynamics (SPEC pass 4) on real .blend files: the VRMC_springBone update, frame-rate independence, what changes.
+
+The reference below is written from the spec's pseudocode (VRMC_springBone 1.0,
+"SpringBone Algorithm"), one joint and one frame at a time with mathutils, and
+shares no code with overlap's numpy implementation. Blender plays the file
+overlap wrote; the tails it shows are compared with the reference's.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+from mathutils import Matrix, Vector  # noqa: E402
+
+import scenes  # noqa: E402
+from overlap_cli import jobs  # noqa: E402
+from overlap_cli.blend import compat  # noqa: E402
+from overlap_cli.blend.fcurves import read_keys  # noqa: E402
+from overlap_cli.config import load_config  # noqa: E402
+from overlap_cli.paths import Paths  # noqa: E402
+
+SPHERE = {"bone": "body", "offset": [0.0, -0.12, -0.45], "radius": 0.12}
+PARAMS = {"stiffness": [0.8, 0.4], "drag": 0.15, "gravity": 1.5, "hit_radius": 0.03}
+
+
+@pytest.fixture(scope="module")
+def tail_blends(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tail")
+    return {fps: scenes.build_swing_tail(folder / f"tail{fps}.blend", fps) for fps in (24, 60, 120)}
+
+
+def _config(make_config, blend, out, **overrides):
+    return make_config({
+        "input": str(blend), "output": str(out), "report": str(out.with_suffix(".json")),
+        "chains": {"tail": scenes.TAIL4},
+        "colliders": {"hips": [SPHERE]},
+        "pipeline": [{"pass": "dynamics", **PARAMS, "colliders": ["hips"], **overrides}],
+    }, name=f"{out.stem}.yaml")
+
+
+def _apply(config_path):
+    cfg = load_config(config_path)
+    return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+
+
+def _played_tails(path, frames) -> np.ndarray:
+    """World tail of every tail bone at each frame, as Blender plays ``path``: (frames, bones, 3)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    out = np.empty((len(frames), len(scenes.TAIL4), 3))
+    for f, frame in enumerate(frames):
+        bpy.context.scene.frame_set(int(frame))
+        for b, name in enumerate(scenes.TAIL4):
+            out[f, b] = rig.matrix_world @ rig.pose.bones[name].tail
+    return out
+
+
+def _along(value, i, n):
+    return value[0] + (value[1] - value[0]) * i / (n - 1) if isinstance(value, list) else value
+
+
+def vrm_reference(path, first: int, last: int, params: dict, sphere: dict) -> tuple[np.ndarray, float]:
+    """Tails per frame by the spec's update with delta = 1/fps, reset to the animated pose at ``first``, and the
+    deepest a tail is left inside the sphere (the spec renormalises the length after the push, which can pull
+    it back in)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    rig = bpy.data.objects["Rig"]
+    dt = 1.0 / scene.render.fps
+    bones = [rig.data.bones[n] for n in scenes.TAIL4]
+    n = len(bones)
+    # the node's local matrix in the rest pose: parent's rest frame -> own rest frame (an unkeyed tail keeps it)
+    initial_local = [b.parent.matrix_local.inverted() @ b.matrix_local for b in bones]
+    axis = Vector((0.0, 1.0, 0.0))  # boneAxis: the child (the bone's tail) lies along the bone's +Y
+    gravity_dir = Vector((0.0, 0.0, -1.0))
+    tails = []
+    state = []
+    deepest = 0.0
+    for frame in range(first, last + 1):
+        scene.frame_set(frame)
+        parent_world = rig.matrix_world @ rig.pose.bones["body"].matrix  # Blender's evaluation of the body
+        centre = parent_world @ Vector(sphere["offset"])
+        row = []
+        for i, bone in enumerate(bones):
+            node_rest_world = parent_world @ initial_local[i]
+            world_position = node_rest_world.translation
+            if frame == first:  # initialisation: current = previous = the animated tail
+                tail = node_rest_world @ (axis * bone.length)
+                state.append({"prev": tail.copy(), "current": tail.copy(), "length": (tail - world_position).length})
+                parent_world = node_rest_world
+                row.append(tail)
+                continue
+            s = state[i]
+            drag, stiffness = _along(params["drag"], i, n), _along(params["stiffness"], i, n)
+            gravity, hit = _along(params["gravity"], i, n), _along(params["hit_radius"], i, n)
+            inertia = (s["current"] - s["prev"]) * (1.0 - drag)
+            stiff = dt * (node_rest_world.to_quaternion() @ axis) * stiffness  # parentWorldRotation * localRotation
+            external = dt * gravity_dir * gravity
+            next_tail = s["current"] + inertia + stiff + external
+            next_tail = world_position + (next_tail - world_position).normalized() * s["length"]
+            offset = next_tail - centre
+            dist = offset.length - (sphere["radius"] + hit)
+            if dist < 0.0:
+                next_tail = next_tail - offset.normalized() * dist
+                next_tail = world_position + (next_tail - world_position).normalized() * s["length"]
+            deepest = max(deepest, sphere["radius"] + hit - (next_tail - centre).length)
+            s["prev"], s["current"] = s["current"], next_tail
+            to = (node_rest_world.inverted() @ next_tail).normalized()
+            rotation = axis.rotation_difference(to)  # initialLocalRotation (rest) * fromTo(boneAxis, to)
+            parent_world = node_rest_world @ rotation.to_matrix().to_4x4()
+            row.append(next_tail)
+        tails.append([tuple(t) for t in row])
+    return np.array(tails), deepest
+
+
+def test_an_unkeyed_chain_follows_the_body_as_the_vrm_spec_says(tail_blends, tmp_path, make_config):
+    out = tmp_path / "out.blend"
+    report = _apply(_config(make_config, tail_blends[60], out, step_hz=60))
+    first, last = report["frame_range"]
+    expected, deepest = vrm_reference(tail_blends[60], first, last, PARAMS, SPHERE)
+    played = _played_tails(out, range(first, last + 1))
+    error = np.linalg.norm(played - expected, axis=-1)
+    assert error.max() < 1e-4, f"max {error.max():.3g} m at frame {first + np.unravel_index(error.argmax(), error.shape)[0]}"
+    stats = report["passes"][0]["chains"]["tail"]
+    assert stats["contacts"]["hips"] > 0  # the collider is part of what was compared
+    assert max(b["max"] for b in stats["deviation_deg"].values()) > 5.0  # and the tail really moved
+    assert stats["max_penetration_m"] == pytest.approx(deepest, abs=1e-6)
+
+
+def test_the_same_motion_in_seconds_at_24_60_and_120_fps_gives_the_same_tail(tail_blends, tmp_path, make_config):
+    tails = {}
+    for fps, blend in tail_blends.items():
+        out = tmp_path / f"out{fps}.blend"
+        report = _apply(_config(make_config, blend, out))  # default step_hz
+        frames = np.arange(report["frame_range"][0], report["frame_range"][1] + 1, fps // 12)  # every 1/12 s
+        tails[fps] = _played_tails(out, frames)
+    for fps in (24, 120):
+        rms = np.sqrt(np.mean(np.sum((tails[fps] - tails[60]) ** 2, axis=-1)))
+        assert rms <= 1e-3, f"{fps} fps vs 60 fps: RMS {rms:.3g} m"
+    assert np.linalg.norm(tails[24] - tails[120], axis=-1).max() > 0  # not trivially identical
+
+
+def _curves(path) -> dict:
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    out = {}
+    for action in bpy.data.actions:
+        slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
+        for fc in compat.action_fcurves(action, slot):
+            out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
+    modes = {pb.name: pb.rotation_mode for pb in bpy.data.objects["Rig"].pose.bones}
+    return out, modes
+
+
+def test_only_the_chain_changes_in_its_own_rotation_modes_and_reset_takes_it_back(tail_blends, tmp_path,
+                                                                                  make_config):
+    shot = tmp_path / "shot.blend"
+    shutil.copy(tail_blends[24], shot)
+    out = tmp_path / "out.blend"
+    _apply(_config(make_config, shot, out))
+    before, modes_before = _curves(shot)
+    after, modes_after = _curves(out)
+    assert modes_after == modes_before
+    for key, keys in before.items():  # the body's curves are exactly as they were
+        assert all(np.array_equal(keys[n], after[key][n]) for n in keys), key
+    added = set(after) - set(before)
+    expected = set()
+    for name, mode in zip(scenes.TAIL4, scenes.TAIL4_MODES):
+        prop, width = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}.get(
+            mode, ("rotation_euler", 3))
+        expected |= {("Swing", f'pose.bones["{name}"].{prop}', j) for j in range(width)}
+    assert added == expected
+
+    again = tmp_path / "again.blend"  # re-applying starts from the originals: the same keys, not stacked
+    _apply(_config(make_config, out, again))
+    assert all(np.array_equal(after[k]["co"], _curves(again)[0][k]["co"]) for k in after)
+
+    reset = tmp_path / "reset.blend"
+    jobs.reset(out, reset, None)
+    restored, _ = _curves(reset)
+    assert set(restored) == set(before)
+    for key, keys in before.items():
+        assert all(np.array_equal(keys[n], restored[key][n]) for n in keys), key
