@@ -76,9 +76,10 @@ def channel_groups(action, slot) -> set[str]:
 def remove_fcurve(action, slot, fcurve, drop_group: bool) -> None:
     """Delete ``fcurve`` from ``slot`` of ``action``; with ``drop_group`` also its group once that is empty."""
     owner = action if not LAYERED else _channelbag(action, slot, create=False)
-    group = fcurve.group
+    name = fcurve.group.name if fcurve.group is not None else None
     owner.fcurves.remove(fcurve)
-    if drop_group and group is not None and not len(group.channels):
+    group = owner.groups.get(name) if drop_group and name is not None else None
+    if group is not None and not len(group.channels):  # newer Blender drops an emptied group by itself
         owner.groups.remove(group)
 
 
