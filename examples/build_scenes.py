@@ -17,6 +17,7 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     print(scenes.build_chain5(args.out / "chain5.blend"))
     print(scenes.build_fox(args.out / "fox.blend"))
+    print(scenes.build_fox_untailed(args.out / "fox_untailed.blend"))
     print(scenes.build_mocap(args.out / "mocap.blend"))
     sys.stdout.flush()
     os._exit(0)  # Blender may crash or hang at interpreter exit

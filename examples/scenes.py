@@ -205,3 +205,26 @@ def build_swing_tail(path: Path, fps: int = 60) -> Path:
     scene.frame_start, scene.frame_end = 1, int(frames[-1])
     save_blend(path)
     return path
+
+
+FOX_TAIL = ("b_Tail01_012", "b_Tail02_013", "b_Tail03_014")
+
+
+def build_fox_untailed(path: Path, glb: Path = FOX_GLB) -> Path:
+    """The Fox of ``build_fox`` with every key of its three tail bones removed: a tail nobody animated.
+
+    Its Unit Scale is set to 0.01 (the model is in centimetres), so metre-based dynamics settings fit it.
+    """
+    build_fox(path, glb)
+    for action in bpy.data.actions:
+        slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
+        fcurves = compat.action_fcurves(action, slot)
+        for fc in [fc for fc in fcurves if any(f'"{bone}"' in fc.data_path for bone in FOX_TAIL)]:
+            fcurves.remove(fc)
+    bpy.context.scene.unit_settings.scale_length = 0.01  # the Fox is modelled in centimetres (hips 41 units up)
+    rig = bpy.data.objects["root"]
+    for bone in FOX_TAIL:  # the rest pose, as an unanimated tail has
+        pb = rig.pose.bones[bone]
+        pb.rotation_quaternion, pb.location, pb.scale = (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)
+    save_blend(path)
+    return path

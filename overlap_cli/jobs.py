@@ -127,7 +127,7 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
             timings["sample"] += time.perf_counter() - began
 
     new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample, fps=report["fps"],
-                                      rig=BlenderRig(armature), collider_groups=config.colliders, cyclic=config.cyclic)
+                                      rig=BlenderRig(armature, action, slot), collider_groups=config.colliders, cyclic=config.cyclic)
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()

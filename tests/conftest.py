@@ -53,6 +53,14 @@ def fox_blend(scenes_dir) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fox_untailed_blend(scenes_dir) -> Path:
+    """The Fox with its tail keys removed and Unit Scale 0.01 (examples/scenes.py build_fox_untailed)."""
+    import scenes
+
+    return scenes.build_fox_untailed(scenes_dir / "fox_untailed.blend")
+
+
+@pytest.fixture(scope="session")
 def mocap_blend(scenes_dir) -> Path:
     """CMU mocap 131_03 imported from BVH: 120 fps, Euler joints, one key per frame (examples/scenes.py)."""
     import scenes

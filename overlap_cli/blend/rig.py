@@ -10,6 +10,7 @@ import numpy as np
 
 from ..errors import InputError, suggest
 from ..passes.dynamics import ChainRest
+from . import compat
 
 # Constraints that leave a bone's own rotation alone (they move or limit something else).
 _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE", "COPY_SCALE", "MAINTAIN_VOLUME"}
@@ -27,10 +28,13 @@ class RigSamples:
 
 
 class BlenderRig:
-    """``ctx.rig`` for the pipeline: answers from the armature object ``obj`` in the open file."""
+    """``ctx.rig`` for the pipeline: answers from the armature object ``obj`` in the open file, playing
+    ``action`` (its ``slot``) while it evaluates, whichever action the file has active."""
 
-    def __init__(self, obj):
+    def __init__(self, obj, action, slot=None):
         self.obj = obj
+        self.action, self.slot = action, slot
+        self.metres_per_unit = bpy.context.scene.unit_settings.scale_length or 1.0  # Scene > Units > Unit Scale
 
     def _bone(self, name: str, where: str):
         bone = self.obj.data.bones.get(name)
@@ -81,10 +85,13 @@ class BlenderRig:
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str]) -> RigSamples:
         """Blender's evaluation at each (fractional) frame: ``scene.frame_set`` with a subframe, then read.
 
-        The scene's current frame is put back afterwards.
+        The scene's current frame and the armature's active action are put back afterwards.
         """
         scene = bpy.context.scene
         kept = (scene.frame_current, scene.frame_subframe)
+        anim = self.obj.animation_data
+        playing = (anim.action, compat.slot_identifier(compat.assigned_slot(anim))) if anim else None
+        compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
         pose = self.obj.pose.bones
         world_pb = [pose[b] if b is not None else None for b in world_bones]
         chain_pb = [pose[b] for b in chain_bones]
@@ -103,6 +110,12 @@ class BlenderRig:
                     basis[e, b] = np.array(pb.matrix_basis)
                     rotation[e, b] = getters[b]()
         finally:
+            if playing is None:
+                self.obj.animation_data_clear()
+            elif playing[0] is None:
+                anim.action = None
+            else:
+                compat.assign_action(self.obj, *playing)
             scene.frame_set(kept[0], subframe=kept[1])
         return RigSamples(world, basis, rotation)
 

@@ -10,6 +10,11 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
     each collider: push next_tail out of (shape + hit_radius), then back to the length
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
 
+Every length of the config (stiffness and gravity are lengths per second, the
+wind too, hit_radius and the colliders' offsets and radii) is in metres, as in
+VRM; the scene's unit scale (metres per Blender unit) converts them, so a rig
+modelled in centimetres with Unit Scale 0.01 takes the same settings.
+
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
 step is fixed in seconds, so the motion is the same at any frame rate. Whole
@@ -20,7 +25,7 @@ local transforms come from Blender's evaluation at every step (``ctx.rig``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,14 +95,14 @@ class DynamicsParams:
     stiffness: float | tuple = param(1.0, kind="pair", low=0.0, help="pull back to the animated direction (spec stiffnessForce)")
     drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
     gravity: float | tuple = param(0.0, kind="pair", low=0.0, help="spec gravityPower, along gravity_dir")
-    gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", help="world direction of gravity (Blender's down)")
+    gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down)")
     hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, help="joint radius against colliders")
-    step_hz: float = param(60.0, unit="Hz", low=0.0, low_open=True, help="internal steps per second")
-    colliders: tuple = param((), kind="names", help="collider groups (top-level 'colliders:') this pass uses")
-    wind: Wind | None = param(None, kind="mapping", help="{dir, strength, turbulence, seed}")
-    cyclic: bool = param(False, kind="bool", help="the range loops: start from the periodic steady state")
-    keys: str = param("dense", kind="choice", choices=KEY_MODES, help="dense: a key per frame; sparse: fitted keys")
-    tolerance: float = param(0.5, unit="degrees", low=0.0, low_open=True,
+    step_hz: float = param(60.0, unit="Hz", option=True, low=0.0, low_open=True, help="internal steps per second")
+    colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
+    wind: Wind | None = param(None, kind="mapping", option=True, help="{dir, strength, turbulence, seed}")
+    cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
+    keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
+    tolerance: float = param(0.5, unit="degrees", low=0.0, low_open=True, option=True,
                              help="keys: sparse, most a bone's direction may be off")
 
 
@@ -356,11 +361,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     counts = [len(ctx.chains[c]) for c in names]
     joints, chains = max(counts), len(names)
 
+    units = 1.0 / ctx.rig.metres_per_unit  # config lengths are metres; the scene's unit scale says how many BU
     groups = list(params.colliders)
     colliders, collider_group = [], []
     for g, group in enumerate(groups):
         for shape in ctx.collider_groups[group]:
-            colliders.append(shape)
+            colliders.append(_scaled(shape, units))
             collider_group.append(g)
     chain_bones = {b for c in names for b in ctx.chains[c]}
     for shape in colliders:
@@ -391,15 +397,15 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         rest[c, :n], length[c, :n] = r.rest, r.length
         basis[:, c, :n] = sampled.basis[:, offset:offset + n]
         raw[:, c, :n] = sampled.rotation[:, offset:offset + n]
-        for name, table in per_joint.items():
-            table[c, :n] = along_chain(getattr(params, name), n)
+        for name, table in per_joint.items():  # each a length (per second) but drag
+            table[c, :n] = along_chain(getattr(params, name), n) * (1.0 if name == "drag" else units)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
         np.zeros((len(eval_frames), 0, 4, 4))
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
-    wind = wind_force(params.wind, seconds)
+    wind = wind_force(params.wind, seconds) * units
 
     def cycle(state):
         return simulate(parent_world[step_index], rest, basis[step_index], length, per_joint["stiffness"],
@@ -448,16 +454,23 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["deviation_deg"][bone] = {"max": float(deviation[:, i].max()), "mean": float(deviation[:, i].mean())}
         for g, group in enumerate(groups):
             stats["contacts"][group] = int(result.contacts[c, g])
-        stats["max_penetration_m"] = float(result.penetration[c])
+        stats["max_penetration_m"] = float(result.penetration[c]) / units
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = worst_fit
         if cyclic:
             tails = result.tail[:, c, :counts[c]]
-            stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max())
+            stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max()) / units
             stats.update(stats_loop)
         out[chain] = stats
         offset += counts[c]
     return out
+
+
+def _scaled(shape: Collider, factor: float) -> Collider:
+    """A collider with its lengths multiplied by ``factor`` (metres -> Blender units)."""
+    def times(v):
+        return None if v is None else tuple(factor * x for x in v)
+    return replace(shape, offset=times(shape.offset), radius=shape.radius * factor, tail=times(shape.tail))
 
 
 def _direction_error(mode: str, exact: np.ndarray, played: np.ndarray) -> np.ndarray:

@@ -184,3 +184,24 @@ def test_only_the_chain_changes_in_its_own_rotation_modes_and_reset_takes_it_bac
     assert set(restored) == set(before)
     for key, keys in before.items():
         assert all(np.array_equal(keys[n], restored[key][n]) for n in keys), key
+
+
+def test_the_named_action_drives_the_simulation_whichever_action_is_active(tail_blends, tmp_path, make_config):
+    """The body's motion comes from the action the config names, even when the file plays another one."""
+    active = tmp_path / "active.blend"
+    _apply(_config(make_config, tail_blends[24], active))
+    bpy.ops.wm.open_mainfile(filepath=str(tail_blends[24]), load_ui=False)
+    idle = bpy.data.actions.new("Idle")
+    compat.assign_action(bpy.data.objects["Rig"], idle)
+    other = tmp_path / "other.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(other))
+    named = tmp_path / "named.blend"
+    cfg = _config(make_config, other, named)
+    text = cfg.read_text()
+    cfg.write_text("action: Swing\n" + text)
+    _apply(cfg)
+    expected, _ = _curves(active)
+    got, _ = _curves(named)
+    assert bpy.data.objects["Rig"].animation_data.action.name == "Idle"  # the file still plays what it played
+    for key, keys in expected.items():
+        assert np.array_equal(keys["co"], got[key]["co"]), key

@@ -11,7 +11,7 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 @pytest.fixture(scope="session")
-def example_tree(tmp_path_factory, chain5_blend, fox_blend, mocap_blend):
+def example_tree(tmp_path_factory, chain5_blend, fox_blend, fox_untailed_blend, mocap_blend):
     """A copy of examples/ with the built scene, so the run writes nothing into the checkout."""
     root = tmp_path_factory.mktemp("examples")
     shutil.copytree(EXAMPLES, root, dirs_exist_ok=True, ignore=shutil.ignore_patterns("out", "data"))
@@ -19,5 +19,6 @@ def example_tree(tmp_path_factory, chain5_blend, fox_blend, mocap_blend):
     (root / "out").mkdir()
     shutil.copy(chain5_blend, root / "data" / "chain5.blend")
     shutil.copy(fox_blend, root / "data" / "fox.blend")
+    shutil.copy(fox_untailed_blend, root / "data" / "fox_untailed.blend")
     shutil.copy(mocap_blend, root / "data" / "mocap.blend")
     return root

@@ -23,6 +23,11 @@ def test_example_runs(example_tree, config):
     if config.stem == "fox_tail":
         assert report["totals"]["channels_changed"] == 12  # 3 tail bones x 4 quaternion components
         return
+    if config.stem == "fox_tail_dynamics":  # an unkeyed tail gets keys, follows the hips, and still loops
+        tail = report["passes"][0]["chains"]["tail"]
+        assert report["totals"]["channels_created"] == 12 and report["totals"]["channels_changed"] == 0
+        assert tail["seam_error_m"] <= 1e-6 and max(b["max"] for b in tail["deviation_deg"].values()) > 5.0
+        return
     if config.stem == "mocap_arm_time":
         assert abs(report["fps"] - 120) < 0.01 and report["totals"]["channels_changed"] == 30
         return
