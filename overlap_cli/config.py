@@ -16,9 +16,9 @@ import yaml
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
 from .passes import PASSES
+from .passes.dynamics import Collider, Wind
 from .passes.registry import params_dict as _params_dict
 from .passes.registry import plain as _plain
-from .passes.dynamics import Collider, Wind
 
 CONFIG_VERSION = 1
 BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"

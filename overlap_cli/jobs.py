@@ -25,8 +25,8 @@ with captured_blender_output():  # bpy may log at import (e.g. "Using OCIO=..." 
     import bpy  # (timed: importing bpy is a large share of a short run)
 
 from .blend import backup, compat, scene  # noqa: E402
-from .blend.rig import BlenderRig  # noqa: E402
 from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys  # noqa: E402
+from .blend.rig import BlenderRig  # noqa: E402
 
 IMPORT_BPY_S = time.perf_counter() - _T_START
 BLENDER_VERSION = bpy.app.version_string

@@ -68,7 +68,7 @@ class BlenderRig:
                          np.array([b.length for b in data]), tuple(pose[b].rotation_mode for b in bones))
 
     def warnings(self, chain_names: list[str], chains: dict[str, list[str]], where: str) -> list[str]:
-        """What makes the result differ from what plays: constraints on chain bones, scaled chain bones."""
+        """What makes the result differ from what plays: constraints that override a chain bone's rotation."""
         out = []
         for chain in chain_names:
             for name in chains[chain]:
@@ -77,9 +77,6 @@ class BlenderRig:
                     if not con.mute and con.influence > 0 and con.type not in _HARMLESS:
                         out.append(f"{where}: bone {name!r}: constraint {con.name!r} ({con.type}) overrides its "
                                    "rotation: the dynamics keys may not show")
-                if any(not math.isclose(s, 1.0, abs_tol=1e-6) for s in pb.scale):
-                    out.append(f"{where}: bone {name!r} is scaled {tuple(round(s, 4) for s in pb.scale)}: its length "
-                               "is measured in world space at the first frame and kept rigid")
         return out
 
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str]) -> RigSamples:

@@ -172,7 +172,7 @@ def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local matrices ``T R S`` -> (``T R`` as 4x4, ``S`` as 4x4 diagonal)."""
     scale = np.linalg.norm(basis[..., :3, :3], axis=-2)  # column lengths
     tr = basis.copy()
-    tr[..., :3, :3] = basis[..., :3, :3] / scale[..., None, :]
+    tr[..., :3, :3] = basis[..., :3, :3] / np.where(scale > 0, scale, 1.0)[..., None, :]  # scale 0: caught later
     s = np.zeros(basis.shape)
     s[..., 0, 0], s[..., 1, 1], s[..., 2, 2], s[..., 3, 3] = scale[..., 0], scale[..., 1], scale[..., 2], 1.0
     return tr, s
@@ -413,6 +413,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                         colliders, collider_world[step_index], np.array(collider_group, dtype=int), chain_groups,
                         state)
 
+    _check_scales(basis[step_index], parent_world[step_index], frames_step, names, ctx.chains, parents, where,
+                  ctx.warnings)
     stats_loop = None
     if cyclic:
         result, cycles, change = simulate_loop(cycle)
@@ -464,6 +466,26 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         out[chain] = stats
         offset += counts[c]
     return out
+
+
+def _check_scales(basis, parent_world, frames, names, chains, parents, where: str, warnings: list[str]) -> None:
+    """A bone scaled to nothing cannot be turned (an error); a scaled chain bone keeps its length from the first
+    step, rigid, as the spec does (a warning). ``basis (S,C,N,4,4)``, ``parent_world (S,C,4,4)`` at the steps."""
+    scale = np.linalg.norm(basis[..., :3, :3], axis=-2)  # (S, C, N, 3)
+    for c, chain in enumerate(names):
+        flat = np.abs(np.linalg.det(parent_world[:, c, :3, :3])) <= 1e-12
+        if flat.any():
+            raise InputError(f"bone {parents[c] or 'the armature'!r} above chain {chain!r} is scaled to nothing at "
+                             f"frame {frames[flat.argmax()]:g}: dynamics cannot follow it", where=where)
+        for i, bone in enumerate(chains[chain]):
+            zero = scale[:, c, i].min(axis=-1) <= 1e-9
+            if zero.any():
+                raise InputError(f"bone {bone!r} has no length in world space at frame {frames[zero.argmax()]:g} "
+                                 "(scaled to 0): dynamics cannot turn it", where=where)
+            lo, hi = scale[:, c, i].min(), scale[:, c, i].max()
+            if lo < 1.0 - 1e-6 or hi > 1.0 + 1e-6:
+                warnings.append(f"{where}: bone {bone!r} is scaled ({lo:.4g} to {hi:.4g}): its world length is taken "
+                                "at the first frame and kept rigid; the scale itself is kept on its own channels")
 
 
 def _scaled(shape: Collider, factor: float) -> Collider:

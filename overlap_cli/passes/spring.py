@@ -43,8 +43,8 @@ import numpy as np
 
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys, select_keys
 from ..metrics import lag_frames, seam_error
-from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
 from .registry import PassInfo, param
+from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
 from .sparse import sparse_keys
 
 SOLVERS = ("per_frame", "time")

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
-from mathutils import Matrix, Vector  # noqa: E402
-
 import scenes  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
 from overlap_cli import jobs  # noqa: E402
 from overlap_cli.blend import compat  # noqa: E402
 from overlap_cli.blend.fcurves import read_keys  # noqa: E402
