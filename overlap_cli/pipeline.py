@@ -28,6 +28,7 @@ class PassResult:
     seconds: float = 0.0
     chains: dict[str, dict] = field(default_factory=dict)  # chain -> {"bones": {bone: {...}}, keys_before/after, ...}
     warnings: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)  # the pass's own split of ``seconds``
 
 
 def run_pipeline(
@@ -61,6 +62,7 @@ def run_pipeline(
         ctx = PassContext(state, chains, selected, frame_range, fps, sample, rig, collider_groups or {}, cyclic)
         extra = PASSES[spec.name].run(spec, ctx)
         result.warnings += ctx.warnings
+        result.timings = ctx.timings
         result.seconds = time.perf_counter() - started
         for chain, bone_ids in _select(state, chains, spec).items():
             bones = {

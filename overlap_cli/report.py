@@ -57,6 +57,7 @@ def pass_entries(results) -> list[dict]:
             "channels": list(r.spec.channels),
             "chains": r.chains,
             "time_s": r.seconds,
+            "timings_s": r.timings,
             "warnings": r.warnings,
         }
         for r in results

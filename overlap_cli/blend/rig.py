@@ -19,12 +19,10 @@ _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE",
 @dataclass
 class RigSamples:
     """``world[e, w]``: world matrix (4x4) of ``world_bones[w]`` at eval frame ``e`` (None: the armature object);
-    ``basis[e, b]``: the animated local matrix of chain bone ``b``; ``rotation[e, b]``: its raw rotation values
-    (quaternion w x y z; Euler x y z and 0; axis-angle angle x y z)."""
+    ``basis[e, b]``: the animated local matrix of chain bone ``b``."""
 
     world: np.ndarray
     basis: np.ndarray
-    rotation: np.ndarray
 
 
 class BlenderRig:
@@ -79,6 +77,11 @@ class BlenderRig:
                                    "rotation: the dynamics keys may not show")
         return out
 
+    def rotation_value(self, bone: str) -> tuple[float, float, float, float]:
+        """The pose bone's rotation values as set (what an unkeyed channel plays): quaternion w x y z; Euler x y z
+        and 0; axis-angle angle x y z."""
+        return _rotation_getter(self.obj.pose.bones[bone])()
+
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str]) -> RigSamples:
         """Blender's evaluation at each (fractional) frame: ``scene.frame_set`` with a subframe, then read.
 
@@ -88,14 +91,14 @@ class BlenderRig:
         kept = (scene.frame_current, scene.frame_subframe)
         anim = self.obj.animation_data
         playing = (anim.action, compat.slot_identifier(compat.assigned_slot(anim))) if anim else None
-        compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
+        switch = playing != (self.action, compat.slot_identifier(self.slot))
+        if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
+            compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
         pose = self.obj.pose.bones
         world_pb = [pose[b] if b is not None else None for b in world_bones]
         chain_pb = [pose[b] for b in chain_bones]
         world = np.empty((len(frames), len(world_bones), 4, 4))
         basis = np.empty((len(frames), len(chain_bones), 4, 4))
-        rotation = np.zeros((len(frames), len(chain_bones), 4))
-        getters = [_rotation_getter(pb) for pb in chain_pb]
         try:
             for e, frame in enumerate(frames):
                 whole = math.floor(frame)
@@ -105,16 +108,17 @@ class BlenderRig:
                     world[e, w] = object_world if pb is None else object_world @ np.array(pb.matrix)
                 for b, pb in enumerate(chain_pb):
                     basis[e, b] = np.array(pb.matrix_basis)
-                    rotation[e, b] = getters[b]()
         finally:
-            if playing is None:
+            if not switch:
+                pass
+            elif playing is None:
                 self.obj.animation_data_clear()
             elif playing[0] is None:
                 anim.action = None
             else:
                 compat.assign_action(self.obj, *playing)
             scene.frame_set(kept[0], subframe=kept[1])
-        return RigSamples(world, basis, rotation)
+        return RigSamples(world, basis)
 
 
 def _rotation_getter(pb):

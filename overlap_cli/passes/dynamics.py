@@ -25,6 +25,7 @@ local transforms come from Blender's evaluation at every step (``ctx.rig``).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -217,6 +218,28 @@ def _signed_distance(kind, a, b, radius, p, hit):
     return np.linalg.norm(d, axis=-1) - (radius + hit), normalize(d)
 
 
+def _turn_from_y(to: np.ndarray) -> np.ndarray:
+    """Rotation matrices (C,3,3) of the shortest arc taking +Y onto unit vectors ``to`` (C,3) (Rodrigues, written
+    out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X; a zero vector gives identity."""
+    x, y, z = to[:, 0], to[:, 1], to[:, 2]
+    flat = np.abs(to).sum(axis=1) == 0
+    y = np.where(flat, 1.0, y)
+    opposite = y < -1.0 + 1e-12
+    k = 1.0 / np.where(opposite, 1.0, 1.0 + y)
+    m = np.empty((len(to), 3, 3))
+    m[:, 0, 0], m[:, 0, 1], m[:, 0, 2] = 1.0 - x * x * k, x, -x * z * k
+    m[:, 1, 0], m[:, 1, 1], m[:, 1, 2] = -x, y, -z
+    m[:, 2, 0], m[:, 2, 1], m[:, 2, 2] = -x * z * k, z, 1.0 - z * z * k
+    if opposite.any():
+        m[opposite] = np.diag([1.0, -1.0, -1.0])
+    return m
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    norm = np.sqrt(np.einsum("ij,ij->i", v, v))
+    return v / np.where(norm > 0, norm, 1.0)[:, None]
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
              colliders: list[Collider], collider_world, collider_group, chain_groups, state=None) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
@@ -227,64 +250,78 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     ``wind (S,3)``; ``collider_world (S,K,4,4)``, ``collider_group (K,)`` its group
     index, ``chain_groups (C,G)`` which groups act on which chain. Step 0 is the
     animated pose at rest (``state=None``) or the given ``(tail, prev_tail)``.
+
+    Everything that does not depend on the spring's state is computed for all
+    steps at once; the loop over steps and joints (the spec's order: each joint
+    sees its parent's new pose) carries each joint's world matrix and its inverse
+    as 3x3 plus translation, so a step costs a few dozen small array operations.
     """
     steps, chains, joints = basis.shape[:3]
-    moving, scales = _split_basis(basis)
+    moving, scale_m = _split_basis(basis)
+    scale = np.stack([scale_m[..., 0, 0], scale_m[..., 1, 1], scale_m[..., 2, 2]], axis=-1)  # (S,C,N,3)
+    rigid = rest[None] @ moving  # bone i's frame relative to its parent's pose, rigid (S,C,N,4,4)
+    rigid_r, rigid_t = rigid[..., :3, :3], rigid[..., :3, 3]
+    rigid_rt = np.swapaxes(rigid_r, -1, -2)  # inverse of a rotation
+    parent_r, parent_t = parent_world[..., :3, :3], parent_world[..., :3, 3]
+    parent_inv = np.linalg.inv(parent_r)
+    keep = 1.0 - drag
+    stiff_dt = stiffness * dt
+    external = (gravity[None, :, :, None] * np.asarray(gravity_dir, float) + wind[:, None, None, :]) * dt
     geometry = _collider_geometry(colliders, collider_world)
     acting = chain_groups[:, collider_group] if len(colliders) else np.zeros((chains, 0), bool)  # (C, K)
-    out_swing = np.zeros((steps, chains, joints, 4))
+    real = length > 0
+    out_local = np.zeros((steps, chains, joints, 3))
     out_tail = np.zeros((steps, chains, joints, 3))
     contacts = np.zeros(chain_groups.shape, dtype=np.int64)
     penetration = np.zeros(chains)
     tail = np.zeros((chains, joints, 3))
     prev = np.zeros((chains, joints, 3))
     world_length = np.zeros((chains, joints))  # the spec's boneLength: world distance head -> tail at step 0
-    gravity_step = gravity[..., None] * np.asarray(gravity_dir, float) * dt
     for s in range(steps):
-        frame_parent = parent_world[s]
+        p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         for i in range(joints):
-            frame = frame_parent @ rest[:, i] @ moving[s, :, i]  # animated frame of joint i (no scale)
-            head = frame[:, :3, 3]
-            lin = frame[:, :3, :3]
-            animated_tail = head + (lin @ scales[s, :, i, :3, :3] @ (length[:, i, None] * Y_AXIS)[..., None])[..., 0]
+            f_r = p_r @ rigid_r[s, :, i]  # joint i's animated frame (no own scale)
+            head = np.einsum("cij,cj->ci", p_r, rigid_t[s, :, i]) + p_t
             if s == 0:
-                world_length[:, i] = np.linalg.norm(animated_tail - head, axis=-1)
+                world_length[:, i] = np.linalg.norm(f_r[:, :, 1], axis=1) * scale[0, :, i, 1] * length[:, i]
                 if state is None:
-                    nxt = animated_tail
-                    prev_i = nxt
+                    nxt = head + f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]
+                    before = nxt
                 else:
-                    nxt = head + normalize(state[0][:, i] - head) * world_length[:, i, None]
-                    prev_i = state[1][:, i]
+                    nxt, before = state[0][:, i], state[1][:, i]
             else:
-                axis = normalize(lin[:, :, 1])
-                nxt = (tail[:, i] + (tail[:, i] - prev[:, i]) * (1.0 - drag[:, i, None])
-                       + axis * (stiffness[:, i, None] * dt) + gravity_step[:, i] + wind[s] * dt)
-                nxt = head + normalize(nxt - head) * world_length[:, i, None]
-                prev_i = tail[:, i].copy()
+                nxt = (tail[:, i] + (tail[:, i] - prev[:, i]) * keep[:, i, None]
+                       + _unit_rows(f_r[:, :, 1]) * stiff_dt[:, i, None] + external[s, :, i])
+                before = tail[:, i]
+            offset = _unit_rows(nxt - head) * world_length[:, i, None]
             for k, (kind, a, b, radius) in enumerate(geometry):
-                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt,
+                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius, head + offset,
                                                    hit_radius[:, i])
-                hit = (dist < 0.0) & acting[:, k] & (length[:, i] > 0)
+                hit = (dist < 0.0) & acting[:, k] & real[:, i]
                 if hit.any():
-                    nxt = np.where(hit[:, None], nxt - direction * dist[:, None], nxt)
-                    nxt = head + normalize(nxt - head) * world_length[:, i, None]
+                    moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
+                    offset = _unit_rows(moved - head) * world_length[:, i, None]
                     pushed[:, collider_group[k]] |= hit
+            nxt = head + offset
             for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
                 dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt, hit_radius[:, i])
-                inside = acting[:, k] & (length[:, i] > 0)
-                penetration = np.maximum(penetration, np.where(inside, -dist, 0.0))
-            local = normalize(np.linalg.solve(lin, (nxt - head)[..., None])[..., 0])
-            q = swing(Y_AXIS, local)
-            q[length[:, i] <= 0] = (1.0, 0.0, 0.0, 0.0)
+                penetration = np.maximum(penetration, np.where(acting[:, k] & real[:, i], -dist, 0.0))
+            prev[:, i], tail[:, i] = before, nxt
+            f_inv = rigid_rt[s, :, i] @ p_inv
             if s == 0 and state is None:
-                q[:] = (1.0, 0.0, 0.0, 0.0)  # exactly the animated pose
-            out_swing[s, :, i], out_tail[s, :, i] = q, nxt
-            tail[:, i], prev[:, i] = nxt, prev_i
-            frame_parent = frame @ _rot4(q) @ scales[s, :, i]
+                local = np.tile(Y_AXIS, (chains, 1))  # exactly the animated pose
+            else:
+                local = _unit_rows(np.einsum("cij,cj->ci", f_inv, offset))
+            turn = _turn_from_y(local)
+            out_local[s, :, i], out_tail[s, :, i] = local, nxt
+            p_r = f_r @ (turn * scale[s, :, i, None, :])  # joint i's world matrix: frame, swing, own scale
+            p_t = head
+            p_inv = (np.swapaxes(turn, -1, -2) @ f_inv) / scale[s, :, i, :, None]
         if s > 0:
             contacts += pushed
-    return SimResult(out_swing, out_tail, contacts, penetration, (tail.copy(), prev.copy()))
+    out_local[:, ~real] = Y_AXIS
+    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()))
 
 
 def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES) -> tuple[SimResult, int, float]:
@@ -378,42 +415,41 @@ def run_pass(spec, ctx) -> dict[str, dict]:
 
     frames_step, dt = step_frames(start, end, ctx.fps, params.step_hz, cyclic)
     whole = np.arange(start, end + 1, dtype=np.float64)
-    eval_frames = np.unique(np.round(np.concatenate([frames_step, whole]), 9))
-    step_index = np.searchsorted(eval_frames, np.round(frames_step, 9))
-    frame_index = np.searchsorted(eval_frames, whole)
     parents = [r.parent for r in rests]
     flat_bones = [b for c in names for b in ctx.chains[c]]
     world_bones = list(dict.fromkeys(parents + [s.bone for s in colliders]))
-    sampled = ctx.rig.evaluate(eval_frames, world_bones, flat_bones)
+    began = time.perf_counter()
+    sampled = ctx.rig.evaluate(frames_step, world_bones, flat_bones)
+    ctx.timings["evaluate"] = time.perf_counter() - began
+    ctx.timings["evaluated_frames"] = len(frames_step)
+    began = time.perf_counter()
 
     # padded per-chain arrays
     rest = np.tile(np.eye(4), (chains, joints, 1, 1))
     length = np.zeros((chains, joints))
-    basis = np.tile(np.eye(4), (len(eval_frames), chains, joints, 1, 1))
-    raw = np.zeros((len(eval_frames), chains, joints, 4))
+    basis = np.tile(np.eye(4), (len(frames_step), chains, joints, 1, 1))
     per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius")}
     offset = 0
     for c, (r, n) in enumerate(zip(rests, counts)):
         rest[c, :n], length[c, :n] = r.rest, r.length
         basis[:, c, :n] = sampled.basis[:, offset:offset + n]
-        raw[:, c, :n] = sampled.rotation[:, offset:offset + n]
         for name, table in per_joint.items():  # each a length (per second) but drag
             table[c, :n] = along_chain(getattr(params, name), n) * (1.0 if name == "drag" else units)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
-        np.zeros((len(eval_frames), 0, 4, 4))
+        np.zeros((len(frames_step), 0, 4, 4))
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
 
     def cycle(state):
-        return simulate(parent_world[step_index], rest, basis[step_index], length, per_joint["stiffness"],
+        return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
                         per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], params.gravity_dir, wind, dt,
-                        colliders, collider_world[step_index], np.array(collider_group, dtype=int), chain_groups,
+                        colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
                         state)
 
-    _check_scales(basis[step_index], parent_world[step_index], frames_step, names, ctx.chains, parents, where,
+    _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
                   ctx.warnings)
     stats_loop = None
     if cyclic:
@@ -425,12 +461,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     else:
         result = cycle(None)
 
+    animated = _animated_rotations(ctx, flat_bones, [m for r in rests for m in r.modes], start, end)
     # swing at whole frames, blended between the steps around each frame
     lower, frac = frame_blend((whole - start) / ctx.fps / dt)
     upper = np.minimum(lower + 1, len(frames_step) - 1)
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
     out: dict[str, dict] = {}
-    offset = 0
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
         stats: dict = {"steps": len(frames_step) - 1, "step_s": dt, "deviation_deg": {}, "contacts": {}}
@@ -438,8 +474,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         worst_fit = 0.0
         for i, bone in enumerate(bones):
             mode = rests[c].modes[i]
-            anim_raw = raw[frame_index, c, i]
-            q_anim = matrix_to_quat(_split_basis(basis[frame_index, c, i])[0][:, :3, :3])
+            anim_raw = animated[bone]
+            q_anim = animated_quaternions(mode, anim_raw)
             q_new = hemisphere_continuous(qmul(q_anim, swing_f[:, c, i]))
             values = rotation_values(mode, q_new, anim_raw)
             if cyclic:
@@ -464,7 +500,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max()) / units
             stats.update(stats_loop)
         out[chain] = stats
-        offset += counts[c]
+    ctx.timings["simulate"] = time.perf_counter() - began  # the spring, blending and key building
     return out
 
 
@@ -493,6 +529,25 @@ def _scaled(shape: Collider, factor: float) -> Collider:
     def times(v):
         return None if v is None else tuple(factor * x for x in v)
     return replace(shape, offset=times(shape.offset), radius=shape.radius * factor, tail=times(shape.tail))
+
+
+def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end: int) -> dict[str, np.ndarray]:
+    """Each chain bone's own rotation values at whole frames ``(F, 4)`` (``animated_quaternions``' layout): its
+    curves as Blender plays them where it has them, its pose value where it has none."""
+    frames = end - start + 1
+    values, wanted = {}, []
+    for bone, mode in zip(bones, modes):
+        values[bone] = np.tile(ctx.rig.rotation_value(bone), (frames, 1))
+        prop, width = mode_channels(mode)
+        for j in range(width):
+            cid = f"{bone_data_path(bone, prop)}[{j}]"
+            if cid in ctx.state:
+                wanted.append((bone, j, cid))
+    if wanted:
+        sampled = ctx.sample([ctx.state[cid] for _, _, cid in wanted], start, end)
+        for (bone, j, _), row in zip(wanted, sampled):
+            values[bone][:, j] = row
+    return values
 
 
 def _direction_error(mode: str, exact: np.ndarray, played: np.ndarray) -> np.ndarray:

@@ -51,6 +51,7 @@ class PassContext:
     collider_groups: dict = field(default_factory=dict)
     cyclic: bool = False
     warnings: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)  # seconds of the pass's parts, e.g. {"evaluate": ...}
 
 
 @dataclass(frozen=True)

@@ -205,3 +205,30 @@ def test_the_named_action_drives_the_simulation_whichever_action_is_active(tail_
     assert bpy.data.objects["Rig"].animation_data.action.name == "Idle"  # the file still plays what it played
     for key, keys in expected.items():
         assert np.array_equal(keys["co"], got[key]["co"]), key
+
+
+def test_a_keyed_chain_keeps_its_own_twist(tail_blends, tmp_path, make_config):
+    """Corrections are swings (no turn about the bone's own axis): the animator's twist plays as keyed."""
+    shot = tmp_path / "twist.blend"
+    bpy.ops.wm.open_mainfile(filepath=str(tail_blends[24]), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    writer = compat.ChannelWriter(rig, bpy.data.actions["Swing"])
+    from overlap_cli.blend.fcurves import write_keys
+    from overlap_cli.curves import new_keys
+    fc = writer.new('pose.bones["tail.001"].rotation_euler', 1, "tail.001")  # a twist about the bone's own +Y
+    write_keys(fc, new_keys([1, 25, 49], [0.0, 0.8, -0.4]), recalc_handles=True)
+    fc = writer.new('pose.bones["tail.001"].rotation_euler', 0, "tail.001")  # and a bend, so the order matters
+    write_keys(fc, new_keys([1, 25, 49], [0.0, 0.5, 0.2]), recalc_handles=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    out = tmp_path / "twist.out.blend"
+    _apply(_config(make_config, shot, out))
+    animated, processed = [], []
+    for path, rows in ((shot, animated), (out, processed)):
+        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+        pb = bpy.data.objects["Rig"].pose.bones["tail.001"]
+        for frame in range(1, 50):
+            bpy.context.scene.frame_set(frame)
+            rows.append(pb.matrix_basis.to_quaternion())
+    twists = [abs((a.inverted() @ b).y) for a, b in zip(animated, processed)]
+    turns = [(a.inverted() @ b).angle for a, b in zip(animated, processed)]
+    assert max(twists) < 1e-5 and max(turns) > 0.05
