@@ -10,8 +10,10 @@ added (four hair strands on ``head``, two tails on ``hips``), over 250 frames at
 - *floor*: ``scene.frame_set(f)`` once per frame over the range: the bare cost of
   Blender evaluating the rig, which any world-space method pays;
 - *overlap*: ``jobs.apply`` with one dynamics pass on the six chains (its
-  ``timings_s.process``: read, evaluate, simulate, write-back), at the default
-  ``step_hz: 60`` and at ``step_hz: 24`` (= the scene's rate);
+  ``timings_s.process``: read, evaluate, simulate, write-back) in three
+  configurations: the defaults (``step_hz: 60``, Blender evaluates the rig at every
+  step: 2.5 evaluations a frame at 24 fps), ``evaluate: frames`` (Blender at whole
+  frames only, the steps between interpolated) and ``step_hz: 24`` (= the scene's rate);
 - *peers' way* (what the Blender wiggle add-ons do): per frame ``frame_set``, a
   Python spring per bone (mathutils, the VRM update), the rotations applied in a
   ``frame_change_post`` handler, then ``nla.bake`` with visual keying of the
@@ -55,6 +57,8 @@ BONES_PER_STRAND = 4
 TARGET_SPEEDUP = 5.0  # overlap at least this many times faster than the peers' way
 TARGET_FLOOR_RATIO = 1.3  # overlap's processing at most this many times the bare frame_set loop
 TARGET_RMS_M = 1e-3
+# overlap's configurations: the defaults (Blender at every 60 Hz step), Blender at whole frames only, one step a frame
+VARIANTS = {"default": {}, "frames": {"evaluate": "frames"}, "step24": {"step_hz": 24}}
 
 
 def build_scene(path: Path, frames: int) -> dict[str, list[str]]:
@@ -203,35 +207,36 @@ def main() -> None:
     frames = (1, args.frames)
     preset = {"stiffness": 0.5, "drag": 0.1, "gravity": 0.3}  # one value per joint: the peers' spring has no ramps
     configs = {}
-    for step in (60, 24):
-        configs[step] = work / f"dyn{step}.yaml"
-        configs[step].write_text(yaml.safe_dump({
-            "input": str(blend), "output": str(work / f"out{step}.blend"), "armature": rigify_scene.RIG,
-            "chains": chains, "pipeline": [{"pass": "dynamics", **preset, "step_hz": step}]}))
-    runs: dict[str, list] = {"floor": [], "overlap_60": [], "overlap_24": [], "peers": []}
-    overlap(configs[60])  # warm-up (first-call costs: imports, probes)
+    for variant, extra in VARIANTS.items():
+        configs[variant] = work / f"{variant}.yaml"
+        configs[variant].write_text(yaml.safe_dump({
+            "input": str(blend), "output": str(work / f"{variant}.blend"), "armature": rigify_scene.RIG,
+            "chains": chains, "pipeline": [{"pass": "dynamics", **preset, **extra}]}))
+    runs: dict[str, list] = {"floor": [], "peers": [], **{v: [] for v in VARIANTS}}
+    overlap(configs["default"])  # warm-up (first-call costs: imports, probes)
     for _ in range(args.runs):
         runs["floor"].append(floor(blend, frames))
-        runs["overlap_60"].append(overlap(configs[60]))
-        runs["overlap_24"].append(overlap(configs[24]))
+        for variant in VARIANTS:
+            runs[variant].append(overlap(configs[variant]))
         runs["peers"].append(peers_way(blend, chains, frames, preset))
     med = {
         "floor_s": statistics.median(runs["floor"]),
         "peers_s": statistics.median(r["total"] for r in runs["peers"]),
         "peers_bake_s": statistics.median(r["bake"] for r in runs["peers"]),
     }
-    for step in (60, 24):
+    for variant in VARIANTS:
         for part in ("process", "evaluate", "simulate", "write_back", "read"):
-            med[f"overlap_{step}_{part}_s"] = statistics.median(r[part] for r in runs[f"overlap_{step}"])
-        med[f"overlap_{step}_evaluated_frames"] = runs[f"overlap_{step}"][0]["evaluated_frames"]
+            med[f"{variant}_{part}_s"] = statistics.median(r[part] for r in runs[variant])
+        med[f"{variant}_evaluated_frames"] = runs[variant][0]["evaluated_frames"]
     rms = fps_rms(work)
     targets = []
-    for step in (60, 24):
-        speedup = med["peers_s"] / med[f"overlap_{step}_process_s"]
-        ratio = med[f"overlap_{step}_process_s"] / med["floor_s"]
-        targets.append({"what": f"speed-up over the peers' way (step_hz {step})", "target": f">= {TARGET_SPEEDUP:g}x",
+    for variant, extra in VARIANTS.items():
+        speedup = med["peers_s"] / med[f"{variant}_process_s"]
+        ratio = med[f"{variant}_process_s"] / med["floor_s"]
+        label = ", ".join(f"{k}: {v}" for k, v in extra.items()) or "defaults (step_hz: 60, evaluate: steps)"
+        targets.append({"what": f"speed-up over the peers' way ({label})", "target": f">= {TARGET_SPEEDUP:g}x",
                         "measured": f"{speedup:.2f}x", "met": speedup >= TARGET_SPEEDUP})
-        targets.append({"what": f"processing / bare frame_set loop (step_hz {step})",
+        targets.append({"what": f"processing / bare frame_set loop ({label})",
                         "target": f"<= {TARGET_FLOOR_RATIO:g}x", "measured": f"{ratio:.2f}x",
                         "met": ratio <= TARGET_FLOOR_RATIO})
     for fps, value in rms.items():

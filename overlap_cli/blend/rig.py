@@ -82,10 +82,12 @@ class BlenderRig:
         and 0; axis-angle angle x y z."""
         return _rotation_getter(self.obj.pose.bones[bone])()
 
-    def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str]) -> RigSamples:
+    def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str],
+                 still: frozenset = frozenset()) -> RigSamples:
         """Blender's evaluation at each (fractional) frame: ``scene.frame_set`` with a subframe, then read.
 
-        The scene's current frame and the armature's active action are put back afterwards.
+        ``still``: chain bones with no curves, whose local matrix is read once. The
+        scene's current frame and the armature's active action are put back afterwards.
         """
         scene = bpy.context.scene
         kept = (scene.frame_current, scene.frame_subframe)
@@ -95,19 +97,23 @@ class BlenderRig:
         if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
             compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
         pose = self.obj.pose.bones
-        world_pb = [pose[b] if b is not None else None for b in world_bones]
-        chain_pb = [pose[b] for b in chain_bones]
-        world = np.empty((len(frames), len(world_bones), 4, 4))
+        world_pb = [(w, pose[b]) for w, b in enumerate(world_bones) if b is not None]
+        moving = [(i, pose[b]) for i, b in enumerate(chain_bones) if b not in still]
+        object_world = np.empty((len(frames), 4, 4))
+        local = np.tile(np.eye(4), (len(frames), len(world_bones), 1, 1))  # armature space; None: the object
         basis = np.empty((len(frames), len(chain_bones), 4, 4))
+        for i, b in enumerate(chain_bones):
+            if b in still:
+                basis[:, i] = np.array(pose[b].matrix_basis)
         try:
             for e, frame in enumerate(frames):
                 whole = math.floor(frame)
                 scene.frame_set(int(whole), subframe=float(frame - whole))
-                object_world = np.array(self.obj.matrix_world)
-                for w, pb in enumerate(world_pb):
-                    world[e, w] = object_world if pb is None else object_world @ np.array(pb.matrix)
-                for b, pb in enumerate(chain_pb):
-                    basis[e, b] = np.array(pb.matrix_basis)
+                object_world[e] = self.obj.matrix_world
+                for w, pb in world_pb:
+                    local[e, w] = pb.matrix
+                for i, pb in moving:
+                    basis[e, i] = pb.matrix_basis
         finally:
             if not switch:
                 pass
@@ -118,7 +124,7 @@ class BlenderRig:
             else:
                 compat.assign_action(self.obj, *playing)
             scene.frame_set(kept[0], subframe=kept[1])
-        return RigSamples(world, basis)
+        return RigSamples(object_world[:, None] @ local, basis)
 
 
 def _rotation_getter(pb):

@@ -49,6 +49,7 @@ from .registry import PassInfo, param
 from .sparse import sparse_keys
 
 KEY_MODES = ("dense", "sparse")
+EVALUATIONS = ("steps", "frames")
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
@@ -99,6 +100,9 @@ class DynamicsParams:
     gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down)")
     hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, help="joint radius against colliders")
     step_hz: float = param(60.0, unit="Hz", option=True, low=0.0, low_open=True, help="internal steps per second")
+    evaluate: str = param("steps", kind="choice", choices=EVALUATIONS, option=True,
+                          help="steps: Blender evaluates the rig at every step; frames: at whole frames, "
+                               "steps between them interpolated (faster when step_hz > fps)")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
     wind: Wind | None = param(None, kind="mapping", option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
@@ -146,6 +150,34 @@ def wind_force(wind: Wind | None, seconds: np.ndarray) -> np.ndarray:
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, 4))
     noise = np.sin(2.0 * np.pi * freqs[None] * seconds[:, None, None] + phases[None]).sum(axis=-1) / 2.0
     return wind.strength * (direction[None] + wind.turbulence * noise)
+
+
+def interpolate_matrices(matrices: np.ndarray, frames: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Transforms ``(F, ..., 4, 4)`` known at consecutive whole ``frames``, at fractional frames ``at``.
+
+    Each matrix is split into translation, rotation (quaternion) and axis scales;
+    translation and quaternion (hemisphere-aligned) follow a Catmull-Rom spline, so
+    velocities are continuous across frames (a spring feels every kink of a linear
+    blend), scales a straight line. ``at`` must lie within ``frames[1] .. frames[-2]``.
+    """
+    scale = np.linalg.norm(matrices[..., :3, :3], axis=-2)
+    rotation = matrix_to_quat(matrices[..., :3, :3] / np.where(scale > 0, scale, 1.0)[..., None, :])
+    rotation = hemisphere_continuous(rotation)
+    translation = matrices[..., :3, 3]
+    base = np.floor(at + 1e-9).astype(int) - int(frames[0])
+    u = (at - frames[base]).reshape((-1,) + (1,) * (matrices.ndim - 2))
+
+    def spline(values):
+        p0, p1, p2, p3 = values[base - 1], values[base], values[base + 1], values[np.minimum(base + 2, len(frames) - 1)]
+        return 0.5 * (2 * p1 + (p2 - p0) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u**2
+                      + (3 * p1 - p0 - 3 * p2 + p3) * u**3)
+
+    out = np.zeros(at.shape + matrices.shape[1:])
+    out[..., :3, :3] = quat_to_matrix(normalize(spline(rotation))) * (
+        scale[base] + (scale[base + 1] - scale[base]) * u)[..., None, :]
+    out[..., :3, 3] = spline(translation)
+    out[..., 3, 3] = 1.0
+    return out
 
 
 # --------------------------------------------------------------------------- the simulation
@@ -418,10 +450,18 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     parents = [r.parent for r in rests]
     flat_bones = [b for c in names for b in ctx.chains[c]]
     world_bones = list(dict.fromkeys(parents + [s.bone for s in colliders]))
+    keyed = {ctx.state[cid].bone for cid in ctx.state}
+    still = frozenset(b for b in flat_bones if b not in keyed)
     began = time.perf_counter()
-    sampled = ctx.rig.evaluate(frames_step, world_bones, flat_bones)
+    if params.evaluate == "frames":  # Blender at whole frames around the steps; the steps in between interpolated
+        at = np.arange(np.floor(frames_step[0]) - 1, np.ceil(frames_step[-1] - 1e-9) + 2)
+        sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
+        sampled.world = interpolate_matrices(sampled.world, at, frames_step)
+        sampled.basis = interpolate_matrices(sampled.basis, at, frames_step)
+    else:
+        sampled = ctx.rig.evaluate(frames_step, world_bones, flat_bones, still)
     ctx.timings["evaluate"] = time.perf_counter() - began
-    ctx.timings["evaluated_frames"] = len(frames_step)
+    ctx.timings["evaluated_frames"] = len(at) if params.evaluate == "frames" else len(frames_step)
     began = time.perf_counter()
 
     # padded per-chain arrays

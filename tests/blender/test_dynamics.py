@@ -232,3 +232,17 @@ def test_a_keyed_chain_keeps_its_own_twist(tail_blends, tmp_path, make_config):
     twists = [abs((a.inverted() @ b).y) for a, b in zip(animated, processed)]
     turns = [(a.inverted() @ b).angle for a, b in zip(animated, processed)]
     assert max(twists) < 1e-5 and max(turns) > 0.05
+
+
+def test_evaluating_at_whole_frames_stays_close_to_evaluating_every_step(tail_blends, tmp_path, make_config):
+    """``evaluate: frames`` (Blender at whole frames, steps between them interpolated) against the exact default."""
+    tails = {}
+    for mode in ("steps", "frames"):
+        out = tmp_path / f"{mode}.blend"
+        report = _apply(_config(make_config, tail_blends[24], out, evaluate=mode))
+        tails[mode] = _played_tails(out, range(report["frame_range"][0], report["frame_range"][1] + 1))
+        evaluated = report["passes"][0]["timings_s"]["evaluated_frames"]
+        assert evaluated == (121 if mode == "steps" else 51)  # 2 s: 120 steps + 1, or 49 frames and one either side
+    rms = np.sqrt(np.mean(np.sum((tails["frames"] - tails["steps"]) ** 2, axis=-1)))
+    print(f"evaluate: frames vs steps, RMS {rms:.3g} m")
+    assert 0 < rms <= 1e-3, f"RMS {rms:.3g} m"

@@ -131,3 +131,21 @@ def test_every_pass_declares_its_parameters_for_the_config_loader():
         assert info.summary and info.channels
         for f in fields(info.params):
             assert f.metadata.get("kind") in KINDS, (info.name, f.name)
+
+
+def test_interpolated_transforms_pass_through_the_frames_and_follow_a_steady_turn():
+    from overlap_cli.passes.dynamics import interpolate_matrices
+
+    frames = np.arange(0.0, 12.0)
+    angle = 0.3 * frames  # a steady turn about Z and a straight slide
+    m = np.tile(np.eye(4), (len(frames), 2, 1, 1))
+    m[:, 0, :3, :3] = euler_to_matrix(np.column_stack([0 * angle, 0 * angle, angle]), "XYZ")
+    m[:, 0, :3, 3] = np.column_stack([frames, 2 * frames, 0 * frames])
+    m[:, 1, :3, :3] *= 2.0  # a scaled one
+    at = np.array([1.0, 2.5, 5.25, 10.0])
+    out = interpolate_matrices(m, frames, at)
+    assert np.allclose(out[[0, 3]], m[[1, 10]])
+    expected = euler_to_matrix(np.column_stack([0 * at, 0 * at, 0.3 * at]), "XYZ")
+    assert np.allclose(out[:, 0, :3, :3], expected, atol=1e-3)
+    assert np.allclose(out[:, 0, :3, 3], np.column_stack([at, 2 * at, 0 * at]))
+    assert np.allclose(out[:, 1, :3, :3], 2.0 * np.eye(3))
