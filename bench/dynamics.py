@@ -40,14 +40,13 @@ sys.path[:0] = [str(ROOT / "examples"), str(ROOT / "bench")]
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
+import rigify_scene  # noqa: E402
+import scenes  # noqa: E402
 import yaml  # noqa: E402
 from baselines import select_for_bake  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-import rigify_scene  # noqa: E402
-import scenes  # noqa: E402
 from overlap_cli import jobs  # noqa: E402
-from overlap_cli.blend import compat  # noqa: E402
 from overlap_cli.blend.scene import save_blend  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402

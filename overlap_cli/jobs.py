@@ -9,27 +9,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
+from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys
+from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config, Reference
 from .curves import parse_bone_path
-from .errors import InputError, suggest
+from .errors import InputError
 from .files import sha256
 from .metrics import msdeval
 from .paths import Paths
 from .pipeline import run_pipeline
 from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
-from .stdio import captured_blender_output
-
-_T_START = time.perf_counter()
-with captured_blender_output():  # bpy may log at import (e.g. "Using OCIO=..." when $OCIO is set)
-    import bpy  # (timed: importing bpy is a large share of a short run)
-
-from .blend import backup, compat, scene  # noqa: E402
-from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys  # noqa: E402
-from .blend.rig import BlenderRig  # noqa: E402
-
-IMPORT_BPY_S = time.perf_counter() - _T_START
-BLENDER_VERSION = bpy.app.version_string
 
 
 def _open(path: Path, timings: dict) -> dict:
@@ -78,7 +69,7 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
         report["warnings"].append("the file was already processed by overlap: started again from the originals")
     frame_range = config.frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
-                  frame_range=list(frame_range), fps=_fps())
+                  frame_range=list(frame_range), fps=scene.fps())
     if abs(report["fps"] - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in config.pipeline):
         report["warnings"].append(
             f"the msd spring is per frame and its presets are tuned at 24 fps: at {report['fps']:g} fps its motion "
@@ -183,11 +174,6 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     return report
 
 
-def _fps() -> float:
-    render = bpy.context.scene.render
-    return render.fps / render.fps_base
-
-
 def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[str, int]]:
     """``{channel: keys}`` -> ``{bone: {channel: keys}}``."""
     out: dict[str, dict[str, int]] = {}
@@ -254,23 +240,8 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
     the processed and the reference channels (for pictures).
     """
     start, end = frame_range
-    appended = None
-    if ref.file is not None:
-        scene.check_blend_file(ref.file)
-        with bpy.data.libraries.load(str(ref.file), link=False) as (source, target):
-            if ref.action not in source.actions:
-                raise InputError(f"no action {ref.action!r} in the reference file{suggest(ref.action, list(source.actions))}",
-                                 where=str(ref.file))
-            target.actions = [ref.action]
-        appended = target.actions[0]
-        ref_action = appended
-    else:
-        ref_action = bpy.data.actions.get(ref.action)
-        if ref_action is None:
-            raise InputError(f"no reference action {ref.action!r}{suggest(ref.action, [a.name for a in bpy.data.actions])}",
-                             where=f"{where}.action")
-    sim, refv = {}, {}
-    try:
+    sim, refv, missing = {}, {}, []
+    with scene.reference_action(ref.action, ref.file, f"{where}.action") as ref_action:
         ref_slot = compat.find_slot(ref_action, compat.slot_identifier(slot))
         if ref_slot is None and compat.LAYERED and len(ref_action.slots):
             ref_slot = ref_action.slots[0]
@@ -281,9 +252,6 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
         if present:
             sim = dict(zip(present, evaluate_fcurves([processed[c] for c in present], start, end)))
             refv = dict(zip(present, evaluate_fcurves([ref_curves[_key(processed[c])] for c in present], start, end)))
-    finally:
-        if appended is not None:
-            bpy.data.actions.remove(appended)
     values = {c: float(v) for c, v in zip(sim, msdeval(list(sim.values()), list(refv.values())))} if sim else {}
     block = msdeval_block(values, bone_of, chains, missing,
                           {"action": ref.action, "file": str(ref.file) if ref.file else None, "frames": end - start + 1})
@@ -345,7 +313,7 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     bone_of = {cid: parse_bone_path(fc.data_path)[0] for cid, fc in chosen.items()}
     frame_range = frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
-                  frame_range=list(frame_range), fps=_fps())
+                  frame_range=list(frame_range), fps=scene.fps())
     report["msdeval"] = _msdeval(reference, "--reference-action", slot, chosen, bone_of, {}, frame_range)[0]
     return report
 
@@ -356,7 +324,7 @@ def reset(path: Path, output: Path, action_name: str | None) -> dict:
     timings = report["timings_s"]
     report["input"] = _open(path, timings)
     started = time.perf_counter()
-    actions = [a for a in bpy.data.actions if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
     if not actions:
         what = f"action {action_name!r}" if action_name else "any action in it"
         raise InputError(f"nothing to reset: overlap has not processed {what}", where=str(path))
@@ -372,9 +340,9 @@ def reset(path: Path, output: Path, action_name: str | None) -> dict:
 def inspect(path: Path) -> dict:
     """What is in the file: armatures, actions (slots), bones, candidate chains, keyed channels, overlap state."""
     scene.open_blend(path)
-    out = {"schema": "overlap.inspect/1", "file": str(path), "blender": BLENDER_VERSION, "fps": _fps(),
+    out = {"schema": "overlap.inspect/1", "file": str(path), "blender": BLENDER_VERSION, "fps": scene.fps(),
            "armatures": [], "actions": []}
-    for action in bpy.data.actions:
+    for action in scene.actions():
         slots = compat.action_slots(action)
         channels = {}
         for slot_id in slots or [None]:
@@ -385,9 +353,7 @@ def inspect(path: Path) -> dict:
             "channels": len(channels), "keys": sum(channels.values()), "keyed_channels": channels,
             "linked": action.library is not None, "overlap": backup.backup_info(action),
         })
-    for ob in bpy.data.objects:
-        if ob.type != "ARMATURE":
-            continue
+    for ob in scene.armatures():
         anim = ob.animation_data
         action = anim.action if anim else None
         skeleton = scene.skeleton_of(ob)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import resource
+from contextlib import contextmanager
 from pathlib import Path
 
 import bpy
@@ -135,18 +136,55 @@ def _real_cause(target: Path, exc: Exception | None) -> str:
     return text.splitlines()[-1] if text else "unknown reason (disk full or file-size limit?)"
 
 
+def fps() -> float:
+    """The scene's frame rate in frames per second."""
+    render = bpy.context.scene.render
+    return render.fps / render.fps_base
+
+
+def actions() -> list:
+    return list(bpy.data.actions)
+
+
+def armatures() -> list:
+    return [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
+
+
+@contextmanager
+def reference_action(name: str, file: Path | None, where: str):
+    """The action ``name``: from this file, or appended from ``file`` for the ``with`` block (then removed)."""
+    if file is None:
+        action = bpy.data.actions.get(name)
+        if action is None:
+            raise InputError(f"no reference action {name!r}{suggest(name, [a.name for a in bpy.data.actions])}",
+                             where=where)
+        yield action
+        return
+    check_blend_file(file)
+    with bpy.data.libraries.load(str(file), link=False) as (source, target):
+        if name not in source.actions:
+            raise InputError(f"no action {name!r} in the reference file{suggest(name, list(source.actions))}",
+                             where=str(file))
+        target.actions = [name]
+    appended = target.actions[0]
+    try:
+        yield appended
+    finally:
+        bpy.data.actions.remove(appended)
+
+
 def find_armature(name: str | None, where: str):
     """The named armature object, or the only one in the file. ``where`` names the config key."""
-    armatures = [ob for ob in bpy.data.objects if ob.type == "ARMATURE"]
+    candidates = armatures()
     if name is None:
-        if len(armatures) != 1:
-            names = ", ".join(repr(a.name) for a in armatures) or "none"
-            raise InputError(f"{_blend_name()} has {len(armatures)} armatures ({names}): name one with 'armature:'",
+        if len(candidates) != 1:
+            names = ", ".join(repr(a.name) for a in candidates) or "none"
+            raise InputError(f"{_blend_name()} has {len(candidates)} armatures ({names}): name one with 'armature:'",
                              where=where)
-        return armatures[0]
+        return candidates[0]
     ob = bpy.data.objects.get(name)
     if ob is None:
-        raise InputError(f"no object {name!r} in {_blend_name()}{suggest(name, [a.name for a in armatures])}",
+        raise InputError(f"no object {name!r} in {_blend_name()}{suggest(name, [a.name for a in candidates])}",
                          where=where)
     if ob.type != "ARMATURE":
         raise InputError(f"object {name!r} is a {ob.type.lower()}, not an armature", where=where)
