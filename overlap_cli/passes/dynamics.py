@@ -252,24 +252,22 @@ def _signed_distance(kind, a, b, radius, p, hit):
 
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
     """Rotation matrices (C,3,3) of the shortest arc taking +Y onto unit vectors ``to`` (C,3) (Rodrigues, written
-    out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X; a zero vector gives identity."""
+    out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X."""
     x, y, z = to[:, 0], to[:, 1], to[:, 2]
-    flat = np.abs(to).sum(axis=1) == 0
-    y = np.where(flat, 1.0, y)
     opposite = y < -1.0 + 1e-12
-    k = 1.0 / np.where(opposite, 1.0, 1.0 + y)
-    m = np.empty((len(to), 3, 3))
-    m[:, 0, 0], m[:, 0, 1], m[:, 0, 2] = 1.0 - x * x * k, x, -x * z * k
-    m[:, 1, 0], m[:, 1, 1], m[:, 1, 2] = -x, y, -z
-    m[:, 2, 0], m[:, 2, 1], m[:, 2, 2] = -x * z * k, z, 1.0 - z * z * k
+    if opposite.any():
+        y = np.where(opposite, 0.0, y)
+    k = 1.0 / (1.0 + y)
+    xzk = -x * z * k
+    m = np.stack([1.0 - x * x * k, x, xzk, -x, y, -z, xzk, z, 1.0 - z * z * k], axis=-1).reshape(-1, 3, 3)
     if opposite.any():
         m[opposite] = np.diag([1.0, -1.0, -1.0])
     return m
 
 
 def _unit_rows(v: np.ndarray) -> np.ndarray:
-    norm = np.sqrt(np.einsum("ij,ij->i", v, v))
-    return v / np.where(norm > 0, norm, 1.0)[:, None]
+    """Rows of ``v`` (C,3) at unit length (none is zero: padding joints are given a length too)."""
+    return v / np.sqrt((v * v).sum(axis=1, keepdims=True))
 
 
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
@@ -289,67 +287,81 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     as 3x3 plus translation, so a step costs a few dozen small array operations.
     """
     steps, chains, joints = basis.shape[:3]
+    real = length > 0
+    length = np.where(real, length, 1.0)  # padding joints simulate harmlessly after a chain's last real joint
     moving, scale_m = _split_basis(basis)
     scale = np.stack([scale_m[..., 0, 0], scale_m[..., 1, 1], scale_m[..., 2, 2]], axis=-1)  # (S,C,N,3)
     rigid = rest[None] @ moving  # bone i's frame relative to its parent's pose, rigid (S,C,N,4,4)
-    rigid_r, rigid_t = rigid[..., :3, :3], rigid[..., :3, 3]
+    rigid_r, rigid_t = rigid[..., :3, :3], rigid[..., :3, 3:]
     rigid_rt = np.swapaxes(rigid_r, -1, -2)  # inverse of a rotation
     parent_r, parent_t = parent_world[..., :3, :3], parent_world[..., :3, 3]
-    parent_inv = np.linalg.inv(parent_r)
-    keep = 1.0 - drag
-    stiff_dt = stiffness * dt
+    keep = (1.0 - drag).T[..., None]  # per joint (N, C, 1)
+    stiff_dt = (stiffness * dt).T[..., None]
+    scale_col = scale[..., None, :]  # scales the columns of a 3x3
+    scale_row = scale[..., :, None]
     external = (gravity[None, :, :, None] * np.asarray(gravity_dir, float) + wind[:, None, None, :]) * dt
     geometry = _collider_geometry(colliders, collider_world)
     acting = chain_groups[:, collider_group] if len(colliders) else np.zeros((chains, 0), bool)  # (C, K)
-    real = length > 0
+    acting = acting & real.T[:, :, None] if len(colliders) else acting  # (N, C, K): real joints only
     out_local = np.zeros((steps, chains, joints, 3))
     out_tail = np.zeros((steps, chains, joints, 3))
     contacts = np.zeros(chain_groups.shape, dtype=np.int64)
     penetration = np.zeros(chains)
     tail = np.zeros((chains, joints, 3))
     prev = np.zeros((chains, joints, 3))
-    world_length = np.zeros((chains, joints))  # the spec's boneLength: world distance head -> tail at step 0
+    world_length = np.zeros((joints, chains, 1))  # the spec's boneLength: world distance head -> tail at step 0
+    identity_turn = np.tile(np.eye(3), (chains, 1, 1))
+    # Without scale on the chain or non-uniform scale above it, every frame is a rotation times one number, so
+    # its transpose serves as its inverse for directions (they are normalised): no inverses to carry.
+    columns = np.linalg.norm(parent_r, axis=-2)
+    rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
+                      and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
+    parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         for i in range(joints):
             f_r = p_r @ rigid_r[s, :, i]  # joint i's animated frame (no own scale)
-            head = np.einsum("cij,cj->ci", p_r, rigid_t[s, :, i]) + p_t
+            head = (p_r @ rigid_t[s, :, i])[:, :, 0] + p_t
             if s == 0:
-                world_length[:, i] = np.linalg.norm(f_r[:, :, 1], axis=1) * scale[0, :, i, 1] * length[:, i]
-                if state is None:
-                    nxt = head + f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]
-                    before = nxt
-                else:
-                    nxt, before = state[0][:, i], state[1][:, i]
+                bone = f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
+                world_length[i] = np.sqrt((bone * bone).sum(axis=1, keepdims=True))
+                nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
-                nxt = (tail[:, i] + (tail[:, i] - prev[:, i]) * keep[:, i, None]
-                       + _unit_rows(f_r[:, :, 1]) * stiff_dt[:, i, None] + external[s, :, i])
                 before = tail[:, i]
-            offset = _unit_rows(nxt - head) * world_length[:, i, None]
+                nxt = before + (before - prev[:, i]) * keep[i] + _unit_rows(f_r[:, :, 1]) * stiff_dt[i] + external[s, :, i]
+            offset = _unit_rows(nxt - head) * world_length[i]
             for k, (kind, a, b, radius) in enumerate(geometry):
                 dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius, head + offset,
                                                    hit_radius[:, i])
-                hit = (dist < 0.0) & acting[:, k] & real[:, i]
+                hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
                     moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
-                    offset = _unit_rows(moved - head) * world_length[:, i, None]
+                    offset = _unit_rows(moved - head) * world_length[i]
                     pushed[:, collider_group[k]] |= hit
             nxt = head + offset
             for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
                 dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt, hit_radius[:, i])
-                penetration = np.maximum(penetration, np.where(acting[:, k] & real[:, i], -dist, 0.0))
+                penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             prev[:, i], tail[:, i] = before, nxt
-            f_inv = rigid_rt[s, :, i] @ p_inv
-            if s == 0 and state is None:
-                local = np.tile(Y_AXIS, (chains, 1))  # exactly the animated pose
+            if rigid_only:
+                if s == 0 and state is None:
+                    local, turn = Y_AXIS, identity_turn  # exactly the animated pose
+                else:
+                    local = _unit_rows((offset[:, None, :] @ f_r)[:, 0, :])
+                    turn = _turn_from_y(local)
+                p_r = f_r @ turn
             else:
-                local = _unit_rows(np.einsum("cij,cj->ci", f_inv, offset))
-            turn = _turn_from_y(local)
+                f_inv = rigid_rt[s, :, i] @ p_inv
+                if s == 0 and state is None:
+                    local, turn = Y_AXIS, identity_turn
+                else:
+                    local = _unit_rows((f_inv @ offset[:, :, None])[:, :, 0])
+                    turn = _turn_from_y(local)
+                p_r = f_r @ (turn * scale_col[s, :, i])  # joint i's world matrix: frame, swing, own scale
+                p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row[s, :, i]
             out_local[s, :, i], out_tail[s, :, i] = local, nxt
-            p_r = f_r @ (turn * scale[s, :, i, None, :])  # joint i's world matrix: frame, swing, own scale
             p_t = head
-            p_inv = (np.swapaxes(turn, -1, -2) @ f_inv) / scale[s, :, i, :, None]
         if s > 0:
             contacts += pushed
     out_local[:, ~real] = Y_AXIS

@@ -149,3 +149,26 @@ def test_interpolated_transforms_pass_through_the_frames_and_follow_a_steady_tur
     assert np.allclose(out[:, 0, :3, :3], expected, atol=1e-3)
     assert np.allclose(out[:, 0, :3, 3], np.column_stack([at, 2 * at, 0 * at]))
     assert np.allclose(out[:, 1, :3, :3], 2.0 * np.eye(3))
+
+
+def test_the_shortcut_for_unscaled_rigs_gives_what_the_general_path_gives():
+    """Unscaled chains use transposes for inverses; a hair of scale takes the general path: same result."""
+    steps = 200
+    rest = np.tile(np.eye(4), (2, 3, 1, 1))
+    rest[:, 1:, 1, 3] = 0.5
+    parent = np.tile(np.eye(4), (steps, 2, 1, 1))
+    t = np.arange(steps) / 60
+    parent[:, :, :3, :3] = euler_to_matrix(np.column_stack([np.sin(3 * t), 0 * t, np.cos(2 * t)]), "XYZ")[:, None]
+    parent[:, :, 0, 3] = np.sin(4 * t)[:, None]
+    basis = np.tile(np.eye(4), (steps, 2, 3, 1, 1))
+    ones = np.ones((2, 3))
+
+    def run(b):
+        return simulate(parent, rest, b, 0.5 * ones, 0.7 * ones, 0.2 * ones, 0.5 * ones, 0 * ones, (0, 0, -1),
+                        np.zeros((steps, 3)), 1 / 60, [], np.zeros((steps, 0, 4, 4)), np.zeros(0, int),
+                        np.ones((2, 0), bool))
+
+    nudged = basis.copy()
+    nudged[:, 1, 2, :3, :3] *= 1.0 + 1e-9
+    fast, general = run(basis), run(nudged)
+    assert np.abs(fast.tail - general.tail).max() < 1e-6 and np.abs(fast.tail[-1] - fast.tail[0]).max() > 0.01
