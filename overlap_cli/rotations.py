@@ -94,11 +94,15 @@ def angle_of(q: np.ndarray) -> np.ndarray:
 
 
 def hemisphere_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Flip signs along ``axis`` (time) so consecutive quaternions are never more than 90 degrees apart in 4-D."""
+    """Flip signs along ``axis`` (time) so consecutive quaternions are never more than 90 degrees apart in 4-D.
+
+    Flipping one quaternion flips its dot product with the next, so the flip of
+    each is the running product of the signs of the original consecutive dots.
+    """
     q = np.moveaxis(np.array(q, dtype=np.float64), axis, 0)
-    for t in range(1, len(q)):
-        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0
-        q[t][flip] *= -1.0
+    if len(q) > 1:
+        steps = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+        q[1:] *= np.cumprod(steps, axis=0)[..., None]
     return np.moveaxis(q, 0, axis)
 
 

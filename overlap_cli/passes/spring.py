@@ -43,6 +43,7 @@ import numpy as np
 
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys, select_keys
 from ..metrics import lag_frames, seam_error
+from ..rotations import hemisphere_continuous, qmul
 from .registry import PassInfo, param
 from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
 from .sparse import sparse_keys
@@ -156,13 +157,6 @@ def _recurrence(targets: np.ndarray, kappa: float, keep: float) -> np.ndarray:
     return out
 
 
-def hemisphere_continuous(quats: np.ndarray) -> np.ndarray:
-    """Flip quaternions (frames, 4) so consecutive ones have a non-negative dot product."""
-    dots = np.einsum("ij,ij->i", quats[1:], quats[:-1])
-    flips = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
-    return quats * flips[:, None]
-
-
 def _quaternion_groups(curves: list[Curve]) -> list[list[int]]:
     """Indices [w, x, y, z] of curves that form a full rotation_quaternion of one bone."""
     by_bone: dict[str, dict[int, int]] = defaultdict(dict)
@@ -174,10 +168,7 @@ def _quaternion_groups(curves: list[Curve]) -> list[list[int]]:
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of quaternions stored as (4, frames) arrays, w first."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return qmul(a.T, b.T).T
 
 
 def _unit(q: np.ndarray) -> np.ndarray:
