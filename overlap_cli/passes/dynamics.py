@@ -46,7 +46,8 @@ from ..rotations import (
     swing,
 )
 from .registry import PassInfo, param
-from .sparse import sparse_keys
+from .solvers import frame_slopes
+from .sparse import hermite, keys_at
 
 KEY_MODES = ("dense", "sparse")
 EVALUATIONS = ("steps", "frames")
@@ -422,12 +423,36 @@ def bone_data_path(bone: str, prop: str) -> str:
     return f'pose.bones["{escaped}"].{prop}'
 
 
-def _fit(frame_start: int, values: np.ndarray, mode: str, tolerance_deg: float, cyclic: bool):
-    """Sparse keys per channel, tolerances chosen so the rotation (and so the bone's direction) stays within
-    ``tolerance_deg``: a quaternion moves at most 4x its largest component change, Euler angles add up."""
-    per_channel = np.radians(tolerance_deg) / (3.0 if values.shape[1] == 3 else 4.0)
-    fitted = [sparse_keys(frame_start, values[:, c], per_channel, cyclic) for c in range(values.shape[1])]
-    return [k for k, _ in fitted], np.stack([p for _, p in fitted], axis=1)
+def fit_bone(frame_start: int, values: np.ndarray, mode: str, tolerance_deg: float,
+             cyclic: bool = False) -> tuple[list[dict], np.ndarray, float]:
+    """Sparse keys for one bone's rotation channels ``values (F, width)``, all at the same frames.
+
+    Greedy, like ``sparse.fit_frames`` but on what matters here: the key frames
+    grow (at the frame of largest error) until the bone's direction as the keys
+    play it (each channel a Hermite through its keys with the dense curve's
+    slopes, the quaternion normalised as Blender does) is within
+    ``tolerance_deg`` of the dense result at every frame. Returns the keys per
+    channel, the played values and the largest direction error (degrees).
+    """
+    count = len(values)
+    slopes = np.column_stack([frame_slopes(values[:, c], cyclic) for c in range(values.shape[1])])
+    index = np.array(sorted({0, count - 1}))
+    exact = _directions(mode, values)
+    while True:
+        played = np.column_stack([hermite(index, values[:, c], slopes[:, c]) for c in range(values.shape[1])])
+        error = np.degrees(np.arccos(np.clip(np.sum(exact * _directions(mode, played), axis=-1), -1.0, 1.0)))
+        worst = int(np.argmax(error))
+        if error[worst] <= tolerance_deg or len(index) >= count:
+            break
+        index = np.insert(index, np.searchsorted(index, worst), worst)
+    keys = [keys_at(frame_start, values[:, c], index, slopes[:, c], cyclic) for c in range(values.shape[1])]
+    return keys, played, float(error.max(initial=0.0))
+
+
+def _directions(mode: str, values: np.ndarray) -> np.ndarray:
+    """The bone's +Y after its rotation channel values ``(F, width)``: unit vectors (F, 3)."""
+    padded = values if values.shape[1] == 4 else np.column_stack([values, np.zeros(len(values))])
+    return quat_to_matrix(animated_quaternions(mode, padded))[:, :, 1]
 
 
 # --------------------------------------------------------------------------- the pass
@@ -534,9 +559,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                 values[-1] = values[0]
             prop, width = mode_channels(mode)
             if params.keys == "sparse":
-                keys_list, played = _fit(start, values, mode, params.tolerance, cyclic)
-                error = _direction_error(mode, values, played)
-                worst_fit = max(worst_fit, float(error.max(initial=0.0)))
+                keys_list, _played, error = fit_bone(start, values, mode, params.tolerance, cyclic)
+                worst_fit = max(worst_fit, error)
             else:
                 keys_list = [new_keys(whole, values[:, j]) for j in range(width)]
             for j in range(width):
@@ -600,17 +624,6 @@ def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end
         for (bone, j, _), row in zip(wanted, sampled):
             values[bone][:, j] = row
     return values
-
-
-def _direction_error(mode: str, exact: np.ndarray, played: np.ndarray) -> np.ndarray:
-    """Degrees between the bone direction (+Y) the exact values give and the one the fitted keys play."""
-    a = quat_to_matrix(animated_quaternions(mode, _pad(exact)))[..., :, 1]
-    b = quat_to_matrix(animated_quaternions(mode, _pad(played)))[..., :, 1]
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
-
-
-def _pad(values: np.ndarray) -> np.ndarray:
-    return values if values.shape[1] == 4 else np.column_stack([values, np.zeros(len(values))])
 
 
 def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int) -> None:

@@ -62,6 +62,13 @@ def sparse_keys(frame_start: int, values: np.ndarray, tolerance: float,
     if len(values) < 2:
         return new_keys(frame_start + np.arange(len(values)), values), values.copy()
     index, slopes = fit_frames(values, tolerance, cyclic)
+    return keys_at(frame_start, values, index, slopes, cyclic), hermite(index, values, slopes)
+
+
+def keys_at(frame_start: int, values: np.ndarray, index: np.ndarray, slopes: np.ndarray,
+            cyclic: bool = False) -> dict[str, np.ndarray]:
+    """Bezier keys at the frames ``index`` of ``values`` (frames from ``frame_start``) with the given slopes,
+    handles at the thirds: what ``hermite`` evaluates."""
     times = frame_start + index.astype(np.float64)
     y, m = values[index], slopes[index]
     seg = np.diff(times)
@@ -72,4 +79,4 @@ def sparse_keys(frame_start: int, values: np.ndarray, tolerance: float,
     keys["handle_right"] = np.column_stack([times + after / 3.0, y + m * after / 3.0])
     keys["handle_left_type"] = np.full(len(times), HANDLE_ALIGNED, dtype=np.int32)  # new arrays: defaults are shared
     keys["handle_right_type"] = keys["handle_left_type"].copy()
-    return keys, hermite(index, values, slopes)
+    return keys

@@ -33,12 +33,12 @@ def tail_blends(tmp_path_factory):
     return {fps: scenes.build_swing_tail(folder / f"tail{fps}.blend", fps) for fps in (24, 60, 120)}
 
 
-def _config(make_config, blend, out, **overrides):
+def _config(make_config, blend, out, params=PARAMS, **overrides):
     return make_config({
         "input": str(blend), "output": str(out), "report": str(out.with_suffix(".json")),
         "chains": {"tail": scenes.TAIL4},
         "colliders": {"hips": [SPHERE]},
-        "pipeline": [{"pass": "dynamics", **PARAMS, "colliders": ["hips"], **overrides}],
+        "pipeline": [{"pass": "dynamics", **params, "colliders": ["hips"], **overrides}],
     }, name=f"{out.stem}.yaml")
 
 
@@ -246,3 +246,48 @@ def test_evaluating_at_whole_frames_stays_close_to_evaluating_every_step(tail_bl
     rms = np.sqrt(np.mean(np.sum((tails["frames"] - tails["steps"]) ** 2, axis=-1)))
     print(f"evaluate: frames vs steps, RMS {rms:.3g} m")
     assert 0 < rms <= 1e-3, f"RMS {rms:.3g} m"
+
+
+def _bone_directions(path, frames) -> np.ndarray:
+    """World +Y of every tail bone at each frame as Blender plays ``path``: (frames, bones, 3)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    out = np.empty((len(frames), len(scenes.TAIL4), 3))
+    for f, frame in enumerate(frames):
+        bpy.context.scene.frame_set(int(frame))
+        for b, name in enumerate(scenes.TAIL4):
+            pb = rig.pose.bones[name]
+            out[f, b] = (rig.matrix_world.to_3x3() @ (pb.tail - pb.head)).normalized()
+    return out
+
+
+def test_sparse_keys_are_few_and_play_within_the_tolerance(tail_blends, tmp_path, make_config):
+    dense_out, sparse_out = tmp_path / "dense.blend", tmp_path / "sparse.blend"
+    tail = {"preset": "tail"}
+    dense = _apply(_config(make_config, tail_blends[24], dense_out, tail))
+    sparse = _apply(_config(make_config, tail_blends[24], sparse_out, tail, keys="sparse", tolerance=0.5))
+    frames = range(dense["frame_range"][0], dense["frame_range"][1] + 1)
+    a, b = _bone_directions(dense_out, frames), _bone_directions(sparse_out, frames)
+    # bone directions in the local frame differ from world ones by the parent's error: compare the root bone's,
+    # whose parent (the body) is the same in both, and bound the rest by the chain's accumulated tolerance
+    angles = np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1, 1)))
+    assert angles[:, 0].max() <= 0.5 + 1e-3, angles[:, 0].max()
+    assert angles.max() <= 0.5 * len(scenes.TAIL4) + 1e-3
+    stats = sparse["passes"][0]["chains"]["tail"]
+    assert stats["sparse_max_direction_error_deg"] <= 0.5
+    assert sparse["totals"]["keys_after"] <= 0.5 * dense["totals"]["keys_after"], (  # 44 % measured: a whippy tail
+        sparse["totals"]["keys_after"], dense["totals"]["keys_after"])
+
+
+def test_wind_moves_the_tail_the_same_way_every_run(tail_blends, tmp_path, make_config):
+    wind = {"dir": [1, 0, 0], "strength": 1.0, "turbulence": 0.5, "seed": 3}
+    runs = []
+    for n in range(2):
+        out = tmp_path / f"wind{n}.blend"
+        _apply(_config(make_config, tail_blends[24], out, wind=wind))
+        runs.append(_curves(out)[0])
+    calm = tmp_path / "calm.blend"
+    _apply(_config(make_config, tail_blends[24], calm))
+    still = _curves(calm)[0]
+    assert all(np.array_equal(runs[0][k]["co"], runs[1][k]["co"]) for k in runs[0])
+    assert any(not np.allclose(runs[0][k]["co"], still[k]["co"]) for k in still)
