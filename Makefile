@@ -60,3 +60,4 @@ bench: install
 	$(BIN)/python bench/run.py $(BENCH_ARGS)
 	$(BIN)/python bench/production.py
 	$(BIN)/python bench/batch_throughput.py
+	$(BIN)/python bench/dynamics.py

@@ -111,3 +111,16 @@ def test_plot_chain_refuses_bad_input(tmp_path, frames, bones, message):
     with pytest.raises(ValueError, match=message):
         plot_chain(tmp_path / "x.png", "bad", frames, bones)
     assert not list(tmp_path.iterdir())
+
+
+def test_quick_dynamics_bench_writes_its_target_table(tmp_path):
+    pytest.importorskip("bpy")
+    result = subprocess.run([sys.executable, str(ROOT / "bench" / "dynamics.py"), "--quick", "--results", str(tmp_path)],
+                            capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    results = json.loads((tmp_path / "dynamics.json").read_text())
+    assert results["schema"] == "overlap.bench.dynamics/1" and results["quick"]
+    assert {t["what"].split(" (")[0] for t in results["targets"]} >= {
+        "speed-up over the peers' way", "processing / bare frame_set loop"}
+    assert all(r["evaluated_frames"] for runs in ("default", "frames", "step24") for r in results["raw"][runs])
+    assert "| what | target | measured | met |" in (tmp_path / "dynamics.md").read_text()
