@@ -318,9 +318,14 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
 @click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
               help="Extra presets folder (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@click.option("--passes", is_flag=True, help="List every pass's parameters (defaults, units, ranges) instead.")
 @guarded
-def presets(preset_dirs, as_json):
-    """List the presets (bundled and from --presets folders) with their parameters."""
+def presets(preset_dirs, as_json, passes):
+    """List the presets (bundled and from --presets folders) with their parameters; --passes: every pass's
+    parameters with their defaults, units and ranges."""
+    if passes:
+        _print_passes(as_json)
+        return
     found = load_presets(tuple(p.resolve() for p in preset_dirs))
     rows = [{"pass": p.pass_name, "name": p.name, "params": p.params, "description": p.description,
              "source": str(p.source)} for p in found.values()]
@@ -334,4 +339,37 @@ def presets(preset_dirs, as_json):
     for r in rows:
         params = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
         table.add_row(r["pass"], r["name"], params, r["description"], r["source"])
+    out.print(table)
+
+
+def _print_passes(as_json: bool) -> None:
+    from dataclasses import MISSING as MISSING_FACTORY
+    from dataclasses import fields
+
+    from .passes import PASSES
+    from .passes.registry import plain
+
+    listing = {}
+    for info in PASSES.values():
+        params = []
+        for f in fields(info.params):
+            meta = f.metadata
+            low, high = meta["low"], meta["high"]
+            bound = (f"{low:g}..{high:g}" if low is not None and high is not None else
+                     f"{'>' if meta['low_open'] else '>='} {low:g}" if low is not None else "")
+            default = f.default if f.default_factory is MISSING_FACTORY else f.default_factory()
+            params.append({"name": f.name, "kind": meta["kind"], "default": plain(default), "unit": meta["unit"],
+                           "range": bound, "choices": list(meta["choices"]), "help": meta["help"]})
+        listing[info.name] = {"summary": info.summary, "channels": list(info.channels), "params": params}
+    if as_json:
+        _print_json(listing)
+        return
+    out, Table = _rich()
+    table = Table(box=None)
+    for column in ("pass", "parameter", "default", "unit / range", "meaning"):
+        table.add_column(column)
+    for name, entry in listing.items():
+        for p in entry["params"]:
+            limits = " ".join(x for x in (p["unit"], p["range"], " | ".join(p["choices"])) if x)
+            table.add_row(name, p["name"], str(p["default"]), limits, p["help"])
     out.print(table)

@@ -26,3 +26,22 @@ BLOCK_BPY = (
     "            raise ImportError('bpy is blocked in this test')\n"
     "sys.meta_path.insert(0, Block())\n"
 )
+
+
+def file_curves(path) -> dict:
+    """Every F-Curve of every action in the .blend at ``path`` (first slot): ``{(action, data_path, index): keys}``.
+
+    Opens the file in the running Blender (real bpy tests only).
+    """
+    import bpy
+
+    from overlap_cli.blend import compat
+    from overlap_cli.blend.fcurves import read_keys
+
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    out = {}
+    for action in bpy.data.actions:
+        slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
+        for fc in compat.action_fcurves(action, slot):
+            out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
+    return out

@@ -95,9 +95,9 @@ class DynamicsParams:
     """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
     ``[root, tip]``, linear over bone index / (n - 1)), the step rate, colliders, wind, loop and key output."""
 
-    stiffness: float | tuple = param(1.0, kind="pair", low=0.0, help="pull back to the animated direction (spec stiffnessForce)")
+    stiffness: float | tuple = param(1.0, kind="pair", unit="m/s", low=0.0, help="pull back to the animated direction (spec stiffnessForce)")
     drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
-    gravity: float | tuple = param(0.0, kind="pair", low=0.0, help="spec gravityPower, along gravity_dir")
+    gravity: float | tuple = param(0.0, kind="pair", unit="m/s", low=0.0, help="spec gravityPower, along gravity_dir")
     gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down)")
     hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, help="joint radius against colliders")
     step_hz: float = param(60.0, unit="Hz", option=True, low=0.0, low_open=True, help="internal steps per second")

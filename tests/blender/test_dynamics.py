@@ -15,11 +15,11 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 import scenes  # noqa: E402
+from helpers import file_curves  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 from overlap_cli import jobs  # noqa: E402
 from overlap_cli.blend import compat  # noqa: E402
-from overlap_cli.blend.fcurves import read_keys  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 
@@ -47,16 +47,22 @@ def _apply(config_path):
     return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
-def _played_tails(path, frames) -> np.ndarray:
-    """World tail of every tail bone at each frame, as Blender plays ``path``: (frames, bones, 3)."""
+def _played(path, frames) -> tuple[np.ndarray, np.ndarray]:
+    """World tail and world +Y of every tail bone at each frame, as Blender plays ``path``: (frames, bones, 3) each."""
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     rig = bpy.data.objects["Rig"]
-    out = np.empty((len(frames), len(scenes.TAIL4), 3))
+    tails, directions = np.empty((2, len(frames), len(scenes.TAIL4), 3))
     for f, frame in enumerate(frames):
         bpy.context.scene.frame_set(int(frame))
         for b, name in enumerate(scenes.TAIL4):
-            out[f, b] = rig.matrix_world @ rig.pose.bones[name].tail
-    return out
+            pb = rig.pose.bones[name]
+            tails[f, b] = rig.matrix_world @ pb.tail
+            directions[f, b] = (rig.matrix_world.to_3x3() @ (pb.tail - pb.head)).normalized()
+    return tails, directions
+
+
+def _played_tails(path, frames) -> np.ndarray:
+    return _played(path, frames)[0]
 
 
 def _along(value, i, n):
@@ -144,15 +150,10 @@ def test_the_same_motion_in_seconds_at_24_60_and_120_fps_gives_the_same_tail(tai
     assert np.linalg.norm(tails[24] - tails[120], axis=-1).max() > 0  # not trivially identical
 
 
-def _curves(path) -> dict:
-    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-    out = {}
-    for action in bpy.data.actions:
-        slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
-        for fc in compat.action_fcurves(action, slot):
-            out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
-    modes = {pb.name: pb.rotation_mode for pb in bpy.data.objects["Rig"].pose.bones}
-    return out, modes
+def _curves(path) -> tuple[dict, dict]:
+    """Every F-Curve of the file (``helpers.file_curves``) and the rig's rotation modes."""
+    curves = file_curves(path)
+    return curves, {pb.name: pb.rotation_mode for pb in bpy.data.objects["Rig"].pose.bones}
 
 
 def test_only_the_chain_changes_in_its_own_rotation_modes_and_reset_takes_it_back(tail_blends, tmp_path,
@@ -248,26 +249,13 @@ def test_evaluating_at_whole_frames_stays_close_to_evaluating_every_step(tail_bl
     assert 0 < rms <= 1e-3, f"RMS {rms:.3g} m"
 
 
-def _bone_directions(path, frames) -> np.ndarray:
-    """World +Y of every tail bone at each frame as Blender plays ``path``: (frames, bones, 3)."""
-    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-    rig = bpy.data.objects["Rig"]
-    out = np.empty((len(frames), len(scenes.TAIL4), 3))
-    for f, frame in enumerate(frames):
-        bpy.context.scene.frame_set(int(frame))
-        for b, name in enumerate(scenes.TAIL4):
-            pb = rig.pose.bones[name]
-            out[f, b] = (rig.matrix_world.to_3x3() @ (pb.tail - pb.head)).normalized()
-    return out
-
-
 def test_sparse_keys_are_few_and_play_within_the_tolerance(tail_blends, tmp_path, make_config):
     dense_out, sparse_out = tmp_path / "dense.blend", tmp_path / "sparse.blend"
     tail = {"preset": "tail"}
     dense = _apply(_config(make_config, tail_blends[24], dense_out, tail))
     sparse = _apply(_config(make_config, tail_blends[24], sparse_out, tail, keys="sparse", tolerance=0.5))
     frames = range(dense["frame_range"][0], dense["frame_range"][1] + 1)
-    a, b = _bone_directions(dense_out, frames), _bone_directions(sparse_out, frames)
+    a, b = _played(dense_out, frames)[1], _played(sparse_out, frames)[1]
     # bone directions in the local frame differ from world ones by the parent's error: compare the root bone's,
     # whose parent (the body) is the same in both, and bound the rest by the chain's accumulated tolerance
     angles = np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1, 1)))

@@ -140,6 +140,18 @@ def test_presets_json_lists_sources():
     assert all(r["source"].endswith(".yaml") for r in rows)
 
 
+def test_presets_passes_lists_every_parameter_from_the_pass_table():
+    result = overlap("presets", "--passes", "--json")
+    assert result.returncode == EXIT_OK
+    passes = json.loads(result.stdout)
+    assert list(passes) == ["offset", "overshoot", "msd", "dynamics"]
+    dynamics = {p["name"]: p for p in passes["dynamics"]["params"]}
+    assert dynamics["drag"]["range"] == "0..1" and dynamics["step_hz"]["unit"] == "Hz"
+    assert dynamics["keys"]["choices"] == ["dense", "sparse"] and dynamics["gravity_dir"]["default"] == [0, 0, -1]
+    assert {(r["pass"], r["name"]) for r in json.loads(overlap("presets", "--json").stdout)} >= {
+        ("dynamics", n) for n in ("hair", "tail", "ear", "cloth_strip", "heavy")}
+
+
 def test_reset_of_unprocessed_file_is_clear(work):
     result = overlap("reset", work / "shot.blend", "-o", work / "r.blend")
     assert result.returncode == EXIT_FAILED and "nothing to reset" in result.stderr

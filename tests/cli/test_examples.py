@@ -50,20 +50,8 @@ def test_example_runs(example_tree, config):
 
 def test_real_rig_reset_gives_back_the_input_curves(example_tree, tmp_path):
     """The fox: apply, then reset, and every F-Curve of every action is as in the input."""
-    import bpy
     import numpy as np
-
-    from overlap_cli.blend import compat
-    from overlap_cli.blend.fcurves import read_keys
-
-    def curves(path):
-        bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-        out = {}
-        for action in bpy.data.actions:
-            slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
-            for fc in compat.action_fcurves(action, slot):
-                out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
-        return out
+    from helpers import file_curves as curves
 
     runner = CliRunner()
     assert runner.invoke(cli, ["apply", str(example_tree / "fox_tail.yaml"), "-o", str(tmp_path / "fox.blend"),
