@@ -10,7 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from .blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
-from .blend.fcurves import evaluate_fcurves, fcurve_index, is_cyclic, read_curve, sample_curves, write_keys
+from .blend.fcurves import (
+    evaluate_fcurves,
+    fcurve_index,
+    is_cyclic,
+    layered_modifiers,
+    read_curve,
+    sample_curves,
+    write_keys,
+)
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config, Reference
@@ -100,13 +108,22 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
     started = time.perf_counter()
     timings["sample"] = 0.0
 
+    layered = {cid: layered_modifiers(fc) for cid, fc in fcurve_of.items()}
+    report["warnings"] += [f"{cid} has F-Curve modifiers ({', '.join(types)}): the passes work on its keys and the "
+                           "modifiers keep acting on the result" for cid, types in layered.items() if types]
+
     def timed_sample(curves, start, end):
-        """Curves no pass has changed yet are sampled from their real F-Curves (one action copy, no rewrite)."""
+        """Each curve's keys as Blender plays them, without the modifiers layered on top (README "Modifiers").
+
+        Curves no pass has changed yet, with no such modifier, are sampled from their real F-Curves (one action
+        copy, no rewrite); the others from their keys on scratch curves.
+        """
         began = time.perf_counter()
         try:
             pristine, changed = [], []
             for i, c in enumerate(curves):  # `cyclic: true` on a curve without a Cycles modifier needs the scratch loop
-                as_read = by_id.get(c.channel_id) is c and c.cyclic == is_cyclic(fcurve_of[c.channel_id])
+                as_read = (by_id.get(c.channel_id) is c and c.cyclic == is_cyclic(fcurve_of[c.channel_id])
+                           and not layered[c.channel_id])
                 (pristine if as_read else changed).append(i)
             out = np.empty((len(curves), end - start + 1))
             if pristine:

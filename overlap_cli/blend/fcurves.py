@@ -99,6 +99,15 @@ def is_cyclic(fcurve) -> bool:
             and m.mode_before == m.mode_after == "REPEAT" and m.cycles_before == m.cycles_after == 0)
 
 
+def layered_modifiers(fcurve) -> list[str]:
+    """Types of the modifiers that act on ``fcurve`` on top of its keys: every unmuted one but a leading plain
+    Cycles (which ``is_cyclic`` turns into the curve's loop)."""
+    mods = [m for m in fcurve.modifiers if not m.mute]
+    if mods and is_cyclic(fcurve):
+        mods = mods[1:]
+    return [m.type for m in mods]
+
+
 def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool, fields=None, previous=None) -> None:
     """Replace all keys of ``fcurve`` with ``keys`` (only the attributes in ``fields``, default all).
 
