@@ -51,10 +51,12 @@ def _target(config: Config):
     return armature, action, slot
 
 
-def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
+def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_edits: bool = False) -> dict:
     """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report.
 
-    With ``plot_dir``, also PNGs of the changed channels (original, result, reference).
+    With ``plot_dir``, also PNGs of the changed channels (original, result, reference). A file overlap processed
+    before starts again from its originals; if its processed channels were edited since, that is refused
+    (InputError listing them) unless ``discard_edits``.
     """
     job_started = time.perf_counter()
     report = new_report("apply", BLENDER_VERSION)
@@ -72,7 +74,8 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
         if stored_slot != compat.slot_identifier(slot):
             raise InputError(f"action {action.name!r} was processed on slot {stored_slot!r}, not "
                              f"{compat.slot_identifier(slot)!r}: reset it first", where=str(paths.input))
-        backup.restore_backup(action)
+        _check_edits(action, slot, discard_edits, report, str(paths.input), "re-applying")
+        backup.restore_backup(action, recreate_missing=discard_edits, where=str(paths.input))
         report["reapplied"] = True
         report["warnings"].append("the file was already processed by overlap: started again from the originals")
     frame_range = config.frame_range or scene.action_frame_range(action)
@@ -153,6 +156,8 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None) -> dict:
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
         write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
+    if changed or created:
+        backup.record_written(action, [fcurve_of[c] for c in changed + created])
     timings["write_back"] = time.perf_counter() - started
     timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
 
@@ -226,6 +231,20 @@ def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
                     raise InputError(f"bone {bone!r} is in chains {owner[bone]!r} and {chain!r} of this pass",
                                      where=spec.where)
                 owner[bone] = chain
+
+
+def _check_edits(action, slot, discard: bool, report: dict, where: str, doing: str) -> None:
+    """Refuse to drop hand edits: channels overlap wrote that changed since (unless ``discard``: then a warning)."""
+    edited = backup.edited_channels(action, slot)
+    if not edited:
+        return
+    listing = "; ".join(edited[:8]) + (f"; and {len(edited) - 8} more" if len(edited) > 8 else "")
+    if not discard:
+        raise InputError(f"action {action.name!r}: {len(edited)} processed channel(s) edited since overlap wrote "
+                         f"them: {listing}. {doing} would discard the edits: keep them (e.g. copy the action) "
+                         "or pass --discard-edits", where=where)
+    report["warnings"].append(f"action {action.name!r}: discarded hand edits (--discard-edits): {listing}")
+    report["discarded_edits"] = report.get("discarded_edits", []) + edited
 
 
 def _check_world_inputs(config: Config, chains: dict[str, list[str]], skeleton) -> None:
@@ -335,8 +354,11 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     return report
 
 
-def reset(path: Path, output: Path, action_name: str | None) -> dict:
-    """Restore the originals of every action overlap processed (or only ``action_name``) and write ``output``."""
+def reset(path: Path, output: Path, action_name: str | None, discard_edits: bool = False) -> dict:
+    """Restore the originals of every action overlap processed (or only ``action_name``) and write ``output``.
+
+    Processed channels edited since overlap wrote them are refused (InputError) unless ``discard_edits``.
+    """
     report = new_report("reset", BLENDER_VERSION)
     timings = report["timings_s"]
     report["input"] = _open(path, timings)
@@ -345,7 +367,10 @@ def reset(path: Path, output: Path, action_name: str | None) -> dict:
     if not actions:
         what = f"action {action_name!r}" if action_name else "any action in it"
         raise InputError(f"nothing to reset: overlap has not processed {what}", where=str(path))
-    report["restored"] = {a.name: backup.restore_backup(a) for a in actions}
+    for action in actions:
+        _check_edits(action, backup.backup_slot(action), discard_edits, report, str(path), "resetting")
+    report["restored"] = {a.name: backup.restore_backup(a, recreate_missing=discard_edits, where=str(path))
+                          for a in actions}
     timings["process"] = time.perf_counter() - started
     started = time.perf_counter()
     scene.save_blend(output)

@@ -8,10 +8,13 @@ Floats are stored as doubles, so float32 key data round-trips exactly.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from .. import __version__
-from ..curves import KEY_FIELDS
+from ..curves import KEY_FIELDS, parse_bone_path
+from ..errors import InputError
 from . import compat
 from .fcurves import fcurve_index, read_keys, write_keys
 
@@ -31,6 +34,11 @@ def backup_info(action) -> dict | None:
     data = action[PROP]
     return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
             "channels": len(data["indices"]), "created_channels": len(_created(data))}
+
+
+def backup_slot(action):
+    """The slot the backup of ``action`` belongs to (None before Blender 4.4)."""
+    return compat.find_slot(action, action[PROP].get("slot") or None)
 
 
 def stored_channels(action) -> set[tuple[str, int]] | None:
@@ -79,8 +87,11 @@ def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None, cre
     action[PROP] = data
 
 
-def restore_backup(action) -> list[str]:
-    """Write the stored originals back exactly and remove the backup. Returns the channel ids restored."""
+def restore_backup(action, recreate_missing: bool = False, where: str = "") -> list[str]:
+    """Write the stored originals back exactly and remove the backup. Returns the channel ids restored.
+
+    A processed channel deleted since is an InputError, or with ``recreate_missing`` made again from the originals.
+    """
     data = action[PROP]
     slot = compat.find_slot(action, data.get("slot") or None)
     existing = fcurve_index(compat.action_fcurves(action, slot))
@@ -96,7 +107,12 @@ def restore_backup(action) -> list[str]:
     for i, (path, index) in enumerate(zip(paths, indices)):
         fcurve = existing.get((path, index))
         if fcurve is None:
-            raise RuntimeError(f"channel {path}[{index}] of the backup is gone from action {action.name!r}")
+            if not recreate_missing:
+                raise InputError(f"channel {path}[{index}], processed by overlap, was deleted from action "
+                                 f"{action.name!r}: pass --discard-edits to restore it from the originals",
+                                 where=where)
+            parsed = parse_bone_path(path)
+            fcurve = compat.new_fcurve(action, slot, path, index, parsed[0] if parsed else "overlap")
         keys = {}
         for name, (width, dtype) in KEY_FIELDS.items():
             chunk = arrays[name][starts[i] * width: starts[i + 1] * width].astype(dtype)
@@ -118,6 +134,74 @@ def restore_backup(action) -> list[str]:
         restored.append(f"{path}[{index}]")
     del action[PROP]
     return restored
+
+
+# What an edit changes: a key's position, handles, interpolation, handle types, easing and key type.
+FINGERPRINT_FIELDS = ("co", "handle_left", "handle_right", "interpolation", "handle_left_type", "handle_right_type",
+                      "easing", "type")
+
+
+def _fingerprint(fcurve) -> tuple[str, np.ndarray]:
+    """A digest of ``fcurve``'s keys (FINGERPRINT_FIELDS, as Blender stores them) and their positions (float32)."""
+    points = fcurve.keyframe_points
+    digest = hashlib.sha1(str(len(points)).encode())
+    co = None
+    for name in FINGERPRINT_FIELDS:
+        width, dtype = KEY_FIELDS[name]
+        flat = np.empty(len(points) * width, dtype=np.float32 if dtype == np.float64 else dtype)
+        points.foreach_get(name, flat)
+        digest.update(flat.tobytes())
+        co = flat if name == "co" else co
+    return digest.hexdigest(), co
+
+
+def record_written(action, fcurves: list) -> None:
+    """Remember what overlap wrote on ``fcurves`` (after writing), so a later run can tell a hand edit."""
+    data = action[PROP]
+    prints = [_fingerprint(fc) for fc in fcurves]
+    data["written_paths"] = "\n".join(fc.data_path for fc in fcurves)
+    data["written_indices"] = [fc.array_index for fc in fcurves]
+    data["written_digests"] = "\n".join(d for d, _ in prints)
+    data["written_counts"] = [len(co) // 2 for _, co in prints]
+    data["written_co"] = np.concatenate([co for _, co in prints]).astype(np.float64) if prints else np.empty(0)
+
+
+def edited_channels(action, slot) -> list[str]:
+    """The channels overlap wrote that changed since, each as ``"<channel> (<what changed>)"``.
+
+    Empty for a backup from before overlap recorded what it wrote.
+    """
+    data = action[PROP]
+    if "written_paths" not in data or not data["written_paths"]:
+        return []
+    existing = fcurve_index(compat.action_fcurves(action, slot))
+    counts = np.asarray(list(data["written_counts"]), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)]) * 2
+    co = _array(data["written_co"]).astype(np.float32)
+    edited = []
+    for i, (path, index, digest) in enumerate(zip(data["written_paths"].split("\n"), data["written_indices"],
+                                                  data["written_digests"].split("\n"))):
+        fcurve = existing.get((path, index))
+        if fcurve is None:
+            edited.append(f"{path}[{index}] (deleted)")
+            continue
+        now, now_co = _fingerprint(fcurve)
+        if now == digest:
+            continue
+        was = co[starts[i]:starts[i + 1]].reshape(-1, 2)
+        now_co = now_co.reshape(-1, 2)
+        if len(was) == len(now_co):
+            moved = np.flatnonzero((was != now_co).any(axis=1))
+            frames = now_co[moved, 0] if len(moved) else now_co[:, 0]
+            what = "keys at frames " + ", ".join(f"{f:g}" for f in frames[:5]) + (" ..." if len(frames) > 5 else "")
+            if not len(moved):
+                what = "handles or interpolation"
+        else:
+            gone = sorted(set(was[:, 0].tolist()) ^ set(now_co[:, 0].tolist()))
+            what = f"{len(was)} keys -> {len(now_co)}, frames " + ", ".join(f"{f:g}" for f in gone[:5]) + (
+                " ..." if len(gone) > 5 else "")
+        edited.append(f"{path}[{index}] ({what})")
+    return edited
 
 
 def _array(prop) -> np.ndarray:
