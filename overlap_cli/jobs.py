@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
+from .blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, nla, scene
 from .blend.fcurves import (
     evaluate_fcurves,
     fcurve_index,
@@ -106,6 +106,7 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
             by_id[curve.channel_id] = curve
             fcurve_of[curve.channel_id] = fc
     _check_curves(config, action, chains, by_id)
+    keys_before = nla.key_range(action, slot)
     timings["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
@@ -158,6 +159,12 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
         write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
     if changed or created:
         backup.record_written(action, [fcurve_of[c] for c in changed + created])
+        keys_after = nla.key_range(action, slot)
+        if keys_before and keys_after:
+            strips, warnings = nla.follow(armature, action, keys_before, keys_after)
+            backup.record_nla(action, strips)
+            report["nla_strips_widened"] = [f"{s['strip']} (track {s['track']})" for s in strips]
+            report["warnings"] += warnings
     timings["write_back"] = time.perf_counter() - started
     timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
 

@@ -61,6 +61,24 @@ def fox_untailed_blend(scenes_dir) -> Path:
 
 
 @pytest.fixture(scope="session")
+def shot_tree(tmp_path_factory) -> Path:
+    """A production-shaped shot (examples/shot_scene.py): ``lib/char.blend`` and ``shots/sh010.blend`` with the
+    character linked (relative path) and overridden, playing through NLA, and a second character ``Fox``."""
+    import shot_scene
+
+    folder = tmp_path_factory.mktemp("shot")
+    shot_scene.build_shot(folder)
+    return folder
+
+
+@pytest.fixture
+def shot(tmp_path, shot_tree) -> Path:
+    """A fresh copy of the shot tree (the library travels with it); returns the shot's path."""
+    shutil.copytree(shot_tree, tmp_path / "tree")
+    return tmp_path / "tree" / "shots" / "sh010.blend"
+
+
+@pytest.fixture(scope="session")
 def mocap_blend(scenes_dir) -> Path:
     """CMU mocap 131_03 imported from BVH: 120 fps, Euler joints, one key per frame (examples/scenes.py)."""
     import scenes

@@ -9,13 +9,14 @@ Floats are stored as doubles, so float32 key data round-trips exactly.
 from __future__ import annotations
 
 import hashlib
+import json
 
 import numpy as np
 
 from .. import __version__
 from ..curves import KEY_FIELDS, parse_bone_path
 from ..errors import InputError
-from . import compat
+from . import compat, nla
 from .fcurves import fcurve_index, read_keys, write_keys
 
 PROP = "overlap"
@@ -132,6 +133,7 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
         if fcurve is not None:  # deleted by hand since: nothing to take back
             compat.remove_fcurve(action, slot, fcurve, drop_group=fcurve.group is not None and fcurve.group.name in groups)
         restored.append(f"{path}[{index}]")
+    nla.restore(json.loads(data.get("nla", "[]")))
     del action[PROP]
     return restored
 
@@ -153,6 +155,11 @@ def _fingerprint(fcurve) -> tuple[str, np.ndarray]:
         digest.update(flat.tobytes())
         co = flat if name == "co" else co
     return digest.hexdigest(), co
+
+
+def record_nla(action, changes: list[dict]) -> None:
+    """Remember the NLA strips overlap widened for ``action`` (``nla.follow``), for reset."""
+    action[PROP]["nla"] = json.dumps(changes)
 
 
 def record_written(action, fcurves: list) -> None:
