@@ -20,6 +20,7 @@ import bpy
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import scenes  # noqa: E402
+
 from overlap_cli.blend import compat  # noqa: E402
 
 FOX_TAIL = [f"tail.{i:03d}" for i in range(3)]

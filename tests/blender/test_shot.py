@@ -10,7 +10,6 @@ import yaml
 from click.testing import CliRunner
 
 from overlap_cli.cli import cli
-from overlap_cli.errors import EXIT_FAILED
 
 
 def _run(shot, config: dict, *args):
