@@ -20,7 +20,20 @@ from pathlib import Path
 from .errors import EXIT_FAILED
 from .paths import Paths
 
-Result = dict
+Result = dict  # one file's record: input, output, report, status, exit_code, error, keys_before, keys_after,
+#               warnings, seconds (README "Many files")
+
+
+def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
+    """The record of a file that failed: every field of an ok one, ``error`` one line starting with the input path.
+
+    A farm log then names the shot even when the error itself names the config or an action.
+    """
+    if not error.startswith(f"{job['input']}:"):
+        error = f"{job['input']}: {error}"
+    return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "failed",
+            "exit_code": exit_code, "error": error, "keys_before": None, "keys_after": None, "warnings": [],
+            "seconds": seconds}
 
 
 class _Worker:
@@ -58,9 +71,7 @@ class _Worker:
         else:
             what = f"crashed Blender ({_describe_exit(self.process.wait())}{self._last_log_line()})"
         self.process = None
-        return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "failed",
-                "exit_code": EXIT_FAILED, "seconds": None,
-                "error": f"{job['input']}: processing this file {what}; the output was not written"}
+        return failed_result(job, EXIT_FAILED, f"processing this file {what}; the output was not written", None)
 
     def _last_log_line(self) -> str:
         self.log.seek(0)

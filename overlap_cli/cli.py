@@ -120,25 +120,45 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
+    # The mode, not the number of files, decides the output: FILE arguments or --inputs-from are a batch
+    # (one line or JSON line per file) even for one file or none, so a farm's log reads the same every time.
+    batch = bool(files) or inputs_from is not None
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
     if plot_dir is not None:
-        _check_plotting(plot_dir, batch=bool(inputs))
-    if not inputs:
+        _check_plotting(plot_dir, batch)
+    if not batch:
         _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir)
         return
     if input_ or output or report:
         raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
                          where="apply")
-    plans = plan_batch(inputs, output_dir, output_template, in_place)
-    if len(plans) == 1:
-        _apply_one(cfg, plans[0], as_json, quiet, plot_dir)
-        return
+    created = _make_folder(output_dir)
+    try:
+        plans = plan_batch(inputs, output_dir, output_template, in_place)
+    except UsageError:
+        for folder in created:  # a usage error writes nothing, not even the folder
+            folder.rmdir()
+        raise
     _apply_many(config.resolve(), preset_dirs, plans, workers, timeout, as_json, quiet)
+
+
+def _make_folder(folder: Path | None) -> list[Path]:
+    """Create ``folder`` and its missing parents; returns the folders it created, deepest first."""
+    if folder is None:
+        return []
+    folder = folder.resolve()
+    created = [p for p in (folder, *folder.parents) if not p.exists()]
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the output folder: {exc.strerror}", where=str(folder)) from None
+    return created
 
 
 def _check_plotting(plot_dir: Path, batch: bool) -> None:
     if batch:
-        raise UsageError("--plot draws one file's curves: use it without FILE arguments", where="--plot")
+        raise UsageError("--plot draws one file's curves: use it without FILE arguments or --inputs-from",
+                         where="--plot")
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -188,7 +208,7 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
-        results = run_batch(config, preset_dirs, plans, workers, show, timeout)
+        results = run_batch(config, preset_dirs, plans, workers, show, timeout) if plans else []
     finally:
         if progress is not None:
             progress.stop()
@@ -223,8 +243,9 @@ def _print_apply_summary(report: dict, report_path: Path) -> None:
 @click.option("--in-place", is_flag=True, help="Overwrite FILE itself.")
 @click.option("--action", "action_name", help="Reset only this action (default: every processed action).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
-def reset(file, output, in_place, action_name, as_json):
+def reset(file, output, in_place, action_name, as_json, quiet):
     """Restore the original curves of a file overlap processed and remove overlap's data."""
     src = file.resolve()
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
@@ -235,7 +256,7 @@ def reset(file, output, in_place, action_name, as_json):
     result = jobs.reset(src, dst, action_name)
     if as_json:
         _print_json(result)
-    else:
+    elif not quiet:
         for action, channels in result["restored"].items():
             click.echo(f"{action}: restored {len(channels)} channels")
         click.echo(f"wrote {dst}")

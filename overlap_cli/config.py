@@ -401,7 +401,7 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
     data = _mapping(doc, (), doc.data if doc.data is not None else {})
     _check_keys(doc, (), data, TOP_KEYS)
     version = data.get("version", CONFIG_VERSION)
-    if version != CONFIG_VERSION:
+    if type(version) is not int or version != CONFIG_VERSION:  # YAML true and 1.0 equal 1 in Python: not a version
         raise doc.error(("version",), f"this overlap reads config version {CONFIG_VERSION}, not {version!r}")
     base = path.resolve().parent
 

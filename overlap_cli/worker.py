@@ -5,6 +5,11 @@ original stdout; everything else that would reach stdout (Blender's messages)
 is sent to stderr, which the parent keeps in a log file. The worker ignores
 SIGINT (the parent decides) and stops cleanly on SIGTERM: the temporary file of
 the output being written is removed by ``save_blend``.
+
+Fault injection, for the batch tests: ``OVERLAP_FAULT_CRASH=<name>`` makes the
+worker abort, ``OVERLAP_FAULT_HANG=<name>`` hang, on the input whose file name is
+exactly ``<name>`` (``sh001.blend``). Any other value, empty included, does nothing,
+so a stray variable in a farm's environment cannot touch a production run.
 """
 
 from __future__ import annotations
@@ -27,10 +32,11 @@ def _on_term(_signum, _frame):
 
 
 def _inject_fault(path: str) -> None:
-    """Fault injection for the tests: a real crash (or hang) of this worker on the named file."""
-    if os.environ.get("OVERLAP_FAULT_CRASH", "\0") in path:
+    """A real crash (or hang) of this worker on the file the test names exactly (see the module docstring)."""
+    name = Path(path).name
+    if os.environ.get("OVERLAP_FAULT_CRASH") == name:
         os.abort()
-    if os.environ.get("OVERLAP_FAULT_HANG", "\0") in path:
+    if os.environ.get("OVERLAP_FAULT_HANG") == name:
         time.sleep(3600)
 
 
@@ -40,6 +46,7 @@ def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_term)
     from . import jobs
+    from .batch import failed_result
     from .config import load_config
     from .errors import EXIT_BUG, OverlapError
     from .paths import Paths
@@ -49,21 +56,22 @@ def main() -> None:
         for line in sys.stdin:
             job = json.loads(line)
             started = time.perf_counter()
-            result = {"input": job["input"], "output": job["output"], "report": job["report"]}
             try:
                 _inject_fault(job["input"])
                 key = (job["config"], tuple(job["preset_dirs"]))
                 if key not in configs:
                     configs[key] = load_config(Path(job["config"]), tuple(Path(p) for p in job["preset_dirs"]))
                 report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])))
-                result.update(status="ok", exit_code=0, error=None, keys_before=report["totals"]["keys_before"],
-                              keys_after=report["totals"]["keys_after"], warnings=report["warnings"])
+                result = {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok",
+                          "exit_code": 0, "error": None, "keys_before": report["totals"]["keys_before"],
+                          "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"],
+                          "seconds": time.perf_counter() - started}
             except OverlapError as exc:
-                result.update(status="failed", exit_code=exc.exit_code, error=str(exc))
+                result = failed_result(job, exc.exit_code, str(exc), time.perf_counter() - started)
             except Exception as exc:  # a bug: keep the traceback in the worker log, go on with the next file
                 traceback.print_exc()
-                result.update(status="failed", exit_code=EXIT_BUG, error=f"internal error (a bug in overlap): {exc!r}")
-            result["seconds"] = time.perf_counter() - started
+                result = failed_result(job, EXIT_BUG, f"internal error (a bug in overlap): {exc!r}",
+                                       time.perf_counter() - started)
             protocol.write(json.dumps(result) + "\n")
     except Stop:
         pass

@@ -7,6 +7,11 @@ from dataclasses import dataclass, field
 from ..curves import KEYTYPE_BREAKDOWN, ROTATION_PROPS, Curve, concat_keys, new_keys
 from .registry import PassInfo, param
 
+# Keys closer than this many frames are one key to Blender (BEZT_BINARYSEARCH_THRESH), and a
+# time a hair before a key's frame becomes that frame when stored as float32: an inserted key
+# this close to the next original key would land on its frame.
+SAME_FRAME = 0.01
+
 
 @dataclass(frozen=True)
 class OvershootParams:
@@ -30,9 +35,10 @@ class OvershootStats:
 def overshoot_curve(curve: Curve, params: OvershootParams) -> tuple[Curve, OvershootStats]:
     """Insert an overshoot and a rebound key after every significant transition A->B.
 
-    The inserted keys never reach the next original key: when ``t_B + 2*frames``
-    would, the two keys are spread evenly over the gap (thirds); a gap under 2
-    frames is skipped. Inserted keys are Bezier/auto-clamped breakdowns.
+    The inserted keys stay strictly before the next original key: when ``t_B + 2*frames``
+    would reach it (to within ``SAME_FRAME``), the two keys are spread evenly over
+    the gap (thirds); a gap under 2 frames is skipped. Inserted keys are
+    Bezier/auto-clamped breakdowns.
     """
     stats = OvershootStats()
     times, values = curve.times, curve.values
@@ -50,7 +56,7 @@ def overshoot_curve(curve: Curve, params: OvershootParams) -> tuple[Curve, Overs
             if gap < 2.0:
                 stats.skipped.append(float(t_b))
                 continue
-            if t_rebound >= times[j + 1]:
+            if t_rebound > times[j + 1] - SAME_FRAME:
                 t_over, t_rebound = t_b + gap / 3.0, t_b + 2.0 * gap / 3.0
                 stats.compressed += 1
         else:

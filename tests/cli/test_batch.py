@@ -94,7 +94,7 @@ def test_fifty_files_five_bad(shots, tmp_path):
 
 def test_a_crashing_file_does_not_stop_the_others(shots, tmp_path):
     config, paths = shots(4)
-    result = overlap("apply", config, *paths, "--jobs", 1, "--json", env={"OVERLAP_FAULT_CRASH": "sh001"})
+    result = overlap("apply", config, *paths, "--jobs", 1, "--json", env={"OVERLAP_FAULT_CRASH": "sh001.blend"})
     assert result.returncode == EXIT_FAILED
     lines = {os.path.basename(r["input"]): r for r in map(json.loads, result.stdout.splitlines())}
     assert lines["sh001.blend"]["status"] == "failed" and "crashed Blender" in lines["sh001.blend"]["error"]
@@ -107,13 +107,77 @@ def test_a_crashing_file_does_not_stop_the_others(shots, tmp_path):
 def test_a_hanging_file_is_stopped_by_the_timeout(shots, tmp_path):
     config, paths = shots(3)
     started = time.perf_counter()
-    result = overlap("apply", config, *paths, "--jobs", 1, "--timeout", 10, "--json", env={"OVERLAP_FAULT_HANG": "sh001"})
+    result = overlap("apply", config, *paths, "--jobs", 1, "--timeout", 10, "--json", env={"OVERLAP_FAULT_HANG": "sh001.blend"})
     assert time.perf_counter() - started < 60
     assert result.returncode == EXIT_FAILED
     lines = {os.path.basename(r["input"]): r for r in map(json.loads, result.stdout.splitlines())}
     assert "longer than --timeout 10 s" in lines["sh001.blend"]["error"]
     assert [lines[f"sh00{i}.blend"]["status"] for i in (0, 2)] == ["ok", "ok"]
     assert temp_files(tmp_path) == []
+
+
+def test_fault_hooks_ignore_empty_and_partial_values(shots):
+    # only a file's exact name acts: an empty or stray variable in a farm's environment does nothing
+    config, paths = shots(2)
+    result = overlap("apply", config, *paths, "--jobs", 1, "--timeout", 30, "--json",
+                     env={"OVERLAP_FAULT_CRASH": "", "OVERLAP_FAULT_HANG": "sh00"})
+    assert result.returncode == EXIT_OK, result.stdout + result.stderr
+    assert [json.loads(line)["status"] for line in result.stdout.splitlines()] == ["ok", "ok"]
+
+
+def without_action(source, target, name="HeadTurn"):
+    """A copy of ``source`` whose action ``name`` is renamed: the config's action is not in it."""
+    import bpy
+
+    bpy.ops.wm.open_mainfile(filepath=str(source), load_ui=False)
+    bpy.data.actions[name].name = f"{name}_renamed"
+    bpy.ops.wm.save_as_mainfile(filepath=str(target))
+    return target
+
+
+def test_one_file_from_stdin_is_still_a_batch_and_its_failure_names_the_input(shots, tmp_path):
+    config, paths = shots(1)
+    bad = without_action(paths[0], tmp_path / "shots" / "bad.blend")
+    result = subprocess.run([sys.executable, "-m", "overlap_cli", "apply", str(config), "--inputs-from", "-",
+                             "--json"], input=f"{bad}\n", capture_output=True, text=True, timeout=300)
+    assert result.returncode == EXIT_FAILED, result.stderr
+    (record,) = [json.loads(line) for line in result.stdout.splitlines()]
+    assert record["input"] == str(bad) and record["status"] == "failed" and record["exit_code"] == EXIT_FAILED
+    # the error itself names the config (where the action is named): the record still starts with the shot
+    assert record["error"].startswith(f"{bad}: ") and "batch.yaml" in record["error"]
+    assert "no action 'HeadTurn'" in record["error"] and "\n" not in record["error"]
+    assert record["keys_before"] is None and record["warnings"] == []
+
+
+def test_plain_lines_name_the_input_and_output_dir_is_created(shots, tmp_path):
+    config, paths = shots(1)
+    bad = without_action(paths[0], tmp_path / "shots" / "bad.blend")
+    out = tmp_path / "new" / "out"  # neither folder exists yet
+    result = overlap("apply", config, paths[0], bad, "--output-dir", out, "--jobs", 1)
+    assert result.returncode == EXIT_FAILED, result.stderr
+    lines = sorted(result.stdout.splitlines())
+    assert len(lines) == 2
+    assert lines[0].startswith(f"failed  {bad}: ") and "no action 'HeadTurn'" in lines[0]
+    assert lines[1].startswith(f"ok      {paths[0]} -> {out / 'sh000.overlap.blend'}")
+    assert sorted(p.name for p in out.iterdir()) == ["sh000.overlap.blend", "sh000.overlap.report.json"]
+
+
+def test_one_file_argument_gives_a_batch_line(shots):
+    config, paths = shots(1)
+    result = overlap("apply", config, paths[0])
+    assert result.returncode == EXIT_OK, result.stderr
+    (line,) = result.stdout.splitlines()
+    assert line.startswith(f"ok      {paths[0]} -> ") and "(20 -> 28 keys" in line
+    assert "1 ok, 0 failed of 1 files" in result.stderr
+
+
+def test_empty_input_list_is_an_empty_batch(shots, tmp_path):
+    config, _ = shots(1)
+    listing = tmp_path / "none.txt"
+    listing.write_text("\n")
+    result = overlap("apply", config, "--inputs-from", listing, "--json")
+    assert result.returncode == EXIT_OK, result.stderr
+    assert result.stdout == "" and "0 ok, 0 failed of 0 files" in result.stderr
 
 
 def test_plain_lines_when_not_a_terminal(shots):
@@ -129,8 +193,9 @@ def test_duplicate_outputs_are_a_usage_error(shots, tmp_path):
     other = tmp_path / "other"
     other.mkdir()
     shutil.copy(paths[0], other / paths[0].name)
-    result = overlap("apply", config, paths[0], other / paths[0].name, "--output-dir", tmp_path)
+    result = overlap("apply", config, paths[0], other / paths[0].name, "--output-dir", tmp_path / "new" / "out")
     assert result.returncode == EXIT_USAGE and "would write the same output" in result.stderr
+    assert not (tmp_path / "new").exists()  # a usage error writes nothing, not even the output folder
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

@@ -225,3 +225,13 @@ def test_reset_in_place(work):
     assert result.returncode == EXIT_OK, result.stderr
     assert json.loads(overlap("inspect", work / "out.blend", "--json").stdout)["processed"] is False
     assert leftovers(work) == []
+
+
+def test_reset_quiet_prints_nothing_and_still_writes(work):
+    assert overlap("apply", write_config(work)).returncode == EXIT_OK
+    loud = overlap("reset", work / "out.blend", "-o", work / "loud.blend")
+    assert loud.returncode == EXIT_OK and "wrote" in loud.stdout  # without -q it says what it did
+    result = overlap("reset", work / "out.blend", "-o", work / "quiet.blend", "--quiet")
+    assert result.returncode == EXIT_OK, result.stderr
+    assert result.stdout == "" and result.stderr == ""
+    assert json.loads(overlap("inspect", work / "quiet.blend", "--json").stdout)["processed"] is False

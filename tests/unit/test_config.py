@@ -142,3 +142,28 @@ def test_unstable_user_preset_is_refused(tmp_path):
 def test_pass_without_name(make_config):
     message = error_of(make_config, GOOD.replace("  - pass: offset\n    chains: [tail]\n", "  - chains: [tail]\n"))
     assert "pipeline[0]: missing 'pass': one of offset, overshoot, msd" in message
+
+
+@pytest.mark.parametrize("value", ["true", "1.0", "2", "'1'"])
+def test_version_must_be_the_integer_1(make_config, value):
+    # YAML true and 1.0 compare equal to 1 in Python: they are still not version 1
+    message = error_of(make_config, GOOD.replace("version: 1", f"version: {value}"))
+    assert "shot.yaml:1 version: this overlap reads config version 1" in message
+
+
+OVERSHOOT = GOOD.replace("  - pass: msd\n    preset: hair\n    d: 0.2\n", "  - pass: overshoot\n    preset: soft\n")
+
+
+def test_overshoot_defaults_load(make_config):
+    assert load_config(make_config(OVERSHOOT)).pipeline[1].params.frames == 4.0
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("decay: 1.5", "pipeline[1].decay: must be between 0 and 1 (got 1.5)"),
+    ("decay: -0.1", "pipeline[1].decay: must be between 0 and 1 (got -0.1)"),
+    ("frames: 0", "pipeline[1].frames: must be > 0 frames (got 0.0)"),
+    ("frames: -2", "pipeline[1].frames: must be > 0 frames (got -2.0)"),
+])
+def test_overshoot_decay_and_frames_ranges(make_config, setting, message):
+    text = OVERSHOOT.replace("preset: soft\n", f"preset: soft\n    {setting}\n")
+    assert f"shot.yaml:13 {message}" in error_of(make_config, text)

@@ -1,7 +1,8 @@
 import numpy as np
+import pytest
 
 from overlap_cli.curves import KEYTYPE_BREAKDOWN, Curve, new_keys
-from overlap_cli.passes.overshoot import OvershootParams, overshoot_curve
+from overlap_cli.passes.overshoot import SAME_FRAME, OvershootParams, overshoot_curve
 
 
 def curve(times, values):
@@ -59,3 +60,14 @@ def test_input_not_mutated():
     c = curve([1, 10], [0.0, 1.0])
     overshoot_curve(c, OvershootParams())
     assert c.key_count == 2
+
+
+@pytest.mark.parametrize("frames", [3 - 1e-7, 3 - 1e-4, 3 - 0.004, 3.0, 2.9, 5.0])
+def test_inserted_keys_never_land_on_the_next_key_frame(frames):
+    # 10 + 2 * (3 - 1e-7) is below 16 as a double but is frame 16 as Blender stores it (float32):
+    # the rebound would sit on the next key's frame ([1, 10, 13, 16, 16])
+    c = curve([1, 10, 16], [0.0, 1.0, 0.0])
+    out, _ = overshoot_curve(c, OvershootParams(frames=frames))
+    stored = out.times.astype(np.float32)
+    assert np.diff(stored).min() >= SAME_FRAME, stored
+    assert out.key_count == 3 + 4 and (stored[:5] < 16).sum() == 4
