@@ -103,10 +103,12 @@ def _describe_exit(code: int) -> str:
 
 
 def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], workers: int,
-              on_result: Callable[[Result], None], timeout: float | None = None) -> list[Result]:
+              on_result: Callable[[Result], None], timeout: float | None = None,
+              discard_edits: bool = False) -> list[Result]:
     """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
 
-    ``timeout``: seconds one file may take before its worker is stopped (None: no limit).
+    ``timeout``: seconds one file may take before its worker is stopped (None: no limit); ``discard_edits``: as
+    ``jobs.apply``.
 
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose
     unfinished outputs are removed, and propagates.
@@ -114,7 +116,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
     todo: queue.Queue = queue.Queue()
     for plan in plans:
         todo.put({"config": str(config), "preset_dirs": [str(p) for p in preset_dirs], "input": str(plan.input),
-                  "output": str(plan.output), "report": str(plan.report)})
+                  "output": str(plan.output), "report": str(plan.report), "discard_edits": discard_edits})
     done: queue.Queue = queue.Queue()
     stopping = threading.Event()
     pool = [_Worker() for _ in range(max(1, min(workers, len(plans))))]

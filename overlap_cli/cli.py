@@ -114,9 +114,11 @@ def cli():
               help="Write PNGs of the changed curves (original, result, reference) into this folder (needs matplotlib).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
+@click.option("--discard-edits", is_flag=True,
+              help="Re-apply even where processed channels were edited since overlap wrote them (the edits are lost).")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
-          in_place, preset_dirs, plot_dir, as_json, quiet):
+          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -127,7 +129,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
     if not batch:
-        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir)
+        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits)
         return
     if input_ or output or report:
         raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
@@ -139,7 +141,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         for folder in created:  # a usage error writes nothing, not even the folder
             folder.rmdir()
         raise
-    _apply_many(config.resolve(), preset_dirs, plans, workers, timeout, as_json, quiet)
+    _apply_many(config.resolve(), preset_dirs, plans, workers, timeout, as_json, quiet, discard_edits)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -166,10 +168,11 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
     plot_dir.mkdir(parents=True, exist_ok=True)
 
 
-def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None) -> None:
+def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
+               discard_edits: bool = False) -> None:
     from . import jobs
 
-    result = jobs.apply(cfg, paths, plot_dir.resolve() if plot_dir else None)
+    result = jobs.apply(cfg, paths, plot_dir.resolve() if plot_dir else None, discard_edits)
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -179,7 +182,7 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
-                quiet: bool) -> None:
+                quiet: bool, discard_edits: bool = False) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr."""
     from .batch import run_batch
 
@@ -208,7 +211,7 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
-        results = run_batch(config, preset_dirs, plans, workers, show, timeout) if plans else []
+        results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits) if plans else []
     finally:
         if progress is not None:
             progress.stop()
@@ -244,8 +247,10 @@ def _print_apply_summary(report: dict, report_path: Path) -> None:
 @click.option("--action", "action_name", help="Reset only this action (default: every processed action).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
+@click.option("--discard-edits", is_flag=True,
+              help="Reset even where processed channels were edited since overlap wrote them (the edits are lost).")
 @guarded
-def reset(file, output, in_place, action_name, as_json, quiet):
+def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
     """Restore the original curves of a file overlap processed and remove overlap's data."""
     src = file.resolve()
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
@@ -253,7 +258,7 @@ def reset(file, output, in_place, action_name, as_json, quiet):
         raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
     from . import jobs
 
-    result = jobs.reset(src, dst, action_name)
+    result = jobs.reset(src, dst, action_name, discard_edits)
     if as_json:
         _print_json(result)
     elif not quiet:

@@ -26,7 +26,7 @@ BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"
 TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame_range", "chains", "pipeline",
             "reference", "presets", "cyclic", "colliders")
 PASS_KEYS = ("pass", "chains", "preset", "channels")
-CHAIN_KEYS = ("root", "end", "exclude")
+CHAIN_KEYS = ("bones", "root", "end", "exclude", "armature", "action")
 COLLIDER_KEYS = ("bone", "offset", "radius", "tail", "normal")
 WIND_KEYS = ("dir", "strength", "turbulence", "seed")
 
@@ -313,7 +313,8 @@ def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
 # --------------------------------------------------------------------------- the config
 @dataclass(frozen=True)
 class ChainSpec:
-    """A chain as written: an explicit root-first bone list, or a ``root`` to walk down (to ``end``)."""
+    """A chain as written: an explicit root-first bone list, or a ``root`` to walk down (to ``end``); on
+    ``armature`` playing ``action`` (None: the config's top-level ones)."""
 
     name: str
     bones: tuple[str, ...] = ()
@@ -321,6 +322,8 @@ class ChainSpec:
     end: str | None = None
     exclude: tuple[str, ...] = ()
     where: str = ""
+    armature: str | None = None
+    action: str | None = None
 
 
 @dataclass(frozen=True)
@@ -373,6 +376,7 @@ class Config:
             "frame_range": list(self.frame_range) if self.frame_range else None,
             "chains": {
                 c.name: ({"bones": list(c.bones)} if c.bones else {"root": c.root, "end": c.end, "exclude": list(c.exclude)})
+                | ({"armature": c.armature} if c.armature else {}) | ({"action": c.action} if c.action else {})
                 for c in self.chains.values()
             },
             "pipeline": [
@@ -485,14 +489,24 @@ def _load_chains(doc: _Doc, value: Any) -> dict[str, ChainSpec]:
             continue
         spec = _mapping(doc, path, spec)
         _check_keys(doc, path, spec, CHAIN_KEYS)
+
+        def optional(key, spec=spec, path=path):
+            return _string(doc, path + (key,), spec[key]) if spec.get(key) is not None else None
+
+        target = {"armature": optional("armature"), "action": optional("action"), "where": where}
+        if "bones" in spec:
+            if "root" in spec or "end" in spec or "exclude" in spec:
+                raise doc.error(path, "give 'bones:' or a 'root:' walk, not both")
+            chains[name] = ChainSpec(str(name), bones=_string_list(doc, path + ("bones",), spec["bones"]), **target)
+            continue
         if "root" not in spec:
-            raise doc.error(path, "give a list of bones root-first, or 'root:' to walk down the hierarchy")
+            raise doc.error(path, "give a list of bones root-first ('bones:'), or 'root:' to walk down the hierarchy")
         chains[name] = ChainSpec(
             str(name),
-            root=_string(doc, path + ("root",), spec["root"]),
-            end=_string(doc, path + ("end",), spec["end"]) if spec.get("end") is not None else None,
+            root=optional("root"),
+            end=optional("end"),
             exclude=_string_list(doc, path + ("exclude",), spec["exclude"]) if spec.get("exclude") is not None else (),
-            where=where,
+            **target,
         )
     return chains
 

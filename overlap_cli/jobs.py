@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import resource
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -41,22 +42,51 @@ def _open(path: Path, timings: dict) -> dict:
     return entry
 
 
-def _target(config: Config):
-    where = f"{config.path} armature"
-    armature = scene.find_armature(config.armature, where)
-    action, slot = scene.find_action(armature, config.action, f"{config.path} action")
-    if action.library is not None:
-        raise InputError(f"action {action.name!r} is linked from library {action.library.filepath!r} (read-only): "
-                         "make it local first", where=str(config.path))
-    return armature, action, slot
+@dataclass
+class Target:
+    """One armature of the config, the action it processes there, and the config's chains on it."""
+
+    armature: object
+    action: object
+    slot: object
+    chains: list[str]
+    label: str
+
+
+def _targets(config: Config) -> list[Target]:
+    """The armatures the config names (per chain, or the top-level ``armature:``), in order of first use.
+
+    Two armatures may not process one action: its backup, keys and reset are one.
+    """
+    groups: dict[tuple, list[str]] = {}
+    for name, spec in config.chains.items():
+        key = (spec.armature or config.armature, spec.action or config.action)
+        groups.setdefault(key, []).append(name)
+    targets, owner = [], {}
+    for (armature_name, action_name), names in groups.items():
+        where = config.chains[names[0]].where if config.chains[names[0]].armature else f"{config.path} armature"
+        armature = scene.find_armature(armature_name, where)
+        action, slot = scene.find_action(armature, action_name, f"{config.path} action")
+        label = scene.label(armature)
+        if action.library is not None:
+            raise InputError(f"action {action.name!r} is linked from library {action.library.filepath!r} (read-only): "
+                             "make it local first", where=str(config.path))
+        if action.name in owner and owner[action.name] != label:
+            raise InputError(f"armatures {owner[action.name]} and {label} would both process action {action.name!r}: "
+                             "give each its own action", where=str(config.path))
+        owner[action.name] = label
+        targets.append(Target(armature, action, slot, names, label))
+    return targets
 
 
 def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_edits: bool = False) -> dict:
     """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report.
 
-    With ``plot_dir``, also PNGs of the changed channels (original, result, reference). A file overlap processed
-    before starts again from its originals; if its processed channels were edited since, that is refused
-    (InputError listing them) unless ``discard_edits``.
+    Each armature the config names is processed in turn (``report["armatures"]``); the top-level ``armature``,
+    ``action``, ``slot``, ``frame_range`` of the report are the first one's. With ``plot_dir``, also PNGs of the
+    changed channels (original, result, reference). A file overlap processed before starts again from its
+    originals; if its processed channels were edited since, that is refused (InputError listing them) unless
+    ``discard_edits``.
     """
     job_started = time.perf_counter()
     report = new_report("apply", BLENDER_VERSION)
@@ -65,9 +95,81 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     report["config"] = config.to_dict()
     report["warnings"] += list(config.warnings)
     report["input"] = _open(paths.input, timings)
+    missing = scene.missing_libraries()
+    report["warnings"] += missing
+    try:
+        targets = _targets(config)
+        outcomes = [_apply_target(config, t, paths, report, plot_dir, discard_edits) for t in targets]
+    except InputError as exc:
+        if not missing:
+            raise
+        raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
+    first = outcomes[0]
+    report.update(armature=targets[0].label, action=targets[0].action.name, slot=first["slot"],
+                  frame_range=first["frame_range"], fps=scene.fps())
+    report["armatures"] = outcomes
+    report["passes"] = _merge_passes([o.pop("passes") for o in outcomes])
+    report["totals"] = totals(report["chains"])
+    for key in ("channels_changed", "channels_created"):
+        report["totals"][key] = sum(o[key] for o in outcomes)
+    report["resettable"] = bool(report["totals"]["channels_changed"] or report["totals"]["channels_created"])
+    for key in ("read", "sample", "passes", "write_back", "msdeval"):
+        if any(key in o["timings_s"] for o in outcomes):
+            timings[key] = sum(o["timings_s"].get(key, 0.0) for o in outcomes)
+    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
+    if config.reference is not None:
+        report["msdeval"] = _merge_msdeval([o.pop("msdeval") for o in outcomes])
 
     started = time.perf_counter()
-    armature, action, slot = _target(config)
+    scene.save_blend(paths.output)
+    timings["save"] = time.perf_counter() - started
+    report["output"] = file_entry(paths.output, sha256(paths.output))
+    timings["total"] = time.perf_counter() - job_started
+    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+    if paths.report:
+        write_report(report, paths.report)
+    return report
+
+
+def _merge_passes(per_target: list[list[dict]]) -> list[dict]:
+    """One entry per pass of the config: each target's chains together, times added, warnings joined."""
+    merged = {}
+    for entries in per_target:
+        for entry in entries:
+            into = merged.setdefault(entry["index"], {**entry, "chains": {}, "time_s": 0.0, "warnings": []})
+            into["chains"].update(entry["chains"])
+            into["time_s"] += entry["time_s"]
+            into["warnings"] += entry["warnings"]
+    return [merged[i] for i in sorted(merged)]
+
+
+def _merge_msdeval(blocks: list[dict]) -> dict:
+    """The targets' MSDeval blocks as one: channels keyed ``<armature>:<channel>`` once there are several."""
+    if len(blocks) == 1:
+        return blocks[0]
+    out = {"reference": blocks[0]["reference"], "channels": {}, "bones": {}, "chains": {}, "missing_in_reference": []}
+    for block, target in zip(blocks, range(len(blocks))):
+        for key in ("channels", "bones"):
+            out[key].update({f"{target}:{k}": v for k, v in block[key].items()})
+        out["chains"].update(block["chains"])
+        out["missing_in_reference"] += block["missing_in_reference"]
+    values = list(out["channels"].values())
+    out["overall"] = sum(values) / len(values) if values else None
+    return out
+
+
+def _apply_target(config: Config, target: Target, paths: Paths, report: dict, plot_dir: Path | None,
+                  discard_edits: bool) -> dict:
+    """Process one armature's chains through the pipeline; adds its chains and warnings to ``report``.
+
+    Returns its entry of ``report["armatures"]`` (with its ``passes`` and ``msdeval`` for the caller to merge).
+    """
+    timings: dict[str, float] = {}
+    armature, action, slot = target.armature, target.action, target.slot
+    pipeline = tuple(dataclasses.replace(p, chains=tuple(c for c in p.chains if c in target.chains))
+                     for p in config.pipeline)
+    pipeline = tuple(p for p in pipeline if p.chains)
+    started = time.perf_counter()
     fcurves = compat.action_fcurves(action, slot)
     if backup.has_backup(action):
         stored_slot = backup.backup_info(action)["slot"]
@@ -77,21 +179,25 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
         _check_edits(action, slot, discard_edits, report, str(paths.input), "re-applying")
         backup.restore_backup(action, recreate_missing=discard_edits, where=str(paths.input))
         report["reapplied"] = True
-        report["warnings"].append("the file was already processed by overlap: started again from the originals")
+        report["warnings"].append(f"action {action.name!r} was already processed by overlap: started again from "
+                                  "the originals")
     frame_range = config.frame_range or scene.action_frame_range(action)
-    report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
-                  frame_range=list(frame_range), fps=scene.fps())
-    if abs(report["fps"] - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in config.pipeline):
+    fps = scene.fps()
+    if abs(fps - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in pipeline):
         report["warnings"].append(
-            f"the msd spring is per frame and its presets are tuned at 24 fps: at {report['fps']:g} fps its motion "
-            f"is {report['fps'] / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
+            f"the msd spring is per frame and its presets are tuned at 24 fps: at {fps:g} fps its motion "
+            f"is {fps / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
     skeleton = scene.skeleton_of(armature)
     keyed = scene.keyed_bones(fcurves)
-    simulated = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}  # need no keys of their own
-    chains = {name: resolve_chain(spec, skeleton, set(skeleton.bones) if name in simulated else keyed, armature.name)
-              for name, spec in config.chains.items()}
-    _check_disjoint(config, chains)
-    _check_world_inputs(config, chains, skeleton)
+    simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}  # need no keys of their own
+    chains = {name: resolve_chain(config.chains[name], skeleton,
+                                  set(skeleton.bones) if name in simulated else keyed, target.label)
+              for name in target.chains}
+    _check_disjoint(pipeline, chains)
+    _check_world_inputs(config, pipeline, chains, skeleton)
+    rig = BlenderRig(armature, action, slot)
+    report["warnings"] += rig.warnings(list(chains), chains, target.label)
+    report["warnings"] += scene.playing_warnings(armature, action, target.label)
     chain_bones = {b for bones in chains.values() for b in bones}
     by_id = {}
     fcurve_of = {}
@@ -105,13 +211,17 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
                 curve = dataclasses.replace(curve, cyclic=True)
             by_id[curve.channel_id] = curve
             fcurve_of[curve.channel_id] = fc
-    _check_curves(config, action, chains, by_id)
+    _check_curves(config, pipeline, action, chains, by_id)
     keys_before = nla.key_range(action, slot)
+    if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
+                                               or frame_range[1] > keys_before[1] + 1e-6):
+        report["warnings"].append(f"frame_range [{frame_range[0]}, {frame_range[1]}] reaches beyond the keys of "
+                                  f"action {action.name!r} ({keys_before[0]:g}-{keys_before[1]:g}): the passes "
+                                  "that key every frame (msd, dynamics) add flat keys there")
     timings["read"] = time.perf_counter() - started
 
     started = time.perf_counter()
     timings["sample"] = 0.0
-
     layered = {cid: layered_modifiers(fc) for cid, fc in fcurve_of.items()}
     report["warnings"] += [f"{cid} has F-Curve modifiers ({', '.join(types)}): the passes work on its keys and the "
                            "modifiers keep acting on the result" for cid, types in layered.items() if types]
@@ -138,69 +248,71 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
         finally:
             timings["sample"] += time.perf_counter() - began
 
-    new_state, results = run_pipeline(by_id, chains, config.pipeline, frame_range, timed_sample, fps=report["fps"],
-                                      rig=BlenderRig(armature, action, slot), collider_groups=config.colliders, cyclic=config.cyclic)
+    new_state, results = run_pipeline(by_id, chains, pipeline, frame_range, timed_sample, fps=fps, rig=rig,
+                                      collider_groups=config.colliders, cyclic=config.cyclic)
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()
+    changed, created, strips = _write_back(action, slot, armature, by_id, new_state, fcurve_of, keys_before, report)
+    timings["write_back"] = time.perf_counter() - started
+
+    bone_of = {cid: curve.bone for cid, curve in new_state.items()}
+    before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
+    after = _by_bone({cid: len(fc.keyframe_points) for cid, fc in fcurve_of.items()}, bone_of)
+    summary = chain_summary(chains, before, after)
+    report["chains"].update(summary)
+    report["warnings"] += [w for r in results for w in r.warnings]
+    outcome = {"armature": target.label, "action": action.name, "slot": compat.slot_identifier(slot),
+               "frame_range": list(frame_range), "chains": list(chains), "channels_changed": len(changed),
+               "channels_created": len(created), "nla_strips_widened": strips, "passes": pass_entries(results),
+               "timings_s": timings}
+    report["nla_strips_widened"] = report.get("nla_strips_widened", []) + strips
+
+    sim, refv = {}, {}
+    if config.reference is not None:
+        started = time.perf_counter()
+        outcome["msdeval"], sim, refv = _msdeval(config.reference, f"{config.path} reference", slot,
+                                                 {c: fcurve_of[c] for c in changed + created}, bone_of, chains,
+                                                 frame_range)
+        for chain, value in outcome["msdeval"]["chains"].items():
+            report["chains"][chain]["msdeval"] = value
+        timings["msdeval"] = time.perf_counter() - started
+    if plot_dir is not None:
+        report["plots"] = report.get("plots", []) + _plot(
+            plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed}, frame_range, sim, refv)
+    return outcome
+
+
+def _write_back(action, slot, armature, by_id: dict, new_state: dict, fcurve_of: dict, keys_before,
+                report: dict) -> tuple[list[str], list[str], list[str]]:
+    """Keep the originals, write the new keys (creating channels), record what was written, widen NLA strips.
+
+    Returns the changed and the created channel ids and the widened strips. ``fcurve_of`` gains the created ones.
+    """
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
     created = [cid for cid in new_state if cid not in by_id]
-    if changed or created:
-        groups = compat.channel_groups(action, slot)
-        new_groups = sorted({new_state[c].bone for c in created} - groups)
-        backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed],
-                           created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
-                           created_groups=new_groups)
+    if not (changed or created):
+        return changed, created, []
+    groups = compat.channel_groups(action, slot)
+    new_groups = sorted({new_state[c].bone for c in created} - groups)
+    backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed],
+                       created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
+                       created_groups=new_groups)
     for cid in changed:
         write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles, previous=by_id[cid].keys)
     for cid in created:
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
         write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
-    if changed or created:
-        backup.record_written(action, [fcurve_of[c] for c in changed + created])
-        keys_after = nla.key_range(action, slot)
-        if keys_before and keys_after:
-            strips, warnings = nla.follow(armature, action, keys_before, keys_after)
-            backup.record_nla(action, strips)
-            report["nla_strips_widened"] = [f"{s['strip']} (track {s['track']})" for s in strips]
-            report["warnings"] += warnings
-    timings["write_back"] = time.perf_counter() - started
-    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
-
-    bone_of = {cid: curve.bone for cid, curve in new_state.items()}
-    before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
-    after = _by_bone({cid: len(fc.keyframe_points) for cid, fc in fcurve_of.items()}, bone_of)
-    report["chains"] = chain_summary(chains, before, after)
-    report["totals"] = totals(report["chains"])
-    report["totals"]["channels_changed"] = len(changed)
-    report["totals"]["channels_created"] = len(created)
-    report["resettable"] = bool(changed or created)  # the originals of every changed channel are kept in the output
-    report["passes"] = pass_entries(results)
-    report["warnings"] += [w for r in results for w in r.warnings]
-
-    sim, refv = {}, {}
-    if config.reference is not None:
-        started = time.perf_counter()
-        report["msdeval"], sim, refv = _msdeval(config.reference, f"{config.path} reference", slot,
-                                                {c: fcurve_of[c] for c in changed + created}, bone_of, chains,
-                                                frame_range)
-        for chain, value in report["msdeval"]["chains"].items():
-            report["chains"][chain]["msdeval"] = value
-        timings["msdeval"] = time.perf_counter() - started
-    if plot_dir is not None:
-        report["plots"] = _plot(plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed},
-                                frame_range, sim, refv)
-
-    started = time.perf_counter()
-    scene.save_blend(paths.output)
-    timings["save"] = time.perf_counter() - started
-    report["output"] = file_entry(paths.output, sha256(paths.output))
-    timings["total"] = time.perf_counter() - job_started
-    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
-    if paths.report:
-        write_report(report, paths.report)
-    return report
+    backup.record_written(action, [fcurve_of[c] for c in changed + created])
+    keys_after = nla.key_range(action, slot)
+    strips = []
+    if keys_before and keys_after:
+        widened, warnings = nla.follow(armature, action, keys_before, keys_after)
+        backup.record_nla(action, widened)
+        strips = [f"{s['strip']} (track {s['track']})" for s in widened]
+        report["warnings"] += warnings
+    return changed, created, strips
 
 
 def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[str, int]]:
@@ -211,11 +323,11 @@ def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[
     return out
 
 
-def _check_curves(config: Config, action, chains: dict[str, list[str]], curves: dict) -> None:
+def _check_curves(config: Config, pipeline, action, chains: dict[str, list[str]], curves: dict) -> None:
     """Every chain a key-based pass uses has keys in the action, and no key holds NaN or infinity (a pass would
     spread it). A chain dynamics simulates needs no keys: the body's motion drives it."""
     keyed = {c.bone for c in curves.values()}
-    simulated = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}
+    simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}
     for name, bones in chains.items():
         if name not in simulated and not keyed.intersection(bones):
             raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
@@ -228,9 +340,9 @@ def _check_curves(config: Config, action, chains: dict[str, list[str]], curves: 
                              "fix the curve in Blender first", where=f"action {action.name!r}")
 
 
-def _check_disjoint(config: Config, chains: dict[str, list[str]]) -> None:
+def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
     """A bone may not be in two chains of one pass: it would be processed twice."""
-    for spec in config.pipeline:
+    for spec in pipeline:
         owner: dict[str, str] = {}
         for chain in spec.chains:
             for bone in chains[chain]:
@@ -254,10 +366,10 @@ def _check_edits(action, slot, discard: bool, report: dict, where: str, doing: s
     report["discarded_edits"] = report.get("discarded_edits", []) + edited
 
 
-def _check_world_inputs(config: Config, chains: dict[str, list[str]], skeleton) -> None:
+def _check_world_inputs(config: Config, pipeline, chains: dict[str, list[str]], skeleton) -> None:
     """A dynamics pass simulates the rig as the file plays it: no earlier pass may change a bone it depends on
     (its chains, the colliders' bones, and every bone above them)."""
-    for spec in config.pipeline:
+    for spec in pipeline:
         if spec.name != "dynamics":
             continue
         needs = set()
@@ -266,7 +378,7 @@ def _check_world_inputs(config: Config, chains: dict[str, list[str]], skeleton) 
             while bone is not None and bone not in needs:
                 needs.add(bone)
                 bone = skeleton.parents.get(bone)
-        for earlier in config.pipeline[:spec.index]:
+        for earlier in [p for p in pipeline if p.index < spec.index]:
             touched = sorted(needs.intersection(b for c in earlier.chains for b in chains[c]))
             if touched:
                 raise InputError(f"this dynamics pass follows the rig as the file plays it, but pipeline"
@@ -409,6 +521,8 @@ def inspect(path: Path) -> dict:
         keyed = scene.keyed_bones(compat.action_fcurves(action, compat.assigned_slot(anim))) if action else set()
         out["armatures"].append({
             "name": ob.name,
+            "label": scene.label(ob),  # says which is an override and which its linked original
+            "linked": ob.library is not None,
             "bones": len(skeleton.bones),
             "active_action": action.name if action else None,
             "active_slot": compat.slot_identifier(compat.assigned_slot(anim)) if anim else None,
@@ -417,5 +531,6 @@ def inspect(path: Path) -> dict:
             "candidate_chains": skeleton.unbranched_runs(),
         })
     out["processed"] = any(a["overlap"] for a in out["actions"])
+    out["missing_libraries"] = scene.missing_libraries()
     return out
 

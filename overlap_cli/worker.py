@@ -61,7 +61,8 @@ def main() -> None:
                 key = (job["config"], tuple(job["preset_dirs"]))
                 if key not in configs:
                     configs[key] = load_config(Path(job["config"]), tuple(Path(p) for p in job["preset_dirs"]))
-                report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])))
+                report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
+                                    discard_edits=job.get("discard_edits", False))
                 result = {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok",
                           "exit_code": 0, "error": None, "keys_before": report["totals"]["keys_before"],
                           "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"],

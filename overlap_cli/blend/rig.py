@@ -70,11 +70,11 @@ class BlenderRig:
         out = []
         for chain in chain_names:
             for name in chains[chain]:
-                pb = self.obj.pose.bones[name]
-                for con in pb.constraints:
+                pb = self.obj.pose.bones.get(name)
+                for con in pb.constraints if pb is not None else ():
                     if not con.mute and con.influence > 0 and con.type not in _HARMLESS:
                         out.append(f"{where}: bone {name!r}: constraint {con.name!r} ({con.type}) overrides its "
-                                   "rotation: the dynamics keys may not show")
+                                   "rotation: the keys overlap writes there may not show")
         return out
 
     def rotation_value(self, bone: str) -> tuple[float, float, float, float]:

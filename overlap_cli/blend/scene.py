@@ -173,22 +173,60 @@ def reference_action(name: str, file: Path | None, where: str):
         bpy.data.actions.remove(appended)
 
 
+def label(ob) -> str:
+    """An object's name, saying where it comes from when that is not this file: ``Rig (override of Rig from
+    //../lib/char.blend)``, ``Rig (linked from //lib.blend)``."""
+    override = ob.override_library
+    if ob.library is None and override is not None and override.reference is not None:
+        reference = override.reference
+        source = f" from {reference.library.filepath}" if reference.library else ""
+        return f"{ob.name} (override of {reference.name}{source})"
+    if ob.library is not None:
+        return f"{ob.name} (linked from {ob.library.filepath})"
+    return ob.name
+
+
+def missing_libraries() -> list[str]:
+    """One line per library the file links that Blender could not find."""
+    return [f"library {lib.filepath} is missing (looked for at "
+            f"{os.path.normpath(bpy.path.abspath(lib.filepath, library=lib.library))})"
+            for lib in bpy.data.libraries if lib.is_missing]
+
+
 def find_armature(name: str | None, where: str):
-    """The named armature object, or the only one in the file. ``where`` names the config key."""
-    candidates = armatures()
+    """The named armature object of this file (an override rather than its linked original), or its only one.
+
+    ``where`` names the config key. A linked armature cannot be processed: that is an error naming its library.
+    """
+    local = [ob for ob in armatures() if ob.library is None]
     if name is None:
-        if len(candidates) != 1:
-            names = ", ".join(repr(a.name) for a in candidates) or "none"
-            raise InputError(f"{_blend_name()} has {len(candidates)} armatures ({names}): name one with 'armature:'",
+        if len(local) != 1:
+            names = ", ".join(label(a) for a in local) or "none"
+            raise InputError(f"{_blend_name()} has {len(local)} armatures ({names}): name one with 'armature:'",
                              where=where)
-        return candidates[0]
-    ob = bpy.data.objects.get(name)
+        return local[0]
+    ob = next((o for o in bpy.data.objects if o.name == name and o.library is None), None)
     if ob is None:
-        raise InputError(f"no object {name!r} in {_blend_name()}{suggest(name, [a.name for a in candidates])}",
+        linked = next((o for o in bpy.data.objects if o.name == name), None)
+        if linked is not None:
+            raise InputError(f"{label(linked)} is read-only: make a library override of it first", where=where)
+        raise InputError(f"no object {name!r} in {_blend_name()}{suggest(name, [a.name for a in local])}",
                          where=where)
     if ob.type != "ARMATURE":
         raise InputError(f"object {name!r} is a {ob.type.lower()}, not an armature", where=where)
     return ob
+
+
+def playing_warnings(armature, action, name: str) -> list[str]:
+    """A warning when ``armature`` plays ``action`` neither as its active action nor in an NLA strip."""
+    anim = armature.animation_data
+    if anim is None or anim.action == action:
+        return []
+    if any(strip.action == action for track in anim.nla_tracks for strip in track.strips):
+        return []
+    active = f"its active action is {anim.action.name!r}" if anim.action else "it has no active action"
+    return [f"armature {name} does not play action {action.name!r} ({active} and no NLA strip plays it): "
+            "the result shows once the action is assigned"]
 
 
 def find_action(armature, name: str | None, where: str):

@@ -480,7 +480,6 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             raise InputError(f"collider bone {shape.bone!r} is in a chain this pass simulates: it cannot collide "
                              "with itself", where=where)
     ctx.rig.check_bones([s.bone for s in colliders], f"{where} colliders")
-    ctx.warnings.extend(ctx.rig.warnings(names, ctx.chains, where))
 
     frames_step, dt = step_frames(start, end, ctx.fps, params.step_hz, cyclic)
     whole = np.arange(start, end + 1, dtype=np.float64)

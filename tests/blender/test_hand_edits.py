@@ -106,3 +106,23 @@ def test_reapply_with_discard_edits_starts_from_the_originals(work, processed):
     jobs.apply(config, Paths(work / "shot.blend", fresh, None))
     assert np.array_equal(file_curves(work / "again.blend")[("HeadTurn", *PROCESSED)]["co"],
                           file_curves(fresh)[("HeadTurn", *PROCESSED)]["co"])
+
+
+def test_the_command_line_can_discard_edits_on_purpose(work, processed):
+    def move_key(_fcurves, fc):
+        fc.keyframe_points[40].co.y += 0.25
+    _edit(processed, PROCESSED, move_key)
+    config = chain5_config(input=processed.name, output="again.blend", report="again.json",
+                           pipeline=[{"pass": "msd", "preset": "hair"}])
+    (work / "again.yaml").write_text(yaml.safe_dump(config))
+    result = CliRunner().invoke(cli, ["apply", str(work / "again.yaml"), "-q", "--discard-edits"],
+                                catch_exceptions=False)
+    assert result.exit_code == 0 and "discarded hand edits" in result.output
+    batch = CliRunner().invoke(cli, ["apply", str(work / "again.yaml"), str(processed), "--output-dir",
+                                     str(work / "batch"), "--json"], catch_exceptions=False)
+    assert batch.exit_code == EXIT_FAILED and "edited since overlap wrote them" in batch.output
+    batch = CliRunner().invoke(cli, ["apply", str(work / "again.yaml"), str(processed), "--output-dir",
+                                     str(work / "batch"), "--json", "--discard-edits"], catch_exceptions=False)
+    assert batch.exit_code == 0, batch.output
+    reset = CliRunner().invoke(cli, ["reset", str(processed), "-o", str(work / "r.blend"), "--discard-edits", "-q"])
+    assert reset.exit_code == 0 and (work / "r.blend").exists()

@@ -10,6 +10,7 @@ import yaml
 from click.testing import CliRunner
 
 from overlap_cli.cli import cli
+from overlap_cli.errors import EXIT_FAILED
 
 
 def _run(shot, config: dict, *args):
@@ -65,3 +66,53 @@ def test_a_clipped_strip_stays_clipped_and_says_so(shot):
     assert any("NLA strip 'Shot' (track 'Anim' of 'Rig') plays action frames 1-100" in w for w in report["warnings"])
     _rig, strip = _strip(shot.parent / "out.blend")
     assert strip.action_frame_end == 100.0
+
+
+OVERRIDE = "Rig (override of Rig from //../lib/char.blend)"
+
+
+def test_two_characters_in_one_config_each_with_its_action(shot):
+    config = {"chains": {"neck": {"root": "chain.000", "armature": "Rig", "action": "Shot"},
+                         "tail": {"root": "tail.000", "armature": "Fox"}},
+              "pipeline": [{"pass": "offset", "base_delay": 2.0}, {"pass": "msd", "preset": "tail"}]}
+    result, report = _run(shot, config)
+    assert result.exit_code == 0, result.output
+    assert [(a["armature"], a["action"], a["chains"]) for a in report["armatures"]] == [
+        (OVERRIDE, "Shot", ["neck"]), ("Fox", "FoxWag", ["tail"])]
+    assert report["armature"] == OVERRIDE and set(report["chains"]) == {"neck", "tail"}
+    assert [sorted(p["chains"]) for p in report["passes"]] == [["neck", "tail"]] * 2
+    assert report["totals"]["channels_changed"] == 5 + 3
+    reset = shot.parent / "reset.blend"
+    result = CliRunner().invoke(cli, ["reset", str(shot.parent / "out.blend"), "-o", str(reset), "--json"])
+    assert result.exit_code == 0 and set(json.loads(result.output)["restored"]) == {"Shot", "FoxWag"}
+
+
+def test_inspect_tells_the_override_from_its_linked_original(shot):
+    result = CliRunner().invoke(cli, ["inspect", str(shot), "--json"])
+    armatures = {(a["label"], a["linked"]) for a in json.loads(result.output)["armatures"]}
+    assert armatures == {("Fox", False), (OVERRIDE, False), ("Rig (linked from //../lib/char.blend)", True)}
+
+
+def test_a_missing_library_is_named_before_the_errors_it_causes(shot):
+    (shot.parent.parent / "lib" / "char.blend").rename(shot.parent.parent / "lib" / "moved.blend")
+    result, _ = _run(shot, {**RIG, "pipeline": [{"pass": "offset"}]})
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert result.exit_code == EXIT_FAILED and len(lines) == 1, result.output
+    assert "library //../lib/char.blend is missing (looked for at " in lines[0]
+    assert str(shot.parent.parent / "lib" / "char.blend") in lines[0]
+
+
+def test_warnings_that_save_a_shot(work):
+    bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    con = rig.pose.bones["chain.002"].constraints.new("DAMPED_TRACK")
+    con.name = "Aim"
+    bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
+    config = {"armature": "Rig", "action": "Fingers", "frame_range": [1, 300],
+              "chains": {"neck": {"root": "chain.000"}}, "pipeline": [{"pass": "msd", "preset": "hair"}]}
+    result, report = _run(work / "shot.blend", config)
+    assert result.exit_code == 0, result.output
+    text = "\n".join(report["warnings"])
+    assert "bone 'chain.002': constraint 'Aim' (DAMPED_TRACK) overrides its rotation" in text
+    assert "frame_range [1, 300] reaches beyond the keys of action 'Fingers' (1-250)" in text
+    assert "armature Rig does not play action 'Fingers' (its active action is 'HeadTurn'" in text

@@ -101,4 +101,5 @@ def test_constraint_and_scale_warnings(work):
     assert result.exit_code == 0, result.output
     warnings = json.loads((work / "out.json").read_text())["warnings"]
     assert any("bone 'tail.002': constraint 'Look' (COPY_ROTATION) overrides its rotation" in w for w in warnings)
+    assert sum("'Look'" in w for w in warnings) == 1
     assert any("bone 'tail.001' is scaled (1 to 1.5)" in w and "kept rigid" in w for w in warnings), warnings

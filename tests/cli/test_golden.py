@@ -36,7 +36,8 @@ def test_report_matches_golden(example_tree, name):
                                 catch_exceptions=False)
     assert result.exit_code == 0, result.output
     report = normalise(json.loads(result.output[result.output.index("{"):]))
-    report.pop("slot")  # null before Blender 4.4
+    for entry in [report, *report["armatures"]]:
+        entry.pop("slot")  # null before Blender 4.4
     golden = BASELINES / f"{name}.json"
     if os.environ.get("OVERLAP_UPDATE_GOLDEN"):
         golden.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
