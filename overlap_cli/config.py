@@ -6,6 +6,8 @@ Every error names the file, the line and the YAML path, e.g.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -362,6 +364,12 @@ class Config:
 
     def where(self, path: tuple) -> str:
         return f"{self.path} {format_path(path)}"
+
+    def digest(self) -> str:
+        """sha256 of what the config does (chains, pipeline with presets expanded, frame range, colliders, ...),
+        not of where its files are: the same config moved or with other paths has the same digest."""
+        what = {k: v for k, v in self.to_dict().items() if k not in ("path", "input", "output", "report", "presets")}
+        return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
 
     def to_dict(self) -> dict:
         """The resolved config, as it goes into the report."""

@@ -34,7 +34,8 @@ def backup_info(action) -> dict | None:
         return None
     data = action[PROP]
     return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
-            "channels": len(data["indices"]), "created_channels": len(_created(data))}
+            "channels": len(data["indices"]), "created_channels": len(_created(data)),
+            "config_digest": data.get("config_digest"), "config_path": data.get("config_path")}
 
 
 def backup_slot(action):
@@ -155,6 +156,12 @@ def _fingerprint(fcurve) -> tuple[str, np.ndarray]:
         digest.update(flat.tobytes())
         co = flat if name == "co" else co
     return digest.hexdigest(), co
+
+
+def record_config(action, digest: str, path: str) -> None:
+    """Remember which config processed ``action`` (``Config.digest``, and its path as given), for ``overlap check``."""
+    action[PROP]["config_digest"] = digest
+    action[PROP]["config_path"] = path
 
 
 def record_nla(action, changes: list[dict]) -> None:
