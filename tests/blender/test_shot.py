@@ -116,3 +116,28 @@ def test_warnings_that_save_a_shot(work):
     assert "bone 'chain.002': constraint 'Aim' (DAMPED_TRACK) overrides its rotation" in text
     assert "frame_range [1, 300] reaches beyond the keys of action 'Fingers' (1-250)" in text
     assert "armature Rig does not play action 'Fingers' (its active action is 'HeadTurn'" in text
+
+
+def test_on_the_shot_modifiers_play_once_and_edits_are_kept_and_paths_follow_the_output(shot):
+    """The other numbered items on the production-shaped shot: modifiers, hand edits, relative paths."""
+    bpy.ops.wm.open_mainfile(filepath=str(shot), load_ui=False)
+    tip = _tip_curve()
+    tip.modifiers.new("NOISE").strength = 0.2
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    (shot.parent.parent / "out" / "deeper").mkdir(parents=True)
+    config = {**RIG, "output": "../out/deeper/sh010.blend", "pipeline": [{"pass": "msd", "preset": "hair"}]}
+    result, report = _run(shot, config)
+    assert result.exit_code == 0, result.output
+    assert any("has F-Curve modifiers (NOISE)" in w for w in report["warnings"])
+    out = shot.parent.parent / "out" / "deeper" / "sh010.blend"
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    assert [lib.filepath for lib in bpy.data.libraries] == ["//../../lib/char.blend"]  # remapped, and found
+    assert not any(lib.is_missing for lib in bpy.data.libraries)
+    assert [m.type for m in _tip_curve().modifiers] == ["NOISE"]
+    _tip_curve().keyframe_points[10].co.y += 0.3  # an animator's edit on the processed channel
+    bpy.ops.wm.save_as_mainfile(filepath=str(out))
+    again = out.parent / "again.yaml"
+    again.write_text(yaml.safe_dump({**RIG, "input": "sh010.blend", "output": "again.blend",
+                                     "pipeline": [{"pass": "msd", "preset": "hair"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(again)], catch_exceptions=False)
+    assert result.exit_code == EXIT_FAILED and 'pose.bones["chain.004"].rotation_euler[0]' in result.output
