@@ -36,6 +36,7 @@ is left as a follow-up (an opt-in, so that the default does not change).
 from __future__ import annotations
 
 import functools
+import math
 from collections import defaultdict
 from dataclasses import dataclass, replace
 
@@ -44,6 +45,7 @@ import numpy as np
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys, select_keys
 from ..metrics import lag_frames, seam_error
 from ..rotations import hemisphere_continuous, qmul
+from . import exact
 from .registry import PassInfo, param
 from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
 from .sparse import sparse_keys
@@ -175,24 +177,34 @@ def _unit(q: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=0, keepdims=True)
 
 
-def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: bool):
-    """Positions (channels, frames) and, for a loop, velocities (per frame; else None)."""
+def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: bool, exact_curves=None,
+              frame_start: int = 0):
+    """Positions (channels, frames) and, for a loop, velocities (per frame; else None).
+
+    ``exact_curves``: per channel, a Curve that ``solver: time`` follows itself between frames
+    (``exact.forcing``), or None to drive that channel by the cubic through its samples.
+    """
     if params.solver == "per_frame" and not cyclic:
         return simulate(targets, params.k, params.m, params.d), None  # the paper's recurrence, as it was
     if params.solver == "per_frame":
         a, b = per_frame_step(params.k, params.m, params.d)
-        inputs = targets[:, 1:, None]
+        forcing = targets[:, 1:, None] @ b.T
     else:
         seconds = params.resolved()
         a, b = time_step(seconds.frequency_hz, seconds.damping_ratio, fps)
-        inputs = hermite_inputs(targets, cyclic)
-    initial = periodic_state(a, b, inputs) if cyclic else np.column_stack([targets[:, 0], np.zeros(len(targets))])
-    states = run(a, b, inputs, initial)
+        forcing = hermite_inputs(targets, cyclic) @ b.T
+        w = 2.0 * math.pi * seconds.frequency_hz / fps
+        for c, curve in enumerate(exact_curves or ()):
+            if curve is not None:
+                forcing[c] = exact.forcing(curve, frame_start, targets.shape[1] - 1, w, seconds.damping_ratio)
+    one = np.eye(2)
+    initial = periodic_state(a, one, forcing) if cyclic else np.column_stack([targets[:, 0], np.zeros(len(targets))])
+    states = run(a, one, forcing, initial)
     return states[..., 0], states[..., 1]
 
 
-def _spring(targets, quat_groups, params, fps, cyclic):
-    values, velocities = _simulate(targets, params, fps, cyclic)
+def _spring(targets, quat_groups, params, fps, cyclic, exact_curves=None, frame_start=0):
+    values, velocities = _simulate(targets, params, fps, cyclic, exact_curves, frame_start)
     for group in quat_groups:
         values[group] = _unit(values[group])
     return values, velocities
@@ -290,7 +302,8 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     loop seam and sparse fit errors when they apply.
     """
     warnings: list[str] = []
-    targets = np.array(targets, dtype=np.float64)
+    sampled = np.asarray(targets, dtype=np.float64)
+    targets = sampled.copy()
     euler = [c for c, curve in enumerate(curves) if curve.prop == "rotation_euler"]
     if euler:
         targets[euler] = np.unwrap(targets[euler], axis=-1)
@@ -314,7 +327,10 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
                             "a damping ratio of 0.71 or more does not compound")
         values, velocities = _cascade(curves, targets, quat_groups, params, fps, cyclic)
     else:
-        values, velocities = _spring(targets, quat_groups, params, fps, cyclic)
+        # a curve the time solver can follow itself, unless its targets were unwrapped or sign-flipped
+        followed = [c if np.array_equal(sampled[i], targets[i]) and exact.follows(c, frame_start, sampled[i]) else None
+                    for i, c in enumerate(curves)] if params.solver == "time" else None
+        values, velocities = _spring(targets, quat_groups, params, fps, cyclic, followed, frame_start)
 
     count = targets.shape[1]
     frames = frame_start + np.arange(count, dtype=np.float64)

@@ -156,3 +156,49 @@ def test_frequency_above_nyquist_warns():
     _, _, warnings = spring_chain([euler_curve("b")], targets, 0,
                                   SpringParams(solver="time", frequency_hz=15.0, damping_ratio=0.5), 24.0)
     assert any("above half the frame rate" in w for w in warnings)
+
+
+def _blocking(fps: float):
+    """Blocking animation (stepped holds, one linear move) with keys at the same seconds at any ``fps``."""
+    from overlap_cli.curves import INTERP_CONSTANT, INTERP_LINEAR, Curve, new_keys
+
+    seconds = [0.0, 0.4, 1.0, 1.3, 1.7, 2.5]
+    keys = new_keys([1 + t * fps for t in seconds], [0.0, 0.8, 0.8, -0.5, 0.3, 0.0])
+    keys["interpolation"] = np.array([INTERP_CONSTANT, INTERP_CONSTANT, INTERP_LINEAR, INTERP_CONSTANT,
+                                      INTERP_LINEAR, INTERP_CONSTANT], dtype=np.int32)
+    return Curve('pose.bones["b"].rotation_euler', 0, "b", "rotation_euler", keys)
+
+
+def test_stepped_and_linear_keys_give_the_same_motion_at_24_and_120_fps():
+    """The time solver follows the curve itself between frames: a step lands at its own time, not a frame's."""
+    from overlap_cli.passes import exact
+    from overlap_cli.passes.spring import spring_chain
+
+    params = SpringParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
+    played = {}
+    for fps in (24.0, 120.0):
+        curve = _blocking(fps)
+        frames = int(2.5 * fps) + 1
+        targets = np.array([[exact.value_at(curve, 1 + n) for n in range(frames)]])
+        (out,), _stats, _warnings = spring_chain([curve], targets, 1, params, fps)
+        played[fps] = out.values
+    rms = np.sqrt(np.mean((played[24.0] - played[120.0][::5]) ** 2))
+    assert rms <= 1e-4, rms
+    assert np.abs(played[24.0]).max() > 0.5  # it moved
+
+
+def test_the_exact_forcing_is_the_hermite_one_on_a_cubic_whole_frame_curve():
+    """Where both are exact (a Bezier with handles at the thirds is a cubic; keys on whole frames), they agree."""
+    from overlap_cli.curves import Curve, new_keys
+    from overlap_cli.passes import exact
+    from overlap_cli.passes.solvers import hermite_inputs, time_step
+
+    keys = new_keys([1.0, 31.0], [0.0, 1.0])
+    keys["handle_left"] = np.array([[-9.0, 0.0], [21.0, 1.0]])
+    keys["handle_right"] = np.array([[11.0, 0.0], [41.0, 1.0]])
+    curve = Curve('pose.bones["b"].rotation_euler', 0, "b", "rotation_euler", keys)
+    samples = np.array([[exact.value_at(curve, 1 + n) for n in range(31)]])
+    a, b = time_step(1.0, 0.5, 24.0)
+    ours = exact.forcing(curve, 1, 30, 2 * math.pi * 1.0 / 24.0, 0.5)
+    inner = slice(3, 27)  # away from the ends, where the sampled slopes are one-sided
+    assert np.allclose(ours[inner], (hermite_inputs(samples) @ b.T)[0, inner], atol=1e-6)
