@@ -212,7 +212,7 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
             by_id[curve.channel_id] = curve
             fcurve_of[curve.channel_id] = fc
     _check_curves(config, pipeline, action, chains, by_id)
-    keys_before = nla.key_range(action, slot)
+    keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
                                                or frame_range[1] > keys_before[1] + 1e-6):
         report["warnings"].append(f"frame_range [{frame_range[0]}, {frame_range[1]}] reaches beyond the keys of "
@@ -306,14 +306,17 @@ def _write_back(action, slot, armature, by_id: dict, new_state: dict, fcurve_of:
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
         write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
-    backup.record_written(action, [fcurve_of[c] for c in changed + created])
-    keys_after = nla.key_range(action, slot)
+    written = changed + created
+    backup.record_written(action, [fcurve_of[c] for c in written], [new_state[c].keys for c in written],
+                          [new_state[c].recalc_handles for c in written])
     strips = []
-    if keys_before and keys_after:
-        widened, warnings = nla.follow(armature, action, keys_before, keys_after)
-        backup.record_nla(action, widened)
-        strips = [f"{s['strip']} (track {s['track']})" for s in widened]
-        report["warnings"] += warnings
+    if nla.strips_of(armature, action):
+        keys_after = nla.key_range(action, slot)
+        if keys_before and keys_after:
+            widened, warnings = nla.follow(armature, action, keys_before, keys_after)
+            backup.record_nla(action, widened)
+            strips = [f"{s['strip']} (track {s['track']})" for s in widened]
+            report["warnings"] += warnings
     return changed, created, strips
 
 

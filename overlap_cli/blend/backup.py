@@ -139,23 +139,30 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
     return restored
 
 
-# What an edit changes: a key's position, handles, interpolation, handle types, easing and key type.
-FINGERPRINT_FIELDS = ("co", "handle_left", "handle_right", "interpolation", "handle_left_type", "handle_right_type",
-                      "easing", "type")
+# What an edit changes: a key's position, interpolation, handle types, easing and key type, and where overlap set
+# them itself (not left to Blender's auto handles) its handle positions. Dragging an auto handle in Blender makes
+# it aligned or free, so a changed type stands for a moved handle.
+FINGERPRINT_FIELDS = ("co", "interpolation", "handle_left_type", "handle_right_type", "easing", "type")
+HANDLE_FIELDS = ("handle_left", "handle_right")
 
 
-def _fingerprint(fcurve) -> tuple[str, np.ndarray]:
-    """A digest of ``fcurve``'s keys (FINGERPRINT_FIELDS, as Blender stores them) and their positions (float32)."""
+def _digest(arrays: dict[str, np.ndarray], with_handles: bool) -> str:
+    digest = hashlib.sha1(str(len(arrays["co"])).encode())
+    for name in FINGERPRINT_FIELDS + (HANDLE_FIELDS if with_handles else ()):
+        dtype = np.float32 if KEY_FIELDS[name][1] == np.float64 else KEY_FIELDS[name][1]
+        digest.update(np.ascontiguousarray(arrays[name], dtype=dtype).tobytes())
+    return digest.hexdigest()
+
+
+def _read_fingerprinted(fcurve, with_handles: bool) -> dict[str, np.ndarray]:
     points = fcurve.keyframe_points
-    digest = hashlib.sha1(str(len(points)).encode())
-    co = None
-    for name in FINGERPRINT_FIELDS:
+    out = {}
+    for name in FINGERPRINT_FIELDS + (HANDLE_FIELDS if with_handles else ()):
         width, dtype = KEY_FIELDS[name]
         flat = np.empty(len(points) * width, dtype=np.float32 if dtype == np.float64 else dtype)
         points.foreach_get(name, flat)
-        digest.update(flat.tobytes())
-        co = flat if name == "co" else co
-    return digest.hexdigest(), co
+        out[name] = flat.reshape(-1, width) if width > 1 else flat
+    return out
 
 
 def record_config(action, digest: str, path: str) -> None:
@@ -169,15 +176,18 @@ def record_nla(action, changes: list[dict]) -> None:
     action[PROP]["nla"] = json.dumps(changes)
 
 
-def record_written(action, fcurves: list) -> None:
-    """Remember what overlap wrote on ``fcurves`` (after writing), so a later run can tell a hand edit."""
+def record_written(action, fcurves: list, keys: list[dict], computed_handles: list[bool]) -> None:
+    """Remember what overlap wrote on ``fcurves`` (their ``keys`` as written; ``computed_handles``: written with
+    Blender recomputing handles, so their positions are Blender's), so a later run can tell a hand edit. Nothing
+    is read back from Blender."""
     data = action[PROP]
-    prints = [_fingerprint(fc) for fc in fcurves]
     data["written_paths"] = "\n".join(fc.data_path for fc in fcurves)
     data["written_indices"] = [fc.array_index for fc in fcurves]
-    data["written_digests"] = "\n".join(d for d, _ in prints)
-    data["written_counts"] = [len(co) // 2 for _, co in prints]
-    data["written_co"] = np.concatenate([co for _, co in prints]).astype(np.float64) if prints else np.empty(0)
+    data["written_handles"] = [int(not c) for c in computed_handles]
+    data["written_digests"] = "\n".join(_digest(k, not c) for k, c in zip(keys, computed_handles))
+    data["written_counts"] = [len(k["co"]) for k in keys]
+    data["written_co"] = (np.concatenate([np.asarray(k["co"], dtype=np.float32).ravel() for k in keys])
+                          if keys else np.empty(0, dtype=np.float32))
 
 
 def edited_channels(action, slot) -> list[str]:
@@ -192,6 +202,7 @@ def edited_channels(action, slot) -> list[str]:
     counts = np.asarray(list(data["written_counts"]), dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)]) * 2
     co = _array(data["written_co"]).astype(np.float32)
+    handles = list(data["written_handles"])
     edited = []
     for i, (path, index, digest) in enumerate(zip(data["written_paths"].split("\n"), data["written_indices"],
                                                   data["written_digests"].split("\n"))):
@@ -199,11 +210,11 @@ def edited_channels(action, slot) -> list[str]:
         if fcurve is None:
             edited.append(f"{path}[{index}] (deleted)")
             continue
-        now, now_co = _fingerprint(fcurve)
-        if now == digest:
+        current = _read_fingerprinted(fcurve, bool(handles[i]))
+        if _digest(current, bool(handles[i])) == digest:
             continue
         was = co[starts[i]:starts[i + 1]].reshape(-1, 2)
-        now_co = now_co.reshape(-1, 2)
+        now_co = current["co"]
         if len(was) == len(now_co):
             moved = np.flatnonzero((was != now_co).any(axis=1))
             frames = now_co[moved, 0] if len(moved) else now_co[:, 0]
