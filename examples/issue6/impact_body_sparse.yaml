@@ -1,5 +1,5 @@
 # Impact reaction, msd body with `keys: sparse`: the per-frame simulation fitted back to a few
-# Bezier keys (ALIGNED handles at the thirds) within 0.001 rad. The report's passes[0].chains.chain.sparse
+# Bezier keys (at the extrema, ALIGNED handles of free length) within 0.001 rad. The report's passes[0].chains.chain.sparse
 # gives the key count and the max / RMS error against the per-frame result.
 version: 1
 input: ../data/chain5.blend

@@ -1,6 +1,8 @@
 """Fit a dense per-frame curve back to a few Bezier keys (msd ``keys: sparse``). Pure numpy.
 
-Each segment between two keys gets its handles at exactly 1/3 and 2/3 of the
+``sparse_keys`` puts keys at the curve's ends and extrema with free handle
+lengths (``free_fit``); loops and the dynamics pass use the greedy Hermite fit:
+each segment between two keys gets its handles at exactly 1/3 and 2/3 of the
 segment in x, along the slope at each key. Blender evaluates a Bezier segment by
 solving x(t) = frame for t and then taking y(t); with handles at the thirds x(t) is
 linear in t, so y is a plain cubic in the frame, the cubic Hermite through the two
@@ -11,6 +13,8 @@ both sides) and are ALIGNED: Blender keeps them when it recomputes handles.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -51,16 +55,120 @@ def fit_frames(values: np.ndarray, tolerance: float, cyclic: bool = False) -> tu
     return index, slopes
 
 
+# Handle lengths tried per segment, as fractions of its length (their sum stays <= 1: Blender then plays the
+# segment exactly as given, with no handle correction).
+_GRID = np.linspace(0.05, 0.95, 19)
+
+
+def _bezier_frames(x0, h1, h2, x1, y0, m0, m1, y1, frames: np.ndarray) -> np.ndarray:
+    """Values at ``frames`` (T,) of Bezier segments (candidates ``(G,)``) with handle x-lengths ``h1``, ``h2``
+    along slopes ``m0``, ``m1``, evaluated as Blender does (x(u) = frame solved for u): ``(G, T)``."""
+    px = np.stack([np.full_like(h1, x0), x0 + h1, x1 - h2, np.full_like(h1, x1)])[:, :, None]
+    py = np.stack([np.full_like(h1, y0), y0 + m0 * h1, y1 - m1 * h2, np.full_like(h1, y1)])[:, :, None]
+    lo = np.zeros((len(h1), len(frames)))
+    hi = np.ones_like(lo)
+    for _ in range(40):  # x(u) is monotonic (handles inside the segment): bisection
+        u = 0.5 * (lo + hi)
+        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
+        below = x < frames
+        lo, hi = np.where(below, u, lo), np.where(below, hi, u)
+    u = 0.5 * (lo + hi)
+    return (1 - u) ** 3 * py[0] + 3 * (1 - u) ** 2 * u * py[1] + 3 * (1 - u) * u * u * py[2] + u**3 * py[3]
+
+
+def _fit_segment(values, ta: float, ya: float, ma: float, tb: float, yb: float, mb: float):
+    """The handle x-lengths of the segment from key (ta, ya, slope ma) to key (tb, yb, mb) that play closest to
+    ``values`` at the whole frames strictly between them (max error), and that error."""
+    span = tb - ta
+    frames = np.arange(math.floor(ta) + 1, math.ceil(tb), dtype=np.float64)
+    if not len(frames):
+        return span / 3, span / 3, 0.0, frames
+    wanted = values[frames.astype(int)]
+    f1, f2 = np.meshgrid(_GRID, _GRID, indexing="ij")
+    keep = f1 + f2 <= 1.0
+    best = None
+    for level in range(3):  # a grid, then two finer grids around its best
+        h1, h2 = f1[keep].ravel() * span, f2[keep].ravel() * span
+        error = np.abs(_bezier_frames(ta, h1, h2, tb, ya, ma, mb, yb, frames) - wanted).max(axis=1)
+        k = int(np.argmin(error))
+        if best is None or error[k] < best[2]:
+            best = (float(h1[k]), float(h2[k]), float(error[k]))
+        step = (_GRID[1] - _GRID[0]) / (4 ** (level + 1))
+        f1, f2 = np.meshgrid(np.clip(best[0] / span + step * np.arange(-4, 5), 0.01, 0.99),
+                             np.clip(best[1] / span + step * np.arange(-4, 5), 0.01, 0.99), indexing="ij")
+        keep = f1 + f2 <= 1.0
+    return (*best, frames)
+
+
+def extrema(values: np.ndarray) -> np.ndarray:
+    """Indices of the end points and of every local extremum (the middle of a flat top) of ``values``."""
+    step = np.sign(np.diff(values))
+    nonzero = np.flatnonzero(step)
+    turns = [0, len(values) - 1]
+    for i, j in zip(nonzero[:-1], nonzero[1:]):
+        if step[i] != step[j]:  # the run i+1 .. j is an extremum (a plateau when longer than one)
+            turns.append((i + 1 + j) // 2)
+    return np.array(sorted(set(turns)))
+
+
+def _peak(values: np.ndarray, i: int) -> tuple[float, float]:
+    """Where between frames the extremum near sample ``i`` lies, and its value: the parabola through i-1, i, i+1."""
+    y0, y1, y2 = values[i - 1], values[i], values[i + 1]
+    curvature = y0 - 2.0 * y1 + y2
+    if curvature == 0.0:
+        return float(i), float(y1)
+    shift = float(np.clip(0.5 * (y0 - y2) / curvature, -0.5, 0.5))
+    return i + shift, float(y1 - 0.25 * (y0 - y2) * shift)
+
+
+def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """Keys at the ends and at the extrema of ``values`` (at the parabola's peak between frames, flat handles
+    there), more where a segment cannot fit; each segment's two handle lengths chosen to play within
+    ``tolerance`` at every whole frame. Returns key times (frames from 0), values, slopes, and per segment the
+    right and left handle lengths (frames)."""
+    values = np.asarray(values, dtype=np.float64)
+    slopes = frame_slopes(values)
+    last = len(values) - 1
+    keys = {0.0: (values[0], slopes[0]), float(last): (values[last], slopes[last])}
+    for i in extrema(values)[1:-1]:
+        t, y = _peak(values, int(i))
+        keys[t] = (y, 0.0)  # an extremum is where the curve turns: its tangent is flat
+    times = sorted(keys)
+    segments = {}
+    todo = list(zip(times[:-1], times[1:]))
+    while todo:
+        ta, tb = todo.pop()
+        (ya, ma), (yb, mb) = keys[ta], keys[tb]
+        h1, h2, error, frames = _fit_segment(values, ta, ya, ma, tb, yb, mb)
+        if error > tolerance:
+            played = _bezier_frames(ta, np.array([h1]), np.array([h2]), tb, ya, ma, mb, yb, frames)[0]
+            worst = float(frames[np.argmax(np.abs(played - values[frames.astype(int)]))])
+            keys[worst] = (values[int(worst)], slopes[int(worst)])
+            todo += [(ta, worst), (worst, tb)]
+            continue
+        segments[ta] = (h1, h2)
+    times = np.array(sorted(keys))
+    right = np.array([segments[t][0] for t in times[:-1]])
+    left = np.array([segments[t][1] for t in times[:-1]])
+    return (times, np.array([keys[t][0] for t in times]), np.array([keys[t][1] for t in times]), right, left)
+
+
 def sparse_keys(frame_start: int, values: np.ndarray, tolerance: float,
                 cyclic: bool = False) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """Bezier keys (frames from ``frame_start``) within ``tolerance`` of ``values``, and the curve they play.
 
-    A loop's first and last keys get mirrored handles (each end's outer handle is
-    as long as the segment at the other end), so the seam is as smooth as the rest.
+    Keys go at the ends and the extrema of the curve, with free handle lengths
+    per segment (``free_fit``), so a bouncy result keeps about one key per
+    half-swing. A loop instead gets keys by the greedy Hermite fit (handles at the
+    thirds) with mirrored handles at its first and last keys (each end's outer
+    handle as long as the segment at the other end), so the seam is as smooth as the rest.
     """
     values = np.asarray(values, dtype=np.float64)
     if len(values) < 2:
         return new_keys(frame_start + np.arange(len(values)), values), values.copy()
+    if not cyclic:
+        return _free_keys(frame_start, values, tolerance)
     index, slopes = fit_frames(values, tolerance, cyclic)
     return keys_at(frame_start, values, index, slopes, cyclic), hermite(index, values, slopes)
 
@@ -80,3 +188,25 @@ def keys_at(frame_start: int, values: np.ndarray, index: np.ndarray, slopes: np.
     keys["handle_left_type"] = np.full(len(times), HANDLE_ALIGNED, dtype=np.int32)  # new arrays: defaults are shared
     keys["handle_right_type"] = keys["handle_left_type"].copy()
     return keys
+
+
+def _free_keys(frame_start: int, values: np.ndarray, tolerance: float) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    at, y, slopes, right, left = free_fit(values, tolerance)
+    times = frame_start + at
+    keys = new_keys(times, y)
+    out_len = np.r_[right, right[-1] if len(right) else 1.0]  # the last key's outer handle mirrors its inner one
+    in_len = np.r_[left[0] if len(left) else 1.0, left]
+    keys["handle_right"] = np.column_stack([times + out_len, y + slopes * out_len])
+    keys["handle_left"] = np.column_stack([times - in_len, y - slopes * in_len])
+    keys["handle_left_type"] = np.full(len(times), HANDLE_ALIGNED, dtype=np.int32)
+    keys["handle_right_type"] = keys["handle_left_type"].copy()
+    played = values.copy()
+    for k in range(len(at) - 1):
+        frames = np.arange(math.floor(at[k]) + 1, math.ceil(at[k + 1]), dtype=np.float64)
+        if len(frames):
+            played[frames.astype(int)] = _bezier_frames(at[k], right[k:k + 1], left[k:k + 1], at[k + 1], y[k],
+                                                        slopes[k], slopes[k + 1], y[k + 1], frames)[0]
+    for k, t in enumerate(at):  # keys on whole frames play their own value
+        if t == int(t):
+            played[int(t)] = y[k]
+    return keys, played

@@ -47,3 +47,28 @@ def test_exact_values_are_what_blender_plays(chain5_blend):
         ours = np.array([exact.value_at(curve, t) for t in frames])
         blender = np.array([fc.evaluate(t) for t in frames])
         assert np.abs(ours - blender).max() < 2e-6, (fc.array_index, np.abs(ours - blender).max())
+
+
+def test_sparse_keys_play_in_blender_within_the_tolerance_of_the_dense_result(work):
+    """msd ``keys: sparse`` (keys at the extrema, free handle lengths): what Blender plays, frame by frame."""
+    import yaml
+    from click.testing import CliRunner
+
+    from overlap_cli.cli import cli
+
+    played = {}
+    for keys in ("dense", "sparse"):
+        config = {"input": "shot.blend", "output": f"{keys}.blend", "armature": "Rig", "action": "Impact",
+                  "chains": {"chain": {"root": "chain.000"}},
+                  "pipeline": [{"pass": "msd", "preset": "hair", "keys": keys, "tolerance": 0.001}]}
+        (work / f"{keys}.yaml").write_text(yaml.safe_dump(config))
+        assert CliRunner().invoke(cli, ["apply", str(work / f"{keys}.yaml"), "-q"]).exit_code == 0
+        bpy.ops.wm.open_mainfile(filepath=str(work / f"{keys}.blend"), load_ui=False)
+        action = bpy.data.actions["Impact"]
+        fcurves = sorted(compat.action_fcurves(action, action.slots[0] if compat.LAYERED else None),
+                         key=lambda fc: fc.data_path)
+        played[keys] = np.array([[fc.evaluate(f) for f in range(1, 251)] for fc in fcurves])
+        if keys == "sparse":
+            count = sum(len(fc.keyframe_points) for fc in fcurves)
+    assert np.abs(played["sparse"] - played["dense"]).max() <= 1e-3 + 1e-6
+    assert count <= 0.2 * played["dense"].size

@@ -33,19 +33,35 @@ def test_sparse_keys_on_the_paper_scenarios(scenario, preset):
     assert keys <= 0.15 * dense.size, f"{keys} keys = {keys / dense.size:.1%} of the per-frame count"
 
 
-def test_keys_have_aligned_handles_at_the_thirds():
+def test_keys_have_aligned_handles_inside_their_segments_and_play_as_fitted():
     values = simulate(scenario_targets("Impact", 24.0), 0.2, 0.5, 0.15)[4]
     keys, fitted = sparse_keys(1, values, 1e-3)
     assert (keys["interpolation"] == INTERP_BEZIER).all()
     assert (keys["handle_left_type"] == HANDLE_ALIGNED).all() and (keys["handle_right_type"] == HANDLE_ALIGNED).all()
     t = keys["co"][:, 0]
-    np.testing.assert_allclose(keys["handle_right"][:-1, 0], t[:-1] + np.diff(t) / 3, atol=1e-12)
-    np.testing.assert_allclose(keys["handle_left"][1:, 0], t[1:] - np.diff(t) / 3, atol=1e-12)
+    out, back = keys["handle_right"][:-1, 0] - t[:-1], t[1:] - keys["handle_left"][1:, 0]
+    assert (out > 0).all() and (back > 0).all() and (out + back <= np.diff(t) + 1e-9).all()  # no correction
     # both handles of a key on one line through it: Blender keeps ALIGNED handles as they are
     left, right, co = keys["handle_left"], keys["handle_right"], keys["co"]
     cross = (co[:, 0] - left[:, 0]) * (right[:, 1] - co[:, 1]) - (co[:, 1] - left[:, 1]) * (right[:, 0] - co[:, 0])
     assert np.abs(cross).max() < 1e-12
-    assert np.abs(evaluate(keys, 1.0 + np.arange(len(values))) - fitted).max() < 1e-12
+    assert np.abs(evaluate(keys, 1.0 + np.arange(len(values))) - fitted).max() < 1e-9
+
+
+def test_a_bouncy_spring_keeps_about_one_key_per_half_swing():
+    """Hair on a whip-like 6-bone chain, tolerance 1e-3: at most 1.5x the dense curve's extrema and end points."""
+    from overlap_cli.passes.sparse import extrema
+
+    weights = np.linspace(0.3, 1.8, 6)[:, None]  # the motion grows down the chain
+    targets = scenario_targets("Impact", 24.0)[:1] * weights
+    params = SpringParams(**PAPER_MSD["hair"], keys="sparse", tolerance=1e-3)
+    out, stats, _ = spring_chain(chain_curves(6), targets, 1, params)
+    dense = simulate(targets, *(PAPER_MSD["hair"][x] for x in "kmd"))
+    turns = sum(len(extrema(row)) for row in dense)
+    keys = sum(c.key_count for c in out)
+    assert keys <= 1.5 * turns, f"{keys} keys for {turns} extrema and end points"
+    played = np.array([evaluate(c.keys, 1.0 + np.arange(targets.shape[1])) for c in out])
+    assert np.abs(played - dense).max() <= 1e-3
 
 
 def test_fit_stops_at_the_tolerance_and_keeps_the_ends():
