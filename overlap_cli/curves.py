@@ -47,6 +47,7 @@ TRANSFORM_PROPS = ("location", *ROTATION_PROPS, "scale")
 _BONE_PATH = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.(\w+)$')
 
 
+@functools.lru_cache(maxsize=65536)  # a rig's few thousand paths are parsed several times per run
 def parse_bone_path(data_path: str) -> tuple[str, str] | None:
     """``'pose.bones["a\\"b"].location'`` -> ``('a"b', 'location')``; None if not a bone channel."""
     match = _BONE_PATH.match(data_path)
