@@ -16,7 +16,7 @@ VENV ?= .venv-$(BLENDER)
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test test-all lint clean print-python
+.PHONY: install demo test test-all lint clean print-python extension
 
 install: $(STAMP)
 
@@ -45,10 +45,15 @@ test-all:
 	for v in 4.2 5.2; do $(MAKE) test BLENDER=$$v || exit 1; done
 
 lint: install
-	$(BIN)/ruff check overlap_cli tests examples
+	$(BIN)/ruff check overlap_cli tests examples extension
 
 clean:
-	rm -rf .venv-* examples/out .pytest_cache
+	rm -rf .venv-* examples/out .pytest_cache build dist
+
+# The Blender extension (README "Inside Blender"): dist/overlap-<version>.zip, built and validated with the
+# extension tool inside this venv's bpy wheel; its wheels are downloaded from PyPI once into build/wheels/.
+extension: install
+	$(BIN)/python extension/build.py
 
 print-python:
 	@echo $(PYTHON)

@@ -36,8 +36,13 @@ def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) 
             "seconds": seconds}
 
 
+# How a worker starts: this Python, which imports bpy. Inside a Blender binary (``blender -c overlap``) the
+# extension sets it to Blender itself, whose own Python cannot import bpy (overlap_cli/addon/command.py).
+WORKER_COMMAND = [sys.executable, "-m", "overlap_cli.worker"]
+
+
 class _Worker:
-    """One ``python -m overlap_cli.worker`` process, restarted after a crash."""
+    """One ``python -m overlap_cli.worker`` process (``WORKER_COMMAND``), restarted after a crash."""
 
     def __init__(self):
         self.process: subprocess.Popen | None = None
@@ -46,7 +51,7 @@ class _Worker:
     def _start(self) -> subprocess.Popen:
         self.log.seek(0)
         self.log.truncate()
-        return subprocess.Popen([sys.executable, "-m", "overlap_cli.worker"], stdin=subprocess.PIPE,
+        return subprocess.Popen(list(WORKER_COMMAND), stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1)
 
     def run(self, job: dict, timeout: float | None) -> Result:

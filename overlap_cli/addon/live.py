@@ -1,0 +1,131 @@
+"""The commands' work on the file open in Blender, for the operators: ``jobs.apply``, ``jobs.reset`` and
+``jobs.evaluate`` without the load and the save.
+
+The same pieces do the work (``jobs``' targets and per-armature processing, ``blend/``'s backup and scene
+functions), so a config gives the operator exactly the keys it gives ``overlap apply``; only opening and writing
+files is left out. An error raised after the file in memory changed (a re-applied action put back to its
+originals, one armature of several processed) carries ``file_changed = True``: the operator then keeps an undo
+step, so the change can be undone.
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from pathlib import Path
+
+import bpy
+
+from .. import jobs
+from ..blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
+from ..config import Config, Reference
+from ..curves import parse_bone_path
+from ..errors import InputError, OverlapError
+from ..paths import Paths
+from ..report import file_entry, new_report, totals
+
+
+def open_file() -> Path:
+    """The open file's path, as errors and reports name it."""
+    return Path(bpy.data.filepath or "unsaved file")
+
+
+def _raise(exc: OverlapError, changed: bool):
+    exc.file_changed = changed
+    raise exc
+
+
+def apply(config: Config, discard_edits: bool = False) -> dict:
+    """Run the config's pipeline on the open file; returns the report (``input`` and ``output`` are the open file,
+    with no sha256: nothing is read from or written to disk)."""
+    job_started = time.perf_counter()
+    report = new_report("apply", BLENDER_VERSION)
+    timings = report["timings_s"]
+    timings["import_bpy"] = IMPORT_BPY_S
+    report["config"] = config.to_dict()
+    report["warnings"] += list(config.warnings)
+    here = open_file()
+    report["input"] = file_entry(here, None)  # in memory: no file digest
+    timings["load"] = 0.0
+    paths = Paths(here, here, None)
+    missing = scene.missing_libraries()
+    report["warnings"] += missing
+    changed = False
+    outcomes = []
+    try:
+        targets = jobs._targets(config)
+        for target in targets:
+            changed = changed or backup.has_backup(target.action)  # re-applying starts by restoring the originals
+            outcomes.append(jobs._apply_target(config, target, paths, report, None, discard_edits))
+            changed = True
+    except InputError as exc:
+        if missing:
+            exc = InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where)
+        _raise(exc, changed)
+    except OverlapError as exc:
+        _raise(exc, changed)
+    first = outcomes[0]
+    report.update(armature=targets[0].label, action=targets[0].action.name, slot=first["slot"],
+                  frame_range=first["frame_range"], fps=scene.fps())
+    report["armatures"] = outcomes
+    report["passes"] = jobs._merge_passes([o.pop("passes") for o in outcomes])
+    report["totals"] = totals(report["chains"])
+    for key in ("channels_changed", "channels_created"):
+        report["totals"][key] = sum(o[key] for o in outcomes)
+    report["resettable"] = bool(report["totals"]["channels_changed"] or report["totals"]["channels_created"])
+    for key in ("read", "sample", "passes", "write_back", "msdeval"):
+        if any(key in o["timings_s"] for o in outcomes):
+            timings[key] = sum(o["timings_s"].get(key, 0.0) for o in outcomes)
+    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
+    if config.reference is not None:
+        report["msdeval"] = jobs._merge_msdeval([o.pop("msdeval") for o in outcomes])
+    report["output"] = file_entry(here, None)  # the same file, in memory: nothing is written
+    timings["total"] = time.perf_counter() - job_started
+    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+    return report
+
+
+def reset(action_name: str | None, discard_edits: bool = False) -> dict:
+    """Restore the originals of every action overlap processed in the open file (or only ``action_name``)."""
+    report = new_report("reset", BLENDER_VERSION)
+    where = str(open_file())
+    report["input"] = file_entry(open_file(), None)
+    started = time.perf_counter()
+    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    if not actions:
+        what = f"action {action_name!r}" if action_name else "any action in it"
+        raise InputError(f"nothing to reset: overlap has not processed {what}", where=where)
+    for action in actions:
+        jobs._check_edits(action, backup.backup_slot(action), discard_edits, report, where, "resetting")
+    report["restored"] = {}
+    try:
+        for action in actions:
+            report["restored"][action.name] = backup.restore_backup(action, recreate_missing=discard_edits,
+                                                                    where=where)
+    except OverlapError as exc:
+        _raise(exc, bool(report["restored"]))
+    report["timings_s"]["process"] = time.perf_counter() - started
+    report["output"] = file_entry(open_file(), None)
+    return report
+
+
+def evaluate(armature, reference: Reference, action_name: str | None,
+             frame_range: tuple[int, int] | None) -> dict:
+    """MSDeval of ``armature``'s action (default: its active one) against ``reference``, as ``overlap eval``:
+    the channels overlap processed, or every bone channel of an action it never touched."""
+    report = new_report("eval", BLENDER_VERSION)
+    where = str(open_file())
+    report["input"] = file_entry(open_file(), None)
+    action, slot = scene.find_action(armature, action_name, f"{where} action")
+    stored = backup.stored_channels(action)
+    chosen = {}
+    for fc in compat.action_fcurves(action, slot):
+        parsed = parse_bone_path(fc.data_path)
+        if parsed and len(fc.keyframe_points) and (stored is None or (fc.data_path, fc.array_index) in stored):
+            chosen[f"{fc.data_path}[{fc.array_index}]"] = fc
+    bone_of = {cid: parse_bone_path(fc.data_path)[0] for cid, fc in chosen.items()}
+    frame_range = frame_range or scene.action_frame_range(action)
+    report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
+                  frame_range=list(frame_range), fps=scene.fps())
+    report["msdeval"] = jobs._msdeval(reference, "reference action", slot, chosen, bone_of, {}, frame_range)[0]
+    return report
