@@ -7,6 +7,9 @@ import sys
 def main() -> None:
     from .cli import cli
 
+    # A farm's log capture reads a pipe: each file's line must reach it when that file is done, not at exit.
+    sys.stdout.reconfigure(line_buffering=True)
+    sys.stderr.reconfigure(line_buffering=True)
     try:
         cli.main(prog_name="overlap")
         code = 0

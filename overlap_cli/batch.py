@@ -20,8 +20,9 @@ from pathlib import Path
 from .errors import EXIT_FAILED
 from .paths import Paths
 
-Result = dict  # one file's record: input, output, report, status, exit_code, error, keys_before, keys_after,
-#               warnings, seconds (README "Many files")
+Result = dict  # one file's record: schema, input, output, report, status, exit_code, error, keys_before,
+#               keys_after, warnings, seconds (README "Many files")
+LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/batch-1.json
 
 
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
@@ -132,7 +133,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
                 job = todo.get_nowait()
             except queue.Empty:
                 return
-            done.put(worker.run(job, timeout))
+            done.put({"schema": LINE_SCHEMA, **worker.run(job, timeout)})
 
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
     for t in threads:

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import click
 
-from . import __version__
+from . import __version__, junit
 from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
+from .shard import parse_shard
 
 
 def _say(line: str) -> None:
@@ -116,9 +117,13 @@ def cli():
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @click.option("--discard-edits", is_flag=True,
               help="Re-apply even where processed channels were edited since overlap wrote them (the edits are lost).")
+@click.option("--shard", "shard_text", metavar="I/N",
+              help="Batch: process only every N-th input starting at the I-th (1-based), for N farm tasks.")
+@click.option("--junit", "junit_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Batch: also write a JUnit XML report, one test case per input.")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
-          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits):
+          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -129,19 +134,26 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
     if not batch:
+        for given, flag in ((shard_text, "--shard"), (junit_path, "--junit")):
+            if given is not None:
+                raise UsageError("needs a batch: give FILE arguments or --inputs-from", where=flag)
         _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits)
         return
+    shard = parse_shard(shard_text) if shard_text is not None else None
+    junit_path = junit.check_target(junit_path) if junit_path is not None else None
     if input_ or output or report:
         raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
                          where="apply")
     created = _make_folder(output_dir)
     try:
-        plans = plan_batch(inputs, output_dir, output_template, in_place)
+        plans = plan_batch(inputs, output_dir, output_template, in_place)  # the whole list: every shard checks it
     except UsageError:
         for folder in created:  # a usage error writes nothing, not even the folder
             folder.rmdir()
         raise
-    _apply_many(config.resolve(), preset_dirs, plans, workers, timeout, as_json, quiet, discard_edits)
+    of = f" (shard {shard} of {len(plans)} inputs)" if shard else ""
+    _apply_many(config.resolve(), preset_dirs, shard.select(plans) if shard else plans, workers, timeout, as_json,
+                quiet, discard_edits, junit_path, of)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -182,8 +194,11 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
-                quiet: bool, discard_edits: bool = False) -> None:
-    """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr."""
+                quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "") -> None:
+    """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr.
+
+    ``junit_path``: also a JUnit report (written when the batch ends, interrupted or not); ``of`` says which
+    shard of how many inputs ``plans`` is, for the summary."""
     from .batch import run_batch
 
     started = time.perf_counter()
@@ -197,7 +212,10 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
         task = progress.add_task("overlap", total=len(plans), last="")
         progress.start()
 
+    finished = {}
+
     def show(result: dict) -> None:
+        finished[result["input"]] = result
         if as_json:
             click.echo(json.dumps(result))
         elif result["status"] == "ok":
@@ -215,12 +233,31 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
     finally:
         if progress is not None:
             progress.stop()
+        if junit_path is not None:
+            _write_junit(junit_path, "overlap apply", [str(p.input) for p in plans], finished,
+                         time.perf_counter() - started)
     failed = [r for r in results if r["status"] != "ok"]
     seconds = time.perf_counter() - started
-    _say(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files in "
+    _say(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files{of} in "
          f"{seconds:.1f}s ({len(results) / seconds:.2f} files/s, {min(workers, len(plans))} workers)")
     if failed:
         raise BatchFailed(f"{len(failed)} of {len(plans)} files failed")
+
+
+def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seconds: float) -> None:
+    """One case per input: failed with its one-line error, ok with its warnings, skipped if it never finished."""
+    cases = []
+    for name in inputs:
+        r = finished.get(name)
+        if r is None:
+            cases.append(junit.Case(name, skipped="not processed: the run stopped before this file"))
+        elif r["status"] in ("ok", "up_to_date"):
+            text = r.get("output") and f"{r['input']} -> {r['output']}"
+            cases.append(junit.Case(name, r.get("seconds"), output="\n".join(filter(None, [text, *r.get("warnings", [])]))))
+        else:
+            error = r.get("error") or f"{r['input']}: {r['message']}"
+            cases.append(junit.Case(name, r.get("seconds"), failure=error, failure_type=r["status"]))
+    junit.write(path, suite, suite.replace(" ", "."), cases, seconds)
 
 
 def _print_apply_summary(report: dict, report_path: Path) -> None:
@@ -399,3 +436,48 @@ def _print_passes(as_json: bool) -> None:
             limits = " ".join(x for x in (p["unit"], p["range"], " | ".join(p["choices"])) if x)
             table.add_row(name, p["name"], str(p["default"]), limits, p["help"])
     out.print(table)
+
+
+@cli.command()
+@click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
+@click.argument("files", nargs=-1, type=click.Path(path_type=Path))
+@click.option("--inputs-from", type=click.File("r"), help="Read file paths from this file, one per line ('-': stdin).")
+@click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
+              help="Extra presets folder (repeatable), as given to apply.")
+@click.option("--junit", "junit_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Also write a JUnit XML report, one test case per file.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
+@click.option("-q", "--quiet", is_flag=True, help="Leave out the lines of files that are up to date.")
+@guarded
+def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet):
+    """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
+    channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
+    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
+    inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
+    junit_path = junit.check_target(junit_path) if junit_path is not None else None
+    from .checks import LABELS, UP_TO_DATE, check_file
+
+    started = time.perf_counter()
+    finished = {}
+    try:
+        for path in inputs:
+            began = time.perf_counter()
+            record = check_file(cfg, path.resolve())
+            record["seconds"] = time.perf_counter() - began
+            finished[record["input"]] = record
+            if as_json:
+                click.echo(json.dumps(record))
+            elif record["status"] == UP_TO_DATE:
+                if not quiet:
+                    click.echo(f"{LABELS[UP_TO_DATE]:<15}{record['input']}")
+            else:
+                click.echo(f"{LABELS[record['status']]:<15}{record['input']}: {record['message']}")
+    finally:
+        if junit_path is not None:
+            _write_junit(junit_path, "overlap check", [str(p.resolve()) for p in inputs], finished,
+                         time.perf_counter() - started)
+    stale = [r for r in finished.values() if r["status"] != UP_TO_DATE]
+    _say(f"overlap: {len(finished) - len(stale)} up to date, {len(stale)} not up to date of {len(inputs)} files "
+         f"(config {cfg.path})")
+    if stale:
+        raise BatchFailed(f"{len(stale)} of {len(inputs)} files are not up to date")

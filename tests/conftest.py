@@ -103,3 +103,52 @@ def make_config(tmp_path):
         return path
 
     return make
+
+
+# --------------------------------------------------------------------------- every JSON output matches its schema
+_validated: dict[Path, int] = {}  # output file -> the mtime (ns) it was validated at
+_done_test_dirs: set[Path] = set()  # tmp_path of finished tests: nothing writes there any more
+
+
+def _runs_overlap_json(argv: list[str]) -> bool:
+    return "--json" in argv and any(a == "overlap_cli" or os.path.basename(a) == "overlap" for a in argv)
+
+
+@pytest.fixture(autouse=True)
+def _outputs_match_their_schemas(request, tmp_path_factory, monkeypatch):
+    """Every overlap JSON output a test produces is validated against its schema (tests/schema_validation.py):
+    the stdout of each ``overlap ... --json`` subprocess as it returns (the real command runs: this only
+    reads what it printed), and after the test every report or JSON-lines file under pytest's temporary folder."""
+    import subprocess
+
+    from schema_validation import assert_valid, documents
+
+    real_run = subprocess.run
+
+    def run(args, *more, **options):
+        result = real_run(args, *more, **options)
+        argv = [str(a) for a in args] if isinstance(args, (list, tuple)) else []
+        if _runs_overlap_json(argv) and result.stdout:
+            text = result.stdout if isinstance(result.stdout, str) else result.stdout.decode("utf-8", "replace")
+            for doc in documents(text):
+                assert_valid(doc, "the stdout of " + " ".join(argv[1:6]))
+        return result
+
+    monkeypatch.setattr(subprocess, "run", run)
+    own = request.getfixturevalue("tmp_path") if "tmp_path" in request.fixturenames else None
+    yield
+    base = tmp_path_factory.getbasetemp()
+    outputs = [p for top in base.iterdir() if top not in _done_test_dirs for p in top.rglob("*.json*")]
+    if own is not None:  # this test's folder is done; session folders are looked at after every test
+        _done_test_dirs.add(own)
+    for path in outputs:
+        try:
+            stamp = path.stat().st_mtime_ns
+            if not path.is_file() or _validated.get(path) == stamp:
+                continue
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            continue
+        _validated[path] = stamp
+        for doc in documents(text):
+            assert_valid(doc, str(path))

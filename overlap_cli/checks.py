@@ -1,0 +1,118 @@
+"""``overlap check``: is a file up to date with a config? Talks to Blender only through ``blend/``, like jobs.py.
+
+A file is up to date when every action the config processes was processed by a compatible overlap, with a
+config that does the same thing (``Config.digest``: same chains, passes and parameters with presets expanded,
+wherever the config lives), on the same slot, and no channel overlap wrote has changed since. What apply
+records in the backup (``backup.backup_info``, ``backup.edited_channels``) is all this reads; the file is
+never written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import __version__
+from .blend import backup, compat, scene
+from .config import Config
+from .errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
+
+SCHEMA = "overlap.check/1"
+
+# File and action states, least to most severe: a file's status is its worst action's.
+UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED = (
+    "up_to_date", "edited", "other_config", "not_processed", "incompatible", "failed")
+SEVERITY = (UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED)
+LABELS = {UP_TO_DATE: "up to date", EDITED: "edited", OTHER_CONFIG: "other config", NOT_PROCESSED: "not processed",
+          INCOMPATIBLE: "incompatible", FAILED: "failed"}
+
+
+def release_series(version: str) -> tuple[int, ...] | None:
+    """The part of a version that must match for the same results: ``0.y`` below 1.0 (semver: a 0.y minor may
+    change anything), the major from 1.0 on. None when ``version`` is not ``X.Y[.Z...]``."""
+    try:
+        parts = tuple(int(p) for p in version.split(".")[:3])
+    except (AttributeError, ValueError):
+        return None
+    if len(parts) < 2:
+        return None
+    return parts[:2] if parts[0] == 0 else parts[:1]
+
+
+def incompatibility(recorded: str | None, schema: str | None) -> str | None:
+    """Why a backup written by overlap ``recorded`` (with backup ``schema``) cannot be trusted by this overlap,
+    or None when it can."""
+    if schema != backup.SCHEMA:
+        return f"its overlap data is {schema!r}, which this overlap {__version__} does not read ({backup.SCHEMA!r})"
+    if not recorded:
+        return f"it was processed by an overlap that did not record its version (this is {__version__})"
+    theirs, ours = release_series(recorded), release_series(__version__)
+    if theirs is None:
+        return f"it was processed by overlap {recorded!r}, not a version this overlap {__version__} knows"
+    if theirs != ours:
+        newer = " (newer)" if theirs > ours else ""
+        return (f"it was processed by overlap {recorded}{newer}, another release series than this overlap "
+                f"{__version__}: results may differ")
+    return None
+
+
+def _action_state(config: Config, digest: str, target) -> dict:
+    """One action's state: ``{armature, action, status, reasons, edited_channels, recorded}``."""
+    action, slot = target.action, target.slot
+    entry = {"armature": target.label, "action": action.name, "status": UP_TO_DATE, "reasons": [],
+             "edited_channels": [], "recorded": backup.backup_info(action)}
+    info = entry["recorded"]
+
+    def state(status: str, reason: str) -> None:
+        entry["reasons"].append(f"action {action.name!r}: {reason}")
+        if SEVERITY.index(status) > SEVERITY.index(entry["status"]):
+            entry["status"] = status
+
+    if info is None:
+        state(NOT_PROCESSED, "not processed by overlap")
+        return entry
+    why = incompatibility(info["tool_version"], info["schema"])
+    if why is not None:
+        state(INCOMPATIBLE, why)
+        return entry
+    if info["slot"] != compat.slot_identifier(slot):
+        state(OTHER_CONFIG, f"processed on slot {info['slot']!r}, not {compat.slot_identifier(slot)!r}")
+    if info["config_digest"] is None:
+        state(OTHER_CONFIG, "processed without a record of its config (before overlap recorded it): re-apply")
+    elif info["config_digest"] != digest:
+        # the recorded path is as apply was given it (maybe relative): named, not compared
+        state(OTHER_CONFIG, f"processed with a config that does something else (then at {info['config_path']})")
+    edited = backup.edited_channels(action, backup.backup_slot(action))
+    if edited:
+        entry["edited_channels"] = edited
+        listing = "; ".join(edited[:8]) + (f"; and {len(edited) - 8} more" if len(edited) > 8 else "")
+        state(EDITED, f"{len(edited)} processed channel(s) edited since overlap wrote them: {listing}")
+    return entry
+
+
+def check_file(config: Config, path: Path) -> dict:
+    """The check record of one file (README "overlap check"); a file that cannot be read is a ``failed`` record."""
+    from .jobs import _targets  # the same armatures and actions apply would process (and the same errors)
+
+    record = {"schema": SCHEMA, "input": str(path), "config": str(Path(config.path).resolve()), "config_digest": config.digest(),
+              "tool": __version__, "status": UP_TO_DATE, "exit_code": EXIT_OK, "message": "", "actions": []}
+    try:
+        scene.open_blend(path)
+        missing = scene.missing_libraries()
+        try:
+            targets = _targets(config)
+        except InputError as exc:
+            if not missing:
+                raise
+            raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
+        record["actions"] = [_action_state(config, record["config_digest"], t) for t in targets]
+    except OverlapError as exc:
+        message = str(exc)
+        if message.startswith(f"{path}: "):
+            message = message[len(f"{path}: "):]
+        record.update(status=FAILED, exit_code=EXIT_FAILED, message=message)
+        return record
+    worst = max((a["status"] for a in record["actions"]), key=SEVERITY.index, default=UP_TO_DATE)
+    reasons = [r for a in record["actions"] for r in a["reasons"]]
+    record.update(status=worst, exit_code=EXIT_OK if worst == UP_TO_DATE else EXIT_FAILED,
+                  message="; ".join(reasons) if reasons else "up to date")
+    return record
