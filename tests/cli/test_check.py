@@ -258,3 +258,33 @@ def test_the_pre_commit_hook_runs_check_on_the_committed_blend_files(repo, tmp_p
     stale = run_hook("sh000.blend", "sh001.blend", "overlap.yaml")  # the yaml is filtered out by the hook's files:
     assert stale.returncode == 1, stale.stdout + stale.stderr
     assert "edited" in stale.stdout and "sh001.blend" in stale.stdout and "Failed" in stale.stdout
+
+
+def test_a_shot_with_two_characters_names_the_action_that_is_stale(shot):
+    """The production-shaped shot (library override, NLA, a second character): each processed action is checked,
+    and the line names only the one whose channels were edited."""
+    import bpy
+
+    from overlap_cli.blend import compat
+
+    config = shot.parent / "cfg.yaml"
+    config.write_text(yaml.safe_dump({"chains": {"neck": {"root": "chain.000", "armature": "Rig", "action": "Shot"},
+                                                 "tail": {"root": "tail.000", "armature": "Fox"}},
+                                      "pipeline": [{"pass": "offset", "base_delay": 2.0}]}))
+    assert overlap("apply", config, shot, "--in-place", "-j", 1).returncode == EXIT_OK
+    assert check(config, shot).returncode == EXIT_OK
+    bpy.ops.wm.open_mainfile(filepath=str(shot), load_ui=False)
+    action = bpy.data.actions["FoxWag"]
+    fc = next(f for f in compat.action_fcurves(action, action.slots[0] if compat.LAYERED else None)
+              if '"tail.002"' in f.data_path)  # the root's delay is 0: tail.000 is left as it was
+    fc.keyframe_points[1].co.y += 0.3
+    bpy.ops.wm.save_as_mainfile(filepath=str(shot))
+    result = check(config, shot, "--json")
+    assert result.returncode == EXIT_FAILED
+    (record,) = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [(a["action"], a["status"]) for a in record["actions"]] == [("Shot", "up_to_date"), ("FoxWag", "edited")]
+    assert record["status"] == "edited" and record["message"].startswith("action 'FoxWag': 1 processed channel(s)")
+    assert "'Shot'" not in record["message"]
+    from schema_validation import assert_valid
+
+    assert_valid(record, "check --json in process")
