@@ -45,7 +45,7 @@ test-all:
 	for v in 4.2 5.2; do $(MAKE) test BLENDER=$$v || exit 1; done
 
 lint: install
-	$(BIN)/ruff check overlap_cli tests examples extension
+	$(BIN)/ruff check overlap_cli tests examples extension farm bench/dynamics.py
 
 clean:
 	rm -rf .venv-* examples/out .pytest_cache build dist

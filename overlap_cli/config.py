@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -369,6 +370,9 @@ class Config:
         """sha256 of what the config does (chains, pipeline with presets expanded, frame range, colliders, ...),
         not of where its files are: the same config moved or with other paths has the same digest."""
         what = {k: v for k, v in self.to_dict().items() if k not in ("path", "input", "output", "report", "presets")}
+        if self.reference is not None and self.reference.file is not None:  # where the repository is checked out
+            what["reference"] = {**what["reference"],
+                                 "file": os.path.relpath(self.reference.file, self.path.resolve().parent)}
         return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
 
     def to_dict(self) -> dict:

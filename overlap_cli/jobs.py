@@ -255,7 +255,7 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     started = time.perf_counter()
     changed, created, strips = _write_back(action, slot, armature, by_id, new_state, fcurve_of, keys_before, report)
     if changed or created:
-        backup.record_config(action, config.digest(), str(config.path))
+        backup.record_config(action, config.digest(), str(config.path.resolve()))
     timings["write_back"] = time.perf_counter() - started
 
     bone_of = {cid: curve.bone for cid, curve in new_state.items()}
