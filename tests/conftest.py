@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -44,20 +45,27 @@ def chain5_blend(scenes_dir) -> Path:
     return scenes.build_chain5(scenes_dir / "chain5.blend")
 
 
+def _built_apart(builder: str, path: Path) -> Path:
+    """``scenes.<builder>(path)`` in a fresh Python: Blender 4.2's importers can crash in a process that has run
+    rigify and other tests before (seen in CI: the glTF importer, segfault in create_bones)."""
+    code = ("import os, sys; sys.path.insert(0, sys.argv[1]); import scenes; from pathlib import Path; "
+            f"scenes.{builder}(Path(sys.argv[2])); sys.stdout.flush(); os._exit(0)")
+    result = subprocess.run([sys.executable, "-c", code, str(ROOT / "examples"), str(path)], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0 and path.is_file(), f"building {path.name} failed:\n{result.stderr[-3000:]}"
+    return path
+
+
 @pytest.fixture(scope="session")
 def fox_blend(scenes_dir) -> Path:
     """The Khronos glTF Fox imported into a .blend (examples/scenes.py build_fox)."""
-    import scenes
-
-    return scenes.build_fox(scenes_dir / "fox.blend")
+    return _built_apart("build_fox", scenes_dir / "fox.blend")
 
 
 @pytest.fixture(scope="session")
 def fox_untailed_blend(scenes_dir) -> Path:
     """The Fox with its tail keys removed and Unit Scale 0.01 (examples/scenes.py build_fox_untailed)."""
-    import scenes
-
-    return scenes.build_fox_untailed(scenes_dir / "fox_untailed.blend")
+    return _built_apart("build_fox_untailed", scenes_dir / "fox_untailed.blend")
 
 
 @pytest.fixture(scope="session")
@@ -81,9 +89,7 @@ def shot(tmp_path, shot_tree) -> Path:
 @pytest.fixture(scope="session")
 def mocap_blend(scenes_dir) -> Path:
     """CMU mocap 131_03 imported from BVH: 120 fps, Euler joints, one key per frame (examples/scenes.py)."""
-    import scenes
-
-    return scenes.build_mocap(scenes_dir / "mocap.blend")
+    return _built_apart("build_mocap", scenes_dir / "mocap.blend")
 
 
 @pytest.fixture
