@@ -245,7 +245,6 @@ def test_evaluating_at_whole_frames_stays_close_to_evaluating_every_step(tail_bl
         evaluated = report["passes"][0]["timings_s"]["evaluated_frames"]
         assert evaluated == (121 if mode == "steps" else 51)  # 2 s: 120 steps + 1, or 49 frames and one either side
     rms = np.sqrt(np.mean(np.sum((tails["frames"] - tails["steps"]) ** 2, axis=-1)))
-    print(f"evaluate: frames vs steps, RMS {rms:.3g} m")
     assert 0 < rms <= 1e-3, f"RMS {rms:.3g} m"
 
 
