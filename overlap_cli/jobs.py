@@ -104,6 +104,23 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
         if not missing:
             raise
         raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
+    summarise_targets(config, report, targets, outcomes)
+
+    started = time.perf_counter()
+    scene.save_blend(paths.output)
+    timings["save"] = time.perf_counter() - started
+    report["output"] = file_entry(paths.output, sha256(paths.output))
+    timings["total"] = time.perf_counter() - job_started
+    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+    if paths.report:
+        write_report(report, paths.report)
+    return report
+
+
+def summarise_targets(config: Config, report: dict, targets: list[Target], outcomes: list[dict]) -> None:
+    """Fill ``report``'s top level from the armatures processed (``_apply_target``'s outcomes, in order): the first
+    one's armature/action/slot/frame range, every pass merged, totals, timings and MSDeval over all of them."""
+    timings = report["timings_s"]
     first = outcomes[0]
     report.update(armature=targets[0].label, action=targets[0].action.name, slot=first["slot"],
                   frame_range=first["frame_range"], fps=scene.fps())
@@ -119,16 +136,6 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
     if config.reference is not None:
         report["msdeval"] = _merge_msdeval([o.pop("msdeval") for o in outcomes])
-
-    started = time.perf_counter()
-    scene.save_blend(paths.output)
-    timings["save"] = time.perf_counter() - started
-    report["output"] = file_entry(paths.output, sha256(paths.output))
-    timings["total"] = time.perf_counter() - job_started
-    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
-    if paths.report:
-        write_report(report, paths.report)
-    return report
 
 
 def _merge_passes(per_target: list[list[dict]]) -> list[dict]:
@@ -478,6 +485,18 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     return report
 
 
+def actions_to_reset(action_name: str | None, discard_edits: bool, report: dict, where: str) -> list:
+    """The actions overlap processed in the open file (or only ``action_name``), their hand edits checked
+    (``_check_edits``); none is an InputError."""
+    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    if not actions:
+        what = f"action {action_name!r}" if action_name else "any action in it"
+        raise InputError(f"nothing to reset: overlap has not processed {what}", where=where)
+    for action in actions:
+        _check_edits(action, backup.backup_slot(action), discard_edits, report, where, "resetting")
+    return actions
+
+
 def reset(path: Path, output: Path, action_name: str | None, discard_edits: bool = False) -> dict:
     """Restore the originals of every action overlap processed (or only ``action_name``) and write ``output``.
 
@@ -487,12 +506,7 @@ def reset(path: Path, output: Path, action_name: str | None, discard_edits: bool
     timings = report["timings_s"]
     report["input"] = _open(path, timings)
     started = time.perf_counter()
-    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
-    if not actions:
-        what = f"action {action_name!r}" if action_name else "any action in it"
-        raise InputError(f"nothing to reset: overlap has not processed {what}", where=str(path))
-    for action in actions:
-        _check_edits(action, backup.backup_slot(action), discard_edits, report, str(path), "resetting")
+    actions = actions_to_reset(action_name, discard_edits, report, str(path))
     report["restored"] = {a.name: backup.restore_backup(a, recreate_missing=discard_edits, where=str(path))
                           for a in actions}
     timings["process"] = time.perf_counter() - started

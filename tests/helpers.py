@@ -35,13 +35,30 @@ def file_curves(path) -> dict:
     """
     import bpy
 
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    return curves_in_memory()
+
+
+def curves_in_memory() -> dict:
+    """Every key attribute of every F-Curve of every action of the open file (first slot), as ``file_curves``."""
+    import bpy
+
     from overlap_cli.blend import compat
     from overlap_cli.blend.fcurves import read_keys
 
-    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     out = {}
     for action in bpy.data.actions:
         slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
         for fc in compat.action_fcurves(action, slot):
             out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
     return out
+
+
+def run_overlap(*args, cwd=None, env=None, timeout=300):
+    """Run ``python -m overlap_cli`` as a subprocess (the console script's code path, os._exit included)."""
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout, env={**os.environ, **(env or {})})

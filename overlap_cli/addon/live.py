@@ -22,7 +22,7 @@ from ..config import Config, Reference
 from ..curves import parse_bone_path
 from ..errors import InputError, OverlapError
 from ..paths import Paths
-from ..report import file_entry, new_report, totals
+from ..report import file_entry, new_report
 
 
 def open_file() -> Path:
@@ -64,21 +64,7 @@ def apply(config: Config, discard_edits: bool = False) -> dict:
         _raise(exc, changed)
     except OverlapError as exc:
         _raise(exc, changed)
-    first = outcomes[0]
-    report.update(armature=targets[0].label, action=targets[0].action.name, slot=first["slot"],
-                  frame_range=first["frame_range"], fps=scene.fps())
-    report["armatures"] = outcomes
-    report["passes"] = jobs._merge_passes([o.pop("passes") for o in outcomes])
-    report["totals"] = totals(report["chains"])
-    for key in ("channels_changed", "channels_created"):
-        report["totals"][key] = sum(o[key] for o in outcomes)
-    report["resettable"] = bool(report["totals"]["channels_changed"] or report["totals"]["channels_created"])
-    for key in ("read", "sample", "passes", "write_back", "msdeval"):
-        if any(key in o["timings_s"] for o in outcomes):
-            timings[key] = sum(o["timings_s"].get(key, 0.0) for o in outcomes)
-    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
-    if config.reference is not None:
-        report["msdeval"] = jobs._merge_msdeval([o.pop("msdeval") for o in outcomes])
+    jobs.summarise_targets(config, report, targets, outcomes)
     report["output"] = file_entry(here, None)  # the same file, in memory: nothing is written
     timings["total"] = time.perf_counter() - job_started
     report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
@@ -91,12 +77,7 @@ def reset(action_name: str | None, discard_edits: bool = False) -> dict:
     where = str(open_file())
     report["input"] = file_entry(open_file(), None)
     started = time.perf_counter()
-    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
-    if not actions:
-        what = f"action {action_name!r}" if action_name else "any action in it"
-        raise InputError(f"nothing to reset: overlap has not processed {what}", where=where)
-    for action in actions:
-        jobs._check_edits(action, backup.backup_slot(action), discard_edits, report, where, "resetting")
+    actions = jobs.actions_to_reset(action_name, discard_edits, report, where)
     report["restored"] = {}
     try:
         for action in actions:

@@ -13,13 +13,9 @@ import time
 import pytest
 import yaml
 from helpers import chain5_config
+from helpers import run_overlap as overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
-
-
-def overlap(*args, env=None, timeout=300):
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env={**os.environ, **(env or {})})
 
 
 @pytest.fixture

@@ -13,17 +13,12 @@ from pathlib import Path
 import pytest
 import yaml
 from helpers import chain5_config
+from helpers import run_overlap as overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 ROOT = Path(__file__).resolve().parents[2]
 PROCESSED = ('pose.bones["chain.003"].rotation_euler', 0)
-
-
-def overlap(*args, cwd=None, env=None):
-    """The command as a subprocess (the console script's code path, os._exit included)."""
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=300, cwd=cwd, env={**os.environ, **(env or {})})
 
 
 def check(*args):

@@ -9,15 +9,14 @@ import sys
 
 import pytest
 import yaml
-from helpers import chain5_config
+from helpers import chain5_config, run_overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 
 def overlap(*args, cwd=None, timeout=120):
     """Run ``python -m overlap_cli`` (the console script's code path, os._exit included)."""
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=timeout)
+    return run_overlap(*args, cwd=cwd, timeout=timeout)
 
 
 def write_config(work, **overrides):

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 from helpers import chain5_config
+from helpers import run_overlap as overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
 from overlap_cli.shard import Shard
@@ -27,11 +28,6 @@ ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent  # the venv's bin: overlap, openjd
 # farm tools run `overlap` by name, as on a farm host where it is installed
 FARM_ENV = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
-
-
-def overlap(*args, env=None, timeout=300):
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env={**os.environ, **(env or {})})
 
 
 @pytest.fixture

@@ -11,22 +11,16 @@ import importlib
 import json
 import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
 from helpers import file_curves
+from helpers import run_overlap as overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 VOLATILE = {"timings_s", "time_s", "peak_rss_mb", "seconds"}
-
-
-def overlap(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
 
 
 @pytest.fixture

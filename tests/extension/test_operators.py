@@ -8,26 +8,20 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 import yaml
-from helpers import file_curves
+from helpers import curves_in_memory, file_curves
+from helpers import run_overlap as overlap
 
 from overlap_cli.blend import backup
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 CHAIN5 = [f"chain.{i:03d}" for i in range(5)]
 VOLATILE = {"input", "output", "timings_s", "time_s", "peak_rss_mb", "path", "python"}
-
-
-def overlap(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
 
 
 def open_file(path):
@@ -157,19 +151,6 @@ def test_reset_restores_the_originals(extension, chain5_shot, tmp_path):
     assert not backup.has_backup(bpy.data.actions["HeadTurn"])
     assert bpy.context.window_manager.overlap_results.summary == "HeadTurn: restored 4 channels"  # the root bone keeps its timing
     assert same_curves(file_curves(save_copy(tmp_path / "reset.blend")), original)
-
-
-def curves_in_memory() -> dict:
-    """Every key attribute of every F-Curve of every action of the open file (as helpers.file_curves reads)."""
-    from overlap_cli.blend import compat
-    from overlap_cli.blend.fcurves import read_keys
-
-    out = {}
-    for action in bpy.data.actions:
-        slot = action.slots[0] if compat.LAYERED and len(action.slots) else None
-        for fc in compat.action_fcurves(action, slot):
-            out[(action.name, fc.data_path, fc.array_index)] = read_keys(fc)
-    return out
 
 
 def test_apply_is_one_undo_step(extension, chain5_shot):
