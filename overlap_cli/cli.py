@@ -406,23 +406,13 @@ def presets(preset_dirs, as_json, passes):
 
 
 def _print_passes(as_json: bool) -> None:
-    from dataclasses import MISSING as MISSING_FACTORY
-    from dataclasses import fields
-
     from .passes import PASSES
-    from .passes.registry import plain
+    from .passes.registry import describe
 
     listing = {}
     for info in PASSES.values():
-        params = []
-        for f in fields(info.params):
-            meta = f.metadata
-            low, high = meta["low"], meta["high"]
-            bound = (f"{low:g}..{high:g}" if low is not None and high is not None else
-                     f"{'>' if meta['low_open'] else '>='} {low:g}" if low is not None else "")
-            default = f.default if f.default_factory is MISSING_FACTORY else f.default_factory()
-            params.append({"name": f.name, "kind": meta["kind"], "default": plain(default), "unit": meta["unit"],
-                           "range": bound, "choices": list(meta["choices"]), "help": meta["help"]})
+        params = [{"name": p.name, "kind": p.kind, "default": p.default, "unit": p.unit, "range": p.bounds,
+                   "choices": list(p.choices), "help": p.help} for p in describe(info.params)]
         listing[info.name] = {"summary": info.summary, "channels": list(info.channels), "params": params}
     if as_json:
         _print_json(listing)

@@ -12,7 +12,7 @@ preset's or the default is left out, so the config uses the preset's exact value
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 import yaml
@@ -21,35 +21,22 @@ from ..config import CONFIG_VERSION
 from ..errors import InputError, suggest
 from ..passes import PASSES
 from ..passes.dynamics import Wind
-from ..passes.registry import plain
+from ..passes.registry import ParamInfo, describe, plain
 
 
 @dataclass(frozen=True)
-class PanelParam:
-    """How one pass parameter shows in the panel. ``kind`` as in ``registry.KINDS``; ``optional``: its default is
-    None (not given), so the panel shows a toggle beside it."""
+class PanelParam(ParamInfo):
+    """How one pass parameter shows in the panel (``registry.ParamInfo`` plus its tooltip and label)."""
 
-    name: str
-    kind: str
-    default: object
-    unit: str
-    low: float | None
-    high: float | None
-    low_open: bool
-    choices: tuple[str, ...]
-    option: bool
-    help: str
-    optional: bool
+    @property
+    def optional(self) -> bool:
+        """Its default is None (not given), so the panel shows a toggle beside it."""
+        return self.default is None and self.kind == "number"
 
     @property
     def description(self) -> str:
         """The tooltip: what it does, its unit and its range."""
-        bound = ""
-        if self.low is not None and self.high is not None:
-            bound = f"{self.low:g} to {self.high:g}"
-        elif self.low is not None:
-            bound = f"{'>' if self.low_open else '>='} {self.low:g}"
-        extra = ", ".join(x for x in (self.unit, bound) if x)
+        extra = ", ".join(x for x in (self.unit, self.bounds) if x)
         return f"{self.help} ({extra})" if extra else self.help
 
     @property
@@ -62,14 +49,7 @@ WIND_DEFAULTS = {f.name: plain(f.default) for f in fields(Wind)}
 
 def panel_params(pass_name: str) -> list[PanelParam]:
     """Every parameter of ``pass_name`` in the pass table's order."""
-    out = []
-    for f in fields(PASSES[pass_name].params):
-        meta = f.metadata
-        default = f.default if f.default_factory is MISSING else f.default_factory()
-        out.append(PanelParam(f.name, meta["kind"], plain(default), meta["unit"], meta["low"], meta["high"],
-                              meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"],
-                              default is None and meta["kind"] == "number"))
-    return out
+    return [PanelParam(**vars(p)) for p in describe(PASSES[pass_name].params)]
 
 
 def defaults(pass_name: str) -> dict:

@@ -9,7 +9,7 @@ config loader checks it, so adding a pass means writing one module.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -83,3 +83,39 @@ def plain(value: Any) -> Any:
     if hasattr(value, "__dataclass_fields__"):
         return {f.name: plain(getattr(value, f.name)) for f in fields(value)}
     return value
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """One pass parameter as its field declares it (``param``): for listings and for the panel."""
+
+    name: str
+    kind: str
+    default: Any  # plain YAML/JSON value
+    unit: str
+    low: float | None
+    high: float | None
+    low_open: bool
+    choices: tuple[str, ...]
+    option: bool
+    help: str
+
+    @property
+    def bounds(self) -> str:
+        """Its range as text: ``0..1``, ``> 0``, ``>= 0`` or nothing."""
+        if self.low is not None and self.high is not None:
+            return f"{self.low:g}..{self.high:g}"
+        if self.low is not None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        return ""
+
+
+def describe(params_cls: type) -> list[ParamInfo]:
+    """Every parameter of a pass's params class, in declaration order."""
+    out = []
+    for f in fields(params_cls):
+        meta = f.metadata
+        default = f.default if f.default_factory is MISSING else f.default_factory()
+        out.append(ParamInfo(f.name, meta["kind"], plain(default), meta["unit"], meta["low"], meta["high"],
+                             meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"]))
+    return out
