@@ -196,3 +196,24 @@ def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str
         new["handle_left"][0] = new["handle_right"][0] = point
     new["co"][0] = point  # the other attributes (interpolation, key type, ...) are key j's
     return concat_keys([out, new])
+
+
+def bezier_at(px, py, frames, iterations: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope (per frame) at ``frames`` of Bezier segments with control points ``px``, ``py`` (four
+    arrays each, broadcasting against ``frames``), as Blender evaluates them: x(u) = frame solved for u.
+
+    The handles must lie inside their segment (x(u) monotonic, no correction by Blender): bisection then
+    finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment.
+    """
+    lo = np.zeros(np.broadcast(px[0], frames).shape)
+    hi = np.ones_like(lo)
+    for _ in range(iterations):
+        u = 0.5 * (lo + hi)
+        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
+        below = x < frames
+        lo, hi = np.where(below, u, lo), np.where(below, hi, u)
+    u = 0.5 * (lo + hi)
+    y = (1 - u) ** 3 * py[0] + 3 * (1 - u) ** 2 * u * py[1] + 3 * (1 - u) * u * u * py[2] + u**3 * py[3]
+    dx = 3 * (1 - u) ** 2 * (px[1] - px[0]) + 6 * (1 - u) * u * (px[2] - px[1]) + 3 * u * u * (px[3] - px[2])
+    dy = 3 * (1 - u) ** 2 * (py[1] - py[0]) + 6 * (1 - u) * u * (py[2] - py[1]) + 3 * u * u * (py[3] - py[2])
+    return y, np.divide(dy, dx, out=np.zeros_like(y), where=dx > 0)

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..curves import INTERP_BEZIER, INTERP_CONSTANT, INTERP_LINEAR, Curve
+from ..curves import INTERP_BEZIER, INTERP_CONSTANT, INTERP_LINEAR, Curve, bezier_at
 from .solvers import expm
 
 
@@ -61,16 +61,8 @@ def _bezier_parts(curve: Curve, j: int):
 
 def _bezier_at(parts, t: float) -> tuple[float, float]:
     """Value and slope (per frame) of a Bezier segment at frame ``t``."""
-    p0, p1, p2, p3 = parts
-    lo, hi = 0.0, 1.0
-    for _ in range(60):  # x(u) is monotonic (handles within the segment): bisection finds u
-        u = 0.5 * (lo + hi)
-        x = (1 - u) ** 3 * p0[0] + 3 * (1 - u) ** 2 * u * p1[0] + 3 * (1 - u) * u * u * p2[0] + u**3 * p3[0]
-        lo, hi = (u, hi) if x < t else (lo, u)
-    u = 0.5 * (lo + hi)
-    point = (1 - u) ** 3 * p0 + 3 * (1 - u) ** 2 * u * p1 + 3 * (1 - u) * u * u * p2 + u**3 * p3
-    tangent = 3 * (1 - u) ** 2 * (p1 - p0) + 6 * (1 - u) * u * (p2 - p1) + 3 * u * u * (p3 - p2)
-    return float(point[1]), float(tangent[1] / tangent[0]) if tangent[0] > 0 else 0.0
+    y, slope = bezier_at([p[0] for p in parts], [p[1] for p in parts], np.float64(t))
+    return float(y), float(slope)
 
 
 def _cubic_on(curve: Curve, j: int, a: float, b: float) -> np.ndarray:

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ..curves import HANDLE_ALIGNED, new_keys
+from ..curves import HANDLE_ALIGNED, bezier_at, new_keys
 from .solvers import frame_slopes
 
 
@@ -62,18 +62,10 @@ _GRID = np.linspace(0.05, 0.95, 19)
 
 def _bezier_frames(x0, h1, h2, x1, y0, m0, m1, y1, frames: np.ndarray) -> np.ndarray:
     """Values at ``frames`` (T,) of Bezier segments (candidates ``(G,)``) with handle x-lengths ``h1``, ``h2``
-    along slopes ``m0``, ``m1``, evaluated as Blender does (x(u) = frame solved for u): ``(G, T)``."""
-    px = np.stack([np.full_like(h1, x0), x0 + h1, x1 - h2, np.full_like(h1, x1)])[:, :, None]
-    py = np.stack([np.full_like(h1, y0), y0 + m0 * h1, y1 - m1 * h2, np.full_like(h1, y1)])[:, :, None]
-    lo = np.zeros((len(h1), len(frames)))
-    hi = np.ones_like(lo)
-    for _ in range(40):  # x(u) is monotonic (handles inside the segment): bisection
-        u = 0.5 * (lo + hi)
-        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
-        below = x < frames
-        lo, hi = np.where(below, u, lo), np.where(below, hi, u)
-    u = 0.5 * (lo + hi)
-    return (1 - u) ** 3 * py[0] + 3 * (1 - u) ** 2 * u * py[1] + 3 * (1 - u) * u * u * py[2] + u**3 * py[3]
+    along slopes ``m0``, ``m1``, evaluated as Blender does (``curves.bezier_at``): ``(G, T)``."""
+    px = [np.full_like(h1, x0)[:, None], (x0 + h1)[:, None], (x1 - h2)[:, None], np.full_like(h1, x1)[:, None]]
+    py = [np.full_like(h1, y0)[:, None], (y0 + m0 * h1)[:, None], (y1 - m1 * h2)[:, None], np.full_like(h1, y1)[:, None]]
+    return bezier_at(px, py, frames, iterations=40)[0]
 
 
 def _fit_segment(values, ta: float, ya: float, ma: float, tb: float, yb: float, mb: float):
