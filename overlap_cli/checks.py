@@ -41,8 +41,9 @@ def release_series(version: str) -> tuple[int, ...] | None:
 def incompatibility(recorded: str | None, schema: str | None) -> str | None:
     """Why a backup written by overlap ``recorded`` (with backup ``schema``) cannot be trusted by this overlap,
     or None when it can."""
-    if schema != backup.SCHEMA:
-        return f"its overlap data is {schema!r}, which this overlap {__version__} does not read ({backup.SCHEMA!r})"
+    if schema not in backup.SCHEMAS:
+        return (f"its overlap data is {schema!r}, which this overlap {__version__} does not read "
+                f"({', '.join(map(repr, backup.SCHEMAS))})")
     if not recorded:
         return f"it was processed by an overlap that did not record its version (this is {__version__})"
     theirs, ours = release_series(recorded), release_series(__version__)

@@ -8,9 +8,9 @@ unchanged.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +80,8 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
     The handles are provisional (on the key); the curve that holds them must be
     written with ``recalc_handles=True`` so Blender computes the auto handles.
     """
-    co = np.column_stack([np.asarray(times, dtype=np.float64), np.asarray(values, dtype=np.float64)])
+    co = np.empty((len(times), 2))
+    co[:, 0], co[:, 1] = times, values
     keys = dict(_default_keys(len(co), key_type))
     keys["co"] = co
     keys["handle_left"] = co.copy()
@@ -103,12 +104,62 @@ def _default_keys(count: int, key_type: int) -> dict[str, np.ndarray]:
     return keys
 
 
+class LazyKeys(Mapping):
+    """The key arrays of one curve, each read the first time it is asked for: ``load(name)`` returns the array of
+    attribute ``name`` (shaped as in KEY_FIELDS).
+
+    Reading a key attribute from Blender costs a bulk call and an array per curve; most passes use two or three
+    of the fourteen (an offset moves ``co`` and the handles), so the others are never read. ``replace`` gives the
+    same keys with some arrays swapped, still reading the rest from the source; ``inherits`` tells a writer which
+    arrays it need not write back.
+    """
+
+    __slots__ = ("_load", "_arrays", "_own")
+
+    def __init__(self, load: Callable[[str], np.ndarray], arrays: dict | None = None, own: frozenset = frozenset()):
+        self._load = load
+        self._arrays = {} if arrays is None else arrays
+        self._own = own
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        array = self._arrays.get(name)
+        if array is None:
+            if name not in KEY_FIELDS:
+                raise KeyError(name)
+            array = self._arrays[name] = self._load(name)
+        return array
+
+    def __iter__(self):
+        return iter(KEY_FIELDS)
+
+    def __len__(self) -> int:
+        return len(KEY_FIELDS)
+
+    def replace(self, **arrays: np.ndarray) -> LazyKeys:
+        """These keys with the given attribute arrays replaced (same key count); the rest still from the source."""
+        return LazyKeys(self._load, {**self._arrays, **arrays}, self._own | frozenset(arrays))
+
+    def has_read(self, name: str) -> bool:
+        """Attribute ``name`` is in memory (read, or given)."""
+        return name in self._arrays
+
+    def inherits(self, name: str, source: Mapping) -> bool:
+        """Attribute ``name`` is ``source``'s own, unreplaced (``source``: the keys these were made from)."""
+        return isinstance(source, LazyKeys) and source._load is self._load and name not in self._own \
+            and name not in source._own
+
+
+def replace_keys(keys: Mapping[str, np.ndarray], **arrays: np.ndarray) -> Mapping[str, np.ndarray]:
+    """``keys`` with the given attribute arrays replaced, the same count of keys (the others are not read)."""
+    return keys.replace(**arrays) if isinstance(keys, LazyKeys) else {**keys, **arrays}
+
+
 @dataclass(frozen=True, eq=False)
 class Curve:
     """One channel (data_path + array_index) of one bone.
 
     ``keys`` maps each name in ``KEY_FIELDS`` to an array with one row per key,
-    sorted by frame. ``recalc_handles`` says the auto handles of new keys still
+    sorted by frame (a dict, or LazyKeys for curves read from a file). ``recalc_handles`` says the auto handles of new keys still
     have to be computed by Blender when written (true after a pass inserts keys).
     ``cyclic`` says the channel loops (a Cycles modifier, or ``cyclic: true`` in the
     config): its period is the span from its first to its last key, in frames.
@@ -118,7 +169,7 @@ class Curve:
     array_index: int
     bone: str
     prop: str
-    keys: dict[str, np.ndarray]
+    keys: Mapping[str, np.ndarray]
     recalc_handles: bool = False
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
     cyclic: bool = False
@@ -142,7 +193,9 @@ class Curve:
     def with_keys(self, keys: dict[str, np.ndarray], *, recalc_handles: bool | None = None) -> Curve:
         """A copy with new key arrays (the original is left untouched)."""
         recalc = self.recalc_handles if recalc_handles is None else recalc_handles
-        return dataclasses.replace(self, keys=keys, recalc_handles=recalc)
+        # not dataclasses.replace, which costs a whole rig's msd ~3 ms
+        return Curve(self.data_path, self.array_index, self.bone, self.prop, keys, recalc, self.extrapolation,
+                     self.cyclic)
 
     def same_keys(self, other: Curve) -> bool:
         """True when every key attribute is exactly equal."""

@@ -172,12 +172,8 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     Returns its entry of ``report["armatures"]`` (with its ``passes`` and ``msdeval`` for the caller to merge).
     """
     timings: dict[str, float] = {}
-    armature, action, slot = target.armature, target.action, target.slot
-    pipeline = tuple(dataclasses.replace(p, chains=tuple(c for c in p.chains if c in target.chains))
-                     for p in config.pipeline)
-    pipeline = tuple(p for p in pipeline if p.chains)
+    action, slot = target.action, target.slot
     started = time.perf_counter()
-    fcurves = compat.action_fcurves(action, slot)
     if backup.has_backup(action):
         stored_slot = backup.backup_info(action)["slot"]
         if stored_slot != compat.slot_identifier(slot):
@@ -188,6 +184,23 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
         report["reapplied"] = True
         report["warnings"].append(f"action {action.name!r} was already processed by overlap: started again from "
                                   "the originals")
+    originals = backup.copy_originals(action)  # before anything changes: the chains' keys are read from it
+    try:
+        return _process_target(config, target, paths, report, plot_dir, originals, timings, started)
+    except BaseException:
+        if not backup.has_backup(action):  # the run stopped before keeping it
+            backup.drop_originals(originals)
+        raise
+
+
+def _process_target(config: Config, target: Target, paths: Paths, report: dict, plot_dir: Path | None, originals,
+                    timings: dict, started: float) -> dict:
+    """``_apply_target`` once the action holds its originals and ``originals`` is their copy."""
+    armature, action, slot = target.armature, target.action, target.slot
+    fcurves = compat.action_fcurves(action, slot)
+    twins = compat.action_fcurves(originals, compat.find_slot(originals, compat.slot_identifier(slot)))
+    pipeline = tuple(p for p in (dataclasses.replace(p, chains=tuple(c for c in p.chains if c in target.chains))
+                                 for p in config.pipeline) if p.chains)
     frame_range = config.frame_range or scene.action_frame_range(action)
     fps = scene.fps()
     if abs(fps - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in pipeline):
@@ -208,11 +221,11 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     chain_bones = {b for bones in chains.values() for b in bones}
     by_id = {}
     fcurve_of = {}
-    for fc in fcurves:
+    for fc, twin in zip(fcurves, twins, strict=True):  # action.copy() keeps the order
         parsed = parse_bone_path(fc.data_path)
         if parsed is None or parsed[0] not in chain_bones:
             continue  # only the chains' channels are read
-        curve = read_curve(fc)
+        curve = read_curve(fc, source=twin)
         if curve is not None and curve.key_count:
             if config.cyclic:
                 curve = dataclasses.replace(curve, cyclic=True)
@@ -260,7 +273,8 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()
-    changed, created, strips = _write_back(action, slot, armature, by_id, new_state, fcurve_of, keys_before, report)
+    changed, created, strips = _write_back(action, slot, armature, originals, by_id, new_state, fcurve_of,
+                                           keys_before, report)
     if changed or created:
         backup.record_config(action, config.digest(), str(config.path.resolve()))
     timings["write_back"] = time.perf_counter() - started
@@ -289,33 +303,39 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     if plot_dir is not None:
         report["plots"] = report.get("plots", []) + _plot(
             plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed}, frame_range, sim, refv)
+    if backup.has_backup(action):
+        backup.trim_originals(action)  # nothing reads the unchanged channels' originals any more
     return outcome
 
 
-def _write_back(action, slot, armature, by_id: dict, new_state: dict, fcurve_of: dict, keys_before,
+def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict, fcurve_of: dict, keys_before,
                 report: dict) -> tuple[list[str], list[str], list[str]]:
-    """Keep the originals, write the new keys (creating channels), record what was written, widen NLA strips.
+    """Keep the originals (``originals``, the action's copy; dropped when nothing changed), write the new keys
+    (creating channels), record what was written, widen NLA strips.
 
     Returns the changed and the created channel ids and the widened strips. ``fcurve_of`` gains the created ones.
     """
     changed = [cid for cid in by_id if new_state[cid] is not by_id[cid]]
     created = [cid for cid in new_state if cid not in by_id]
     if not (changed or created):
+        backup.drop_originals(originals)
         return changed, created, []
     groups = compat.channel_groups(action, slot)
     new_groups = sorted({new_state[c].bone for c in created} - groups)
-    backup.save_backup(action, slot, [fcurve_of[c] for c in changed], [by_id[c].keys for c in changed],
+    backup.save_backup(action, slot, originals, [fcurve_of[c] for c in changed],
                        created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
                        created_groups=new_groups)
+    written = []
     for cid in changed:
-        write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles, previous=by_id[cid].keys)
+        written.append(write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles,
+                                  previous=by_id[cid].keys))
     for cid in created:
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
-        write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles)
-    written = changed + created
-    backup.record_written(action, [fcurve_of[c] for c in written], [new_state[c].keys for c in written],
-                          [new_state[c].recalc_handles for c in written])
+        written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles))
+    ids = changed + created
+    backup.record_written(action, [fcurve_of[c] for c in ids], [new_state[c].keys for c in ids],
+                          [new_state[c].recalc_handles for c in ids], written)
     strips = []
     if nla.strips_of(armature, action):
         keys_after = nla.key_range(action, slot)
@@ -344,6 +364,8 @@ def _check_curves(config: Config, pipeline, action, chains: dict[str, list[str]]
         if name not in simulated and not keyed.intersection(bones):
             raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
                              where=config.chains[name].where)
+    if not curves or np.isfinite(np.concatenate([c.keys["co"] for c in curves.values()])).all():
+        return  # one check for all: a rig has hundreds of curves
     for cid, curve in curves.items():
         bad = ~np.isfinite(curve.keys["co"]).all(axis=1)
         if bad.any():

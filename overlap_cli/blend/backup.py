@@ -1,13 +1,15 @@
 """The originals of every channel overlap changed, kept inside the .blend, and reset.
 
-Stored as one ID property ``overlap`` on the action: the channels' key arrays
-concatenated per attribute (a handful of bulk arrays rather than one property
-per key, which is what makes it fast on a whole rig) plus each curve's settings.
-Floats are stored as doubles, so float32 key data round-trips exactly.
+The originals are a copy of the action made before anything changes it (``copy_originals``: one C call, however
+big the rig), named ``.overlap.<action>`` (a leading dot hides it from Blender's action menus), with a fake user,
+and trimmed to the changed channels once the run is done. The action's ID property ``overlap`` points at it and
+says what was changed, created and written. Schema 1 (``overlap.backup/1``, before 0.1.0's action copy) kept the
+key arrays themselves in that property, concatenated per attribute; it is still restored.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 
@@ -20,7 +22,10 @@ from . import compat, nla
 from .fcurves import fcurve_index, read_keys, write_keys
 
 PROP = "overlap"
-SCHEMA = "overlap.backup/1"
+SCHEMA = "overlap.backup/2"
+SCHEMA_ARRAYS = "overlap.backup/1"
+SCHEMAS = (SCHEMA, SCHEMA_ARRAYS)  # what this overlap restores
+ORIGINALS_OF = "overlap_originals_of"  # ID property of a copy of originals: the name of its action
 STRING_SETTINGS = ("extrapolation", "auto_smoothing", "color_mode")
 BOOL_SETTINGS = ("lock", "mute", "hide", "select")
 
@@ -35,6 +40,7 @@ def backup_info(action) -> dict | None:
     data = action[PROP]
     return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
             "channels": len(data["indices"]), "created_channels": len(_created(data)),
+            "originals": data["originals"].name if data.get("originals") is not None else None,
             "config_digest": data.get("config_digest"), "config_path": data.get("config_path")}
 
 
@@ -56,37 +62,61 @@ def _created(data) -> list[tuple[str, int]]:
     return list(zip(paths.split("\n"), data["created_indices"])) if paths else []
 
 
-def save_backup(action, slot, fcurves: list, keys: list[dict] | None = None, created: list = (),
-                created_groups: list[str] = ()) -> None:
-    """Keep the current state of ``fcurves`` (all of one slot of ``action``) as the originals.
+def copy_originals(action):
+    """A hidden copy of ``action`` as it is now, the source of its originals (keep it with ``save_backup`` or
+    drop it with ``drop_originals``)."""
+    copy = action.copy()
+    copy.name = f".overlap.{action.name}"
+    copy.use_fake_user = True  # nothing plays it: kept in the file all the same
+    copy[ORIGINALS_OF] = action.name
+    if PROP in copy.keys():
+        del copy[PROP]
+    return copy
 
-    ``keys``: their key arrays when the caller has just read them (``read_keys``), so they are not read twice.
+
+def is_originals(action) -> bool:
+    """``action`` is overlap's copy of another action's originals."""
+    return ORIGINALS_OF in action.keys()
+
+
+def drop_originals(copy) -> None:
+    import bpy
+
+    bpy.data.actions.remove(copy)
+
+
+def save_backup(action, slot, originals, fcurves: list, created: list = (), created_groups: list[str] = ()) -> None:
+    """Keep ``originals`` (``copy_originals(action)``, made before ``fcurves`` changed) as the originals of
+    ``fcurves`` (of ``slot`` of ``action``).
+
     ``created``: (data_path, index) of channels overlap adds, and ``created_groups`` the channel groups it adds
-    for them: reset deletes both.
+    for them: reset deletes both. ``trim_originals`` then drops what the copy need not keep.
     """
-    keys = keys if keys is not None else [read_keys(fc) for fc in fcurves]
-    data = {
+    action[PROP] = {
         "schema": SCHEMA,
         "tool_version": __version__,
         "slot": compat.slot_identifier(slot) or "",
+        "originals": originals,
         "paths": "\n".join(fc.data_path for fc in fcurves),
         "indices": [fc.array_index for fc in fcurves],
-        "counts": [len(k["co"]) for k in keys],
-        "color": np.array([tuple(fc.color) for fc in fcurves], dtype=np.float64).ravel().tolist(),
-        "keys": {},
         "created_paths": "\n".join(path for path, _ in created),
         "created_indices": [index for _, index in created],
         "created_groups": "\n".join(created_groups),
     }
-    for name in STRING_SETTINGS:
-        data[name] = "\n".join(getattr(fc, name) for fc in fcurves)
-    for name in BOOL_SETTINGS:
-        data[name] = [int(getattr(fc, name)) for fc in fcurves]
-    for name, (_width, dtype) in KEY_FIELDS.items():
-        joined = np.concatenate([k[name].ravel() for k in keys]) if keys else np.empty(0)
-        # numpy arrays become ID property arrays in one copy (doubles 'd', ints 'i': as lists of them would)
-        data["keys"][name] = np.ascontiguousarray(joined, dtype=np.float64 if dtype == np.float64 else np.int32)
-    action[PROP] = data
+
+
+def trim_originals(action) -> None:
+    """Remove from the copy of originals of ``action`` every channel overlap did not change (keeps the file small).
+
+    Call it when nothing reads the originals of unchanged channels any more (end of a run)."""
+    data = action[PROP]
+    keep = set(zip(data["paths"].split("\n"), data["indices"]))
+    copy = data["originals"]
+    for slot_id in compat.action_slots(copy) or [None]:
+        slot = compat.find_slot(copy, slot_id)
+        for fcurve in [fc for fc in compat.action_fcurves(copy, slot) if
+                       slot_id != (data.get("slot") or None) or (fc.data_path, fc.array_index) not in keep]:
+            compat.remove_fcurve(copy, slot, fcurve, drop_group=False)
 
 
 def restore_backup(action, recreate_missing: bool = False, where: str = "") -> list[str]:
@@ -97,16 +127,9 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
     data = action[PROP]
     slot = compat.find_slot(action, data.get("slot") or None)
     existing = fcurve_index(compat.action_fcurves(action, slot))
-    paths = data["paths"].split("\n")
-    indices = list(data["indices"])
-    counts = np.asarray(list(data["counts"]), dtype=np.int64)
-    starts = np.concatenate([[0], np.cumsum(counts)])
-    arrays = {name: _array(data["keys"][name]) for name in KEY_FIELDS}
-    settings = {name: data[name].split("\n") for name in STRING_SETTINGS}
-    bools = {name: list(data[name]) for name in BOOL_SETTINGS}
-    colors = np.asarray(list(data["color"]), dtype=np.float64).reshape(-1, 3)
+    copy = _originals_copy(action, where)
     restored = []
-    for i, (path, index) in enumerate(zip(paths, indices)):
+    for path, index, keys, settings in (_from_copy(data, copy) if copy is not None else _from_arrays(data)):
         fcurve = existing.get((path, index))
         if fcurve is None:
             if not recreate_missing:
@@ -115,17 +138,10 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
                                  where=where)
             parsed = parse_bone_path(path)
             fcurve = compat.new_fcurve(action, slot, path, index, parsed[0] if parsed else "overlap")
-        keys = {}
-        for name, (width, dtype) in KEY_FIELDS.items():
-            chunk = arrays[name][starts[i] * width: starts[i + 1] * width].astype(dtype)
-            keys[name] = chunk.reshape(-1, width) if width > 1 else chunk
         # Settings first: setting some of them (extrapolation) makes Blender recompute
         # handles, which would nudge the restored aligned handles.
-        for name in STRING_SETTINGS:
-            setattr(fcurve, name, settings[name][i])
-        for name in BOOL_SETTINGS:
-            setattr(fcurve, name, bool(bools[name][i]))
-        fcurve.color = colors[i]
+        for name, value in settings.items():
+            setattr(fcurve, name, value)
         write_keys(fcurve, keys, recalc_handles=False)
         restored.append(f"{path}[{index}]")
     groups = set(filter(None, data.get("created_groups", "").split("\n")))
@@ -136,7 +152,53 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
         restored.append(f"{path}[{index}]")
     nla.restore(json.loads(data.get("nla", "[]")))
     del action[PROP]
+    if copy is not None:
+        drop_originals(copy)
     return restored
+
+
+def _originals_copy(action, where: str):
+    """The copy of originals of ``action`` (None for a schema 1 backup, which holds them itself)."""
+    data = action[PROP]
+    if data.get("schema") == SCHEMA_ARRAYS:
+        return None
+    copy = data.get("originals")
+    if copy is None:
+        raise InputError(f"the originals of action {action.name!r} (hidden action '.overlap.{action.name}') were "
+                         "deleted from the file: it cannot be reset", where=where)
+    return copy
+
+
+def _copy_fcurves(data, copy) -> dict:
+    return fcurve_index(compat.action_fcurves(copy, compat.find_slot(copy, data.get("slot") or None)))
+
+
+def _from_copy(data, copy):
+    """(data_path, index, key arrays, curve settings) of each changed channel, from the copy of originals."""
+    twins = _copy_fcurves(data, copy)
+    for path, index in zip(data["paths"].split("\n") if data["paths"] else [], data["indices"]):
+        twin = twins[(path, index)]
+        settings = {name: getattr(twin, name) for name in STRING_SETTINGS + BOOL_SETTINGS}
+        settings["color"] = tuple(twin.color)
+        yield path, index, read_keys(twin), settings
+
+
+def _from_arrays(data):
+    """The same from a schema 1 backup: key arrays concatenated per attribute, settings as lists."""
+    counts = np.asarray(list(data["counts"]), dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    arrays = {name: _array(data["keys"][name]) for name in KEY_FIELDS}
+    strings = {name: data[name].split("\n") for name in STRING_SETTINGS}
+    colors = np.asarray(list(data["color"]), dtype=np.float64).reshape(-1, 3)
+    for i, (path, index) in enumerate(zip(data["paths"].split("\n"), data["indices"])):
+        keys = {}
+        for name, (width, dtype) in KEY_FIELDS.items():
+            chunk = arrays[name][starts[i] * width: starts[i + 1] * width].astype(dtype)
+            keys[name] = chunk.reshape(-1, width) if width > 1 else chunk
+        settings = {name: strings[name][i] for name in STRING_SETTINGS}
+        settings.update({name: bool(data[name][i]) for name in BOOL_SETTINGS})
+        settings["color"] = colors[i]
+        yield path, index, keys, settings
 
 
 # What an edit changes: a key's position, interpolation, handle types, easing and key type, and where overlap set
@@ -146,18 +208,54 @@ FINGERPRINT_FIELDS = ("co", "interpolation", "handle_left_type", "handle_right_t
 HANDLE_FIELDS = ("handle_left", "handle_right")
 
 
-def _digest(arrays: dict[str, np.ndarray], with_handles: bool) -> str:
+@functools.cache
+def _fingerprinted(with_handles: bool, mask: int | None = None) -> tuple[str, ...]:
+    """The attributes a fingerprint covers: FINGERPRINT_FIELDS (+ the handles), only those in ``mask``
+    (``_mask``) when given."""
+    names = FINGERPRINT_FIELDS + (HANDLE_FIELDS if with_handles else ())
+    return names if mask is None else tuple(n for n in names if mask >> _FIELD_BIT[n] & 1)
+
+
+_FIELD_BIT = {name: bit for bit, name in enumerate(KEY_FIELDS)}
+
+
+@functools.cache
+def _mask(names: frozenset[str]) -> int:
+    return sum(1 << _FIELD_BIT[n] for n in names)
+
+
+def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
+    """Fingerprint of attributes ``names`` of ``arrays`` as Blender stores them: a digest of each attribute's
+    digest (so the shared default arrays of new keys are hashed once per run, ``_field_digest``); with
+    ``per_field`` False, schema 1's digest of the attributes' bytes one after the other."""
     digest = hashlib.sha1(str(len(arrays["co"])).encode())
-    for name in FINGERPRINT_FIELDS + (HANDLE_FIELDS if with_handles else ()):
-        dtype = np.float32 if KEY_FIELDS[name][1] == np.float64 else KEY_FIELDS[name][1]
-        digest.update(np.ascontiguousarray(arrays[name], dtype=dtype).tobytes())
+    for name in names:
+        digest.update(_field_digest(arrays[name], name) if per_field else _stored_bytes(arrays[name], name))
     return digest.hexdigest()
 
 
-def _read_fingerprinted(fcurve, with_handles: bool) -> dict[str, np.ndarray]:
+def _stored_bytes(values: np.ndarray, name: str) -> bytes:
+    dtype = np.float32 if KEY_FIELDS[name][1] == np.float64 else KEY_FIELDS[name][1]
+    return np.ascontiguousarray(values, dtype=dtype).tobytes()
+
+
+_field_digests: dict[int, tuple[np.ndarray, bytes]] = {}
+
+
+def _field_digest(values: np.ndarray, name: str) -> bytes:
+    """sha1 of one attribute's stored bytes, remembered for read-only arrays (``curves._default_keys``)."""
+    if values.flags.writeable:
+        return hashlib.sha1(_stored_bytes(values, name)).digest()
+    hit = _field_digests.get(id(values))
+    if hit is None or hit[0] is not values:  # keeping the array alive keeps its id valid
+        hit = _field_digests[id(values)] = (values, hashlib.sha1(_stored_bytes(values, name)).digest())
+    return hit[1]
+
+
+def _read_fingerprinted(fcurve, names: tuple[str, ...]) -> dict[str, np.ndarray]:
     points = fcurve.keyframe_points
     out = {}
-    for name in FINGERPRINT_FIELDS + (HANDLE_FIELDS if with_handles else ()):
+    for name in names:
         width, dtype = KEY_FIELDS[name]
         flat = np.empty(len(points) * width, dtype=np.float32 if dtype == np.float64 else dtype)
         points.foreach_get(name, flat)
@@ -176,15 +274,19 @@ def record_nla(action, changes: list[dict]) -> None:
     action[PROP]["nla"] = json.dumps(changes)
 
 
-def record_written(action, fcurves: list, keys: list[dict], computed_handles: list[bool]) -> None:
+def record_written(action, fcurves: list, keys: list, computed_handles: list[bool],
+                   written: list[frozenset[str]]) -> None:
     """Remember what overlap wrote on ``fcurves`` (their ``keys`` as written; ``computed_handles``: written with
-    Blender recomputing handles, so their positions are Blender's), so a later run can tell a hand edit. Nothing
-    is read back from Blender."""
+    Blender recomputing handles, so their positions are Blender's; ``written``: the attributes each now holds from
+    ``keys``, ``write_keys``'s answer; the others are the originals'), so a later run can tell a hand edit.
+    Nothing is read back from Blender."""
     data = action[PROP]
     data["written_paths"] = "\n".join(fc.data_path for fc in fcurves)
     data["written_indices"] = [fc.array_index for fc in fcurves]
     data["written_handles"] = [int(not c) for c in computed_handles]
-    data["written_digests"] = "\n".join(_digest(k, not c) for k, c in zip(keys, computed_handles))
+    data["written_fields"] = [_mask(w) for w in written]
+    data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_mask(frozenset(["co"]))))
+                                        for k, c, w in zip(keys, computed_handles, written))
     data["written_counts"] = [len(k["co"]) for k in keys]
     data["written_co"] = (np.concatenate([np.asarray(k["co"], dtype=np.float32).ravel() for k in keys])
                           if keys else np.empty(0, dtype=np.float32))
@@ -193,16 +295,20 @@ def record_written(action, fcurves: list, keys: list[dict], computed_handles: li
 def edited_channels(action, slot) -> list[str]:
     """The channels overlap wrote that changed since, each as ``"<channel> (<what changed>)"``.
 
+    What overlap wrote is checked against its fingerprint, the attributes it kept against the originals.
     Empty for a backup from before overlap recorded what it wrote.
     """
     data = action[PROP]
     if "written_paths" not in data or not data["written_paths"]:
         return []
     existing = fcurve_index(compat.action_fcurves(action, slot))
+    copy = _originals_copy(action, "")
+    twins = _copy_fcurves(data, copy) if copy is not None else {}
     counts = np.asarray(list(data["written_counts"]), dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)]) * 2
     co = _array(data["written_co"]).astype(np.float32)
     handles = list(data["written_handles"])
+    masks = list(data["written_fields"]) if "written_fields" in data else [None] * len(handles)
     edited = []
     for i, (path, index, digest) in enumerate(zip(data["written_paths"].split("\n"), data["written_indices"],
                                                   data["written_digests"].split("\n"))):
@@ -210,11 +316,20 @@ def edited_channels(action, slot) -> list[str]:
         if fcurve is None:
             edited.append(f"{path}[{index}] (deleted)")
             continue
-        current = _read_fingerprinted(fcurve, bool(handles[i]))
-        if _digest(current, bool(handles[i])) == digest:
-            continue
+        written = _fingerprinted(bool(handles[i]), masks[i])
+        kept = tuple(n for n in _fingerprinted(bool(handles[i])) if n not in written)
+        current = _read_fingerprinted(fcurve, written + kept)
         was = co[starts[i]:starts[i + 1]].reshape(-1, 2)
         now_co = current["co"]
+        if copy is None:  # schema 1: the digest covers the keys' positions too
+            same = _digest(current, written, per_field=False) == digest
+        else:  # the positions as written are kept exactly (written_co)
+            same = np.array_equal(was, now_co) and _digest(current, tuple(n for n in written if n != "co")) == digest
+        if same and kept:
+            original = _read_fingerprinted(twins[(path, index)], kept)
+            same = all(np.array_equal(current[n], original[n]) for n in kept)
+        if same:
+            continue
         if len(was) == len(now_co):
             moved = np.flatnonzero((was != now_co).any(axis=1))
             frames = now_co[moved, 0] if len(moved) else now_co[:, 0]

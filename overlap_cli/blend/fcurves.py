@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from ..curves import HANDLE_AUTO, HANDLE_AUTO_CLAMPED, HANDLE_VECTOR, KEY_FIELDS, Curve, parse_bone_path
+from ..curves import HANDLE_AUTO, HANDLE_AUTO_CLAMPED, HANDLE_VECTOR, KEY_FIELDS, Curve, LazyKeys, parse_bone_path
 from . import compat
 
 # Key attributes Blender keeps as 32-bit floats. They go through float32 buffers, which
@@ -21,21 +23,26 @@ _COMPUTED[[HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED]] = True
 _added_defaults: dict[str, object] | None = None
 
 
+def read_field(fcurve, name: str) -> np.ndarray:
+    """Key attribute ``name`` of every key of ``fcurve`` (one bulk read), shaped as in curves.KEY_FIELDS."""
+    points = fcurve.keyframe_points
+    width, dtype = KEY_FIELDS[name]
+    flat = np.empty(len(points) * width, dtype=np.float32 if name in FLOAT32_FIELDS else dtype)
+    points.foreach_get(name, flat)
+    if name in FLOAT32_FIELDS:
+        flat = flat.astype(np.float64)
+    return flat.reshape(-1, width) if width > 1 else flat
+
+
 def read_keys(fcurve) -> dict[str, np.ndarray]:
     """Every key attribute of ``fcurve`` as arrays (see curves.KEY_FIELDS)."""
-    points = fcurve.keyframe_points
-    count = len(points)
-    keys = {}
-    for name, (width, dtype) in KEY_FIELDS.items():
-        if name in FLOAT32_FIELDS:
-            flat = np.empty(count * width, dtype=np.float32)
-            points.foreach_get(name, flat)
-            flat = flat.astype(np.float64)
-        else:
-            flat = np.empty(count * width, dtype=dtype)
-            points.foreach_get(name, flat)
-        keys[name] = flat.reshape(count, width) if width > 1 else flat
-    return keys
+    return {name: read_field(fcurve, name) for name in KEY_FIELDS}
+
+
+def lazy_keys(fcurve) -> LazyKeys:
+    """The keys of ``fcurve``, each attribute read when first asked for: ``fcurve`` must not change meanwhile
+    (jobs reads them from its copy of the originals)."""
+    return LazyKeys(functools.partial(read_field, fcurve))
 
 
 def added_key_defaults() -> dict[str, object]:
@@ -56,33 +63,45 @@ def added_key_defaults() -> dict[str, object]:
     return _added_defaults
 
 
-_checked: dict[int, tuple[np.ndarray, bool]] = {}
+_remembered: dict[tuple[int, str], tuple[np.ndarray, bool]] = {}
 
 
-def _all_equal(values: np.ndarray, value) -> bool:
-    """``(values == value).all()``, remembered for read-only arrays (the shared defaults of new keys)."""
+def _answer(values: np.ndarray, question: str, answer) -> bool:
+    """``answer(values)``, remembered per ``question`` for read-only arrays: the shared defaults of new keys,
+    asked again for each of a rig's curves."""
     if values.flags.writeable:
-        return bool(values[0] == value and (values == value).all()) if len(values) else True
-    hit = _checked.get(id(values))
-    if hit is None or hit[0] is not values:
-        hit = _checked[id(values)] = (values, bool((values == value).all()))  # keeps the array alive: id stays valid
+        return answer(values)
+    hit = _remembered.get((id(values), question))
+    if hit is None or hit[0] is not values:  # keeping the array alive keeps its id valid
+        hit = _remembered[(id(values), question)] = (values, answer(values))
     return hit[1]
+
+
+def _all_equal(values: np.ndarray, name: str, value) -> bool:
+    """Every key's attribute ``name`` is ``value``, compared as Blender stores it."""
+    dtype = np.float32 if name in FLOAT32_FIELDS else KEY_FIELDS[name][1]
+    return _answer(values, name, lambda v: bool((v.astype(dtype, copy=False) == dtype(value)).all()))
 
 
 def _computed(types: np.ndarray) -> bool:
     """Every handle type in ``types`` is vector or auto: its position is Blender's to compute."""
-    try:
-        return bool(_COMPUTED[types].all())
-    except IndexError:  # a type code this table does not know
-        return False
+    def all_computed(t):
+        try:
+            return bool(_COMPUTED[t].all())
+        except IndexError:  # a type code this table does not know
+            return False
+    return _answer(types, "computed", all_computed)
 
 
-def read_curve(fcurve) -> Curve | None:
+def read_curve(fcurve, source=None) -> Curve | None:
+    """``fcurve`` as a Curve (None if it is not a bone channel); its keys are read lazily from ``source``, an
+    unchanging twin of ``fcurve`` (default: ``fcurve`` itself, read at once)."""
     parsed = parse_bone_path(fcurve.data_path)
     if parsed is None:
         return None
     bone, prop = parsed
-    return Curve(fcurve.data_path, fcurve.array_index, bone, prop, read_keys(fcurve),
+    keys = read_keys(fcurve) if source is None else lazy_keys(source)
+    return Curve(fcurve.data_path, fcurve.array_index, bone, prop, keys,
                  extrapolation=fcurve.extrapolation, cyclic=is_cyclic(fcurve))
 
 
@@ -108,16 +127,18 @@ def layered_modifiers(fcurve) -> list[str]:
     return [m.type for m in mods]
 
 
-def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool, fields=None, previous=None) -> None:
+def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -> frozenset[str]:
     """Replace all keys of ``fcurve`` with ``keys`` (only the attributes in ``fields``, default all).
 
     With ``recalc_handles`` Blender recomputes auto/vector handles (new keys);
     without it the arrays are written exactly as given (reset, pure time shifts).
-    Writes that would change nothing are skipped: attributes whose array is the
-    very array in ``previous`` (the keys ``fcurve`` holds now, as read), attributes
-    of freshly added keys already at ``keyframe_points.add()``'s values, and handle
-    positions Blender is about to compute (``recalc_handles`` and every handle
-    vector or auto).
+    Writes that would change nothing are skipped: attributes ``keys`` took
+    unchanged from ``previous`` (the keys ``fcurve`` holds now, as read; not read
+    for this when lazy), attributes of freshly added keys already at
+    ``keyframe_points.add()``'s values, and handle positions Blender is about to
+    compute (``recalc_handles`` and every handle vector or auto).
+    Returns the attributes that now hold ``keys``' values because they were
+    written or are a fresh key's defaults (not those kept from ``previous``).
     """
     points = fcurve.keyframe_points
     count = len(keys["co"])
@@ -125,23 +146,33 @@ def write_keys(fcurve, keys: dict[str, np.ndarray], recalc_handles: bool, fields
     if fresh:
         points.clear()
         points.add(count)
-    skip = set()
+    names = fields or KEY_FIELDS
+    skip, kept = set(), set()
     if fresh:
-        for name, value in added_key_defaults().items():
-            if name not in FLOAT32_FIELDS and _all_equal(keys[name], value):
-                skip.add(name)
+        skip = {name for name, value in added_key_defaults().items()
+                if name in names and _all_equal(keys[name], name, value)}
     elif previous is not None:
-        skip = {name for name in KEY_FIELDS if keys[name] is previous[name]}
+        kept = {name for name in names if _same_array(keys, previous, name)}
     if recalc_handles and all(_computed(keys[t]) for t in ("handle_left_type", "handle_right_type")):
         skip.update(("handle_left", "handle_right"))
-    for name in fields or KEY_FIELDS:
-        if name in skip:
+    for name in names:
+        if name in skip or name in kept:
             continue
         values = keys[name]
         values = values.astype(np.float32) if name in FLOAT32_FIELDS else np.ascontiguousarray(values)
         points.foreach_set(name, values.ravel())
     if recalc_handles:
         fcurve.update()
+    return frozenset(names).difference(kept)
+
+
+def _same_array(keys, previous, name: str) -> bool:
+    """``keys[name]`` is ``previous[name]`` itself, found without reading either from Blender when they are lazy."""
+    if isinstance(keys, LazyKeys) and keys.inherits(name, previous):
+        return True
+    if isinstance(previous, LazyKeys) and not previous.has_read(name):
+        return False  # never read, so ``keys`` cannot hold it
+    return keys[name] is previous[name]
 
 
 def fcurve_index(fcurves) -> dict[tuple[str, int], object]:

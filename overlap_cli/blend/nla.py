@@ -11,16 +11,8 @@ EPS = 1e-4  # frames
 
 def key_range(action, slot) -> tuple[float, float] | None:
     """First and last key frame over the F-Curves of ``slot`` of ``action`` (None without keys)."""
-    times = [t for fc in compat.action_fcurves(action, slot) for t in (_first(fc), _last(fc)) if t is not None]
-    return (min(times), max(times)) if times else None
-
-
-def _first(fc):
-    return fc.keyframe_points[0].co.x if len(fc.keyframe_points) else None
-
-
-def _last(fc):
-    return fc.keyframe_points[-1].co.x if len(fc.keyframe_points) else None
+    ranges = [fc.range() for fc in compat.action_fcurves(action, slot) if len(fc.keyframe_points)]
+    return (min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges else None
 
 
 def strips_of(obj, action) -> list[tuple[object, object]]:

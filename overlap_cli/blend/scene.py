@@ -14,7 +14,7 @@ from ..curves import parse_bone_path
 from ..errors import InputError, OutputError, suggest
 from ..files import blend_is_complete, commit, temp_path_for
 from ..stdio import captured_blender_output
-from . import compat
+from . import backup, compat
 
 # First bytes of a .blend: plain, zstd-compressed (Blender >= 3.0), gzip-compressed (older).
 BLEND_MAGICS = (b"BLENDER", b"\x28\xb5\x2f\xfd", b"\x1f\x8b")
@@ -143,7 +143,8 @@ def fps() -> float:
 
 
 def actions() -> list:
-    return list(bpy.data.actions)
+    """The file's actions, without overlap's hidden copies of originals (``backup.copy_originals``)."""
+    return [a for a in bpy.data.actions if not backup.is_originals(a)]
 
 
 def armatures() -> list:

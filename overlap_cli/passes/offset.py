@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import TRANSFORM_PROPS, Curve, concat_keys, select_keys, split_segment
+from ..curves import TRANSFORM_PROPS, Curve, concat_keys, replace_keys, select_keys, split_segment
 from .registry import PassInfo, param
 
 FALLOFFS = ("linear", "ease_in", "ease_out")
@@ -36,12 +36,13 @@ def delay_frames(index: int, chain_length: int, base_delay: float, falloff: str)
     raise ValueError(f"unknown falloff {falloff!r}")
 
 
-def _shifted(keys: dict[str, np.ndarray], delay: float) -> dict[str, np.ndarray]:
-    out = dict(keys)
+def _shifted(keys, delay: float):
+    """``keys`` ``delay`` frames later: new ``co`` and handle arrays, every other attribute as it was."""
+    moved = {}
     for name in ("co", "handle_left", "handle_right"):
-        out[name] = keys[name].copy()
-        out[name][:, 0] += delay
-    return out
+        moved[name] = keys[name].copy()
+        moved[name][:, 0] += delay
+    return replace_keys(keys, **moved)
 
 
 def shift_curve(curve: Curve, delay: float) -> Curve:

@@ -205,8 +205,8 @@ def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: boo
 
 def _spring(targets, quat_groups, params, fps, cyclic, exact_curves=None, frame_start=0):
     values, velocities = _simulate(targets, params, fps, cyclic, exact_curves, frame_start)
-    for group in quat_groups:
-        values[group] = _unit(values[group])
+    if quat_groups:  # all bones at once: (bones, 4, frames)
+        values[quat_groups] = values[quat_groups] / np.linalg.norm(values[quat_groups], axis=1, keepdims=True)
     return values, velocities
 
 
@@ -308,8 +308,8 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     if euler:
         targets[euler] = np.unwrap(targets[euler], axis=-1)
     quat_groups = _quaternion_groups(curves)
-    for group in quat_groups:
-        targets[group] = hemisphere_continuous(targets[group].T).T
+    if quat_groups:  # all bones at once: (frames, bones, 4)
+        targets[quat_groups] = hemisphere_continuous(targets[quat_groups].transpose(2, 0, 1)).transpose(1, 2, 0)
     grouped = {i for g in quat_groups for i in g}
     partial = sorted({c.bone for i, c in enumerate(curves) if c.prop == "rotation_quaternion" and i not in grouped})
     if partial:
@@ -357,9 +357,9 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
             kept, worst, squares = kept + len(keys["co"]), max(worst, float(np.abs(error).max())), squares + error @ error
         else:
             keys = new_keys(frames, values[c])
-        outside = (curve.times < lo) | (curve.times > hi)
-        if outside.any():  # keys outside the range stay
-            keys = concat_keys([select_keys(curve.keys, outside), keys])
+        times = curve.times
+        if times[0] < lo or times[-1] > hi:  # keys outside the range stay (times are sorted)
+            keys = concat_keys([select_keys(curve.keys, (times < lo) | (times > hi)), keys])
         result.append(curve.with_keys(keys, recalc_handles=True))
     if params.keys == "sparse" and curves:
         dense = count * len(curves)

@@ -154,7 +154,7 @@ def test_a_preset_that_changed_makes_the_file_stale(repo, tmp_path):
     ({"tool_version": "9.0.0"}, "overlap 9.0.0 (newer)"),
     ({"tool_version": "0.2.0"}, "overlap 0.2.0 (newer)"),
     ({"tool_version": ""}, "did not record its version"),
-    ({"schema": "overlap.backup/2"}, "'overlap.backup/2'"),
+    ({"schema": "overlap.backup/3"}, "'overlap.backup/3'"),
 ])
 def test_a_file_from_an_incompatible_overlap(repo, values, says):
     set_backup(repo / "sh000.blend", **values)
