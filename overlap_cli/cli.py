@@ -17,7 +17,7 @@ from pathlib import Path
 
 import click
 
-from . import __version__, junit
+from . import __version__
 from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
@@ -140,7 +140,10 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits)
         return
     shard = parse_shard(shard_text) if shard_text is not None else None
-    junit_path = junit.check_target(junit_path) if junit_path is not None else None
+    if junit_path is not None:
+        from . import junit
+
+        junit_path = junit.check_target(junit_path)
     if input_ or output or report:
         raise UsageError("-i/-o/--report name one file: with FILE arguments use --output-dir/--output-template",
                          where="apply")
@@ -246,6 +249,8 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
 
 def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seconds: float) -> None:
     """One case per input: failed with its one-line error, ok with its warnings, skipped if it never finished."""
+    from . import junit  # here, not at the top: a single ``apply`` need not import XML
+
     cases = []
     for name in inputs:
         r = finished.get(name)
@@ -444,7 +449,10 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet):
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
     cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
-    junit_path = junit.check_target(junit_path) if junit_path is not None else None
+    if junit_path is not None:
+        from . import junit
+
+        junit_path = junit.check_target(junit_path)
     from .checks import LABELS, UP_TO_DATE, check_file
 
     started = time.perf_counter()

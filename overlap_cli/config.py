@@ -154,16 +154,21 @@ class Preset:
     source: Path
 
 
-def load_presets(extra_dirs: tuple[Path, ...] = ()) -> dict[tuple[str, str], Preset]:
-    """Bundled presets, then each user folder in order; a later preset of the same name wins."""
-    presets: dict[tuple[str, str], Preset] = {}
+def preset_files(extra_dirs: tuple[Path, ...] = ()) -> dict[tuple[str, str], Path]:
+    """Where each preset is, by (pass, name): bundled, then each user folder in order; a later one of the same
+    name wins."""
+    files: dict[tuple[str, str], Path] = {}
     for folder in (BUNDLED_PRESETS, *extra_dirs):
         if not folder.is_dir():
             raise ConfigError("presets folder not found", where=str(folder))
         for file in sorted(folder.glob("*/*.yaml")):
-            preset = _load_preset(file)
-            presets[(preset.pass_name, preset.name)] = preset
-    return presets
+            files[(file.parent.name, file.stem)] = file
+    return files
+
+
+def load_presets(extra_dirs: tuple[Path, ...] = ()) -> dict[tuple[str, str], Preset]:
+    """Every preset of ``preset_files``, loaded and checked (a config loads only the presets it names)."""
+    return {key: _load_preset(file) for key, file in preset_files(extra_dirs).items()}
 
 
 def _load_preset(file: Path) -> Preset:
@@ -433,7 +438,7 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
         config_presets = tuple((base / p).resolve() for p in items)
     all_preset_dirs = config_presets + tuple(preset_dirs)
     try:
-        presets = load_presets(all_preset_dirs)
+        presets = preset_files(all_preset_dirs)
     except ConfigError as exc:
         raise doc.error(("presets",), exc.message + f": {exc.where}") from None
 
@@ -523,7 +528,7 @@ def _load_chains(doc: _Doc, value: Any) -> dict[str, ChainSpec]:
     return chains
 
 
-def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets: dict,
+def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets: dict[tuple[str, str], Path],
                    colliders: dict) -> tuple[PassSpec, ...]:
     if value is None:
         raise doc.error(("pipeline",), "missing: list at least one pass")
@@ -544,12 +549,15 @@ def _load_pipeline(doc: _Doc, value: Any, chains: dict[str, ChainSpec], presets:
         preset_name = None
         if item.get("preset") is not None:
             preset_name = _string(doc, path + ("preset",), item["preset"])
-            preset = presets.get((name, preset_name))
-            if preset is None:
+            file = presets.get((name, preset_name))
+            if file is None:
                 known = sorted(n for (p, n) in presets if p == name)
                 raise doc.error(path + ("preset",), f"no {name} preset {preset_name!r}{suggest(preset_name, known)}; "
                                 f"known: {', '.join(known)}")
-            merged.update(preset.params)
+            try:
+                merged.update(_load_preset(file).params)
+            except ConfigError as exc:
+                raise doc.error(path + ("preset",), exc.message + f": {exc.where}") from None
         merged.update({k: v for k, v in item.items() if k in param_names})
         params = _build_params(doc, path, name, merged, collider_groups=colliders)
 
