@@ -2,19 +2,25 @@
 
 1. The paper's code as published: Listing 1 (offset: a Python loop over every key,
    moving ``co`` and both handles, then ``fc.update()``) and Listing 2 (MSD: one
-   ``fc.evaluate`` per frame, then one ``keyframe_points.insert`` per frame). The
+   ``fc.evaluate`` per frame, then one ``keyframe_points.insert`` per frame; its
+   spring loop is ``listing2_spring``, so the FAST variant shares it). The
    paper prints no listing for overshoot; ``overshoot_naive`` is written in the
    same style (read each key through the Python API, one ``insert`` per new key)
    and follows overlap's rules (SPEC pass 2) so both give the same keys.
    Channels are found the way an add-on does it: by scanning the action's
    F-Curves for each bone's data path.
-2. A conventional bake: ``bpy.ops.nla.bake`` with visual keying, every frame, of the
+2. The FAST-insert add-on loop (``msd_fast_insert``): Listing 2 as a careful add-on
+   author writes it, the same ``fc.evaluate`` targets and spring (``listing2_spring``,
+   shared), keys inserted with ``options={'FAST'}`` and one ``fc.update()`` per curve.
+3. A conventional bake: ``bpy.ops.nla.bake`` with visual keying, every frame, of the
    same bones, as an animator would bake a simulation to keys (destructive: a new
    action, one key per frame and channel).
 """
 
 from __future__ import annotations
 
+import math
+import statistics
 import time
 
 import bpy
@@ -75,23 +81,68 @@ def overshoot_naive(fc, strength: float, frames: float, decay: float, threshold:
     fc.update()
 
 
-# ----------------------------------------------------------------------------- Listing 2 (verbatim)
-def msd_simulate_FCurve(fc, k, m, d, frame_start, frame_end):  # noqa: N802 (the paper's name)
-    target_values = [fc.evaluate(f) for f in range(frame_start, frame_end+1)]
+# ----------------------------------------------------------------------------- Listing 2 (its statements; the spring loop shared)
+def listing2_spring(target_values, k, m, d):
+    """Listing 2's spring loop, the paper's statements: per-frame targets -> per-frame positions (same units)."""
     pos = target_values[0]; vel = 0.0; simulated = []  # noqa: E702
     for target in target_values:
         acc = (target - pos) * k / m # gaya pegas  # noqa: E261
         vel = vel * (1.0 - d) + acc # integrasi kecepatan  # noqa: E261
         pos = pos + vel # integrasi posisi  # noqa: E261
         simulated.append(pos)
+    return simulated
+
+
+def msd_simulate_FCurve(fc, k, m, d, frame_start, frame_end):  # noqa: N802 (the paper's name)
+    target_values = [fc.evaluate(f) for f in range(frame_start, frame_end+1)]
+    simulated = listing2_spring(target_values, k, m, d)
     for f, v in zip(range(frame_start, frame_end+1), simulated):
         fc.keyframe_points.insert(f, v)
     fc.update()
 
 
+# ----------------------------------------------------------------------------- Listing 2, FAST insert
+def msd_fast_insert(fc, k, m, d, frame_start, frame_end):
+    """What a careful add-on author writes for Listing 2: the same targets and spring, keys inserted with
+    ``options={'FAST'}`` (no handle recalculation per insert) and one ``fc.update()`` per curve at the end.
+
+    Listing 2's plain ``insert`` recalculates the handles of the whole curve on every call (Blender's
+    ``insert_vert_fcurve`` calls ``BKE_fcurve_handles_recalc`` unless the flag is FAST), so n inserts cost
+    O(n^2); here the one ``update()`` recalculates them once.
+    """
+    frames = range(frame_start, frame_end + 1)
+    simulated = listing2_spring([fc.evaluate(f) for f in frames], k, m, d)
+    insert, fast = fc.keyframe_points.insert, {'FAST'}
+    for f, v in zip(frames, simulated):
+        insert(f, v, options=fast)
+    fc.update()
+
+
+def insert_scaling(counts=(250, 1000), repeats: int = 5) -> list[dict]:
+    """Seconds to key frames 1..n of an empty F-Curve, median of ``repeats``: ``plain_s`` with one ``insert`` per
+    key (Listing 2's way), ``fast_s`` with ``insert(options={'FAST'})`` per key; both end with one ``update()``."""
+    out = []
+    for n in counts:
+        runs = {"plain_s": [], "fast_s": []}
+        for _ in range(repeats):
+            for key, options in (("plain_s", set()), ("fast_s", {'FAST'})):
+                action, fcurves = compat.new_scratch_fcurves("bench_insert_scaling")
+                fc = fcurves.new("location", index=0)
+                started = time.perf_counter()
+                for f in range(1, n + 1):
+                    fc.keyframe_points.insert(f, math.sin(0.1 * f), options=options)
+                fc.update()
+                runs[key].append(time.perf_counter() - started)
+                bpy.data.actions.remove(action)
+        out.append({"keys": n, **{k: statistics.median(v) for k, v in runs.items()}})
+    return out
+
+
 # ----------------------------------------------------------------------------- a config's pipeline, naively
-def run_naive(fcurves, chains: dict[str, list[str]], pipeline, frame_range: tuple[int, int]) -> None:
-    """Apply ``pipeline`` (overlap's PassSpecs, presets resolved) to the chains' F-Curves with the listings above."""
+def run_naive(fcurves, chains: dict[str, list[str]], pipeline, frame_range: tuple[int, int],
+              msd=msd_simulate_FCurve) -> None:
+    """Apply ``pipeline`` (overlap's PassSpecs, presets resolved) to the chains' F-Curves with the listings above;
+    ``msd`` is the per-F-Curve MSD function (Listing 2, or ``msd_fast_insert``)."""
     start, end = frame_range
     for spec in pipeline:
         p = spec.params
@@ -106,7 +157,7 @@ def run_naive(fcurves, chains: dict[str, list[str]], pipeline, frame_range: tupl
             elif spec.name == "msd":
                 for bone in bones:
                     for fc in bone_fcurves(fcurves, bone, spec.channels):
-                        msd_simulate_FCurve(fc, p.k, p.m, p.d, start, end)
+                        msd(fc, p.k, p.m, p.d, start, end)
             else:
                 raise ValueError(spec.name)
 

@@ -4,8 +4,13 @@
 
 - frame-rate independence: RMS between the time solver's 24/30/60 fps results and
   its 120 fps result at common times, on the paper's five scenarios x four presets
-  (pure maths, no Blender), next to the per-frame recurrence's;
-- loop seam error and sparse keys: the real CLI on the example scenes;
+  (pure maths, no Blender), next to the per-frame recurrence's; and on blocking
+  animation (stepped and linear keys at the same seconds at 24 and 120 fps, the scene
+  of tests/unit/test_time_solver.py), 24 vs 120 fps;
+- loop seam error and sparse keys: the real CLI on the example scenes; per sparse
+  run also the extrema + end points (``sparse.extrema``) of the dense curves the fit
+  approximates (the per-frame simulation handed to ``sparse_keys``), and the same
+  on a longer whip-like chain (pure maths, the construction of tests/unit/test_sparse.py);
 - cascade vs independent: keys, MSDeval, processing time on the fingers (chain5)
   and the fox's tail.
 """
@@ -27,6 +32,8 @@ sys.path[:0] = [str(ROOT / "examples"), str(ROOT / "tests" / "unit")]
 from unit_scenes import scenario_targets  # noqa: E402  (pure: the scenes' key data, smooth between keys)
 
 from overlap_cli.config import load_presets  # noqa: E402
+from overlap_cli.passes import spring  # noqa: E402
+from overlap_cli.passes.sparse import extrema  # noqa: E402
 from overlap_cli.passes.spring import SpringParams, simulate, spring_chain  # noqa: E402
 
 PRESETS = ("hair", "cloth", "tail", "body")
@@ -69,6 +76,63 @@ def fps_independence() -> dict:
     return {"rows": rows, "worst_time_rms_rad": worst, "worst_per_frame_rms_rad": worst_paper, "target": 1e-3}
 
 
+def blocking_fps() -> dict:
+    """The time solver on blocking animation: stepped holds and linear moves keyed at the same seconds at 24 and
+    120 fps (2 Hz, damping ratio 0.3). RMS of the 24 fps result against the 120 fps one at the 24 fps frames and
+    the largest swing, radians."""
+    from overlap_cli.curves import INTERP_CONSTANT, INTERP_LINEAR, Curve, new_keys
+    from overlap_cli.passes import exact
+
+    params = SpringParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
+    seconds, values = [0.0, 0.4, 1.0, 1.3, 1.7, 2.5], [0.0, 0.8, 0.8, -0.5, 0.3, 0.0]
+    interpolation = np.array([INTERP_CONSTANT, INTERP_CONSTANT, INTERP_LINEAR, INTERP_CONSTANT, INTERP_LINEAR,
+                              INTERP_CONSTANT], dtype=np.int32)
+    played = {}
+    for fps in (24.0, 120.0):
+        keys = new_keys([1 + t * fps for t in seconds], values)
+        keys["interpolation"] = interpolation
+        curve = Curve('pose.bones["b"].rotation_euler', 0, "b", "rotation_euler", keys)
+        targets = np.array([[exact.value_at(curve, 1 + n) for n in range(int(2.5 * fps) + 1)]])
+        (out,), _, _ = spring_chain([curve], targets, 1, params, fps)
+        played[fps] = out.values[None]
+    return {"rms_rad": _rms_common(played[24.0], 24.0, played[120.0], 120.0),
+            "peak_rad": float(np.abs(played[24.0]).max()), "target": 1e-4}
+
+
+def _turns(dense) -> int:
+    """Extrema + end points of each dense curve (one row per curve), summed."""
+    return sum(len(extrema(np.asarray(row))) for row in dense)
+
+
+def whip_sparse() -> dict:
+    """Hair on a whip-like 6-bone chain (the Impact scenario's root motion, growing 0.3x -> 1.8x down the chain),
+    tolerance 1e-3 rad: the sparse keys against the dense curve's extrema + end points."""
+    from unit_scenes import euler_curve
+
+    hair = load_presets()[("msd", "hair")].params
+    targets = scenario_targets("Impact", 24.0)[:1] * np.linspace(0.3, 1.8, 6)[:, None]
+    curves = [euler_curve(f"chain.{i:03d}", times=(1.0, 250.0)) for i in range(6)]
+    _, stats, _ = spring_chain(curves, targets, 1, SpringParams(**hair, keys="sparse", tolerance=1e-3))
+    return {**stats["sparse"], "turns": _turns(simulate(targets, *(hair[x] for x in "kmd")))}
+
+
+class DenseCurves:
+    """Collects the dense curves (per-frame simulation, radians) ``spring`` hands to ``sparse_keys`` meanwhile."""
+
+    def __enter__(self):
+        self.rows, original = [], spring.sparse_keys
+
+        def recording(frame_start, values, *args, **kwargs):
+            self.rows.append(np.array(values, dtype=np.float64))
+            return original(frame_start, values, *args, **kwargs)
+
+        self.original, spring.sparse_keys = original, recording
+        return self
+
+    def __exit__(self, *exc):
+        spring.sparse_keys = self.original
+
+
 def _apply(config: dict, work: Path) -> dict:
     import yaml
 
@@ -108,9 +172,13 @@ def blender_runs() -> dict:
                 "paper/impact_msd_body_offset_linear.yaml"
             config = example(stem)
             config["pipeline"][0].update(keys="sparse", tolerance=1e-3)
-            report = _apply(config, work)
-            sparse[f"{scenario}/{preset}"] = report["passes"][0]["chains"]["chain"]["sparse"]
-        out["sparse"] = {"rows": sparse, "target_ratio": 0.15, "target_max_error": 1e-3}
+            with DenseCurves() as dense:
+                report = _apply(config, work)
+            row = report["passes"][0]["chains"]["chain"]["sparse"]
+            if sum(map(len, dense.rows)) != row["dense_keys"]:
+                raise RuntimeError(f"{stem}: {len(dense.rows)} dense curves recorded, not the fitted ones")
+            sparse[f"{scenario}/{preset}"] = {**row, "turns": _turns(dense.rows)}
+        out["sparse"] = {"rows": sparse, "target_ratio": 0.15, "target_max_error": 1e-3, "target_turns": 1.5}
         modes = {}
         for name, rel, chain in (("fingers (chain5, tail preset)", "paper/fingers_msd_tail.yaml", "chain"),
                                  ("fox tail (Survey, tail preset)", "fox_tail.yaml", "tail")):
@@ -131,9 +199,11 @@ def blender_runs() -> dict:
 
 
 def main() -> None:
-    results = {"fps_independence": fps_independence(), **blender_runs()}
+    results = {"fps_independence": fps_independence(), "blocking_fps": blocking_fps(), **blender_runs()}
+    results["sparse"]["rows"]["whip chain (6 bones, hair; pure maths)"] = whip_sparse()
     (ROOT / "bench" / "production.json").write_text(json.dumps(results, indent=2) + "\n")
     f, s, seam = results["fps_independence"], results["sparse"], results["loop_seam"]["seam_error"]
+    b = results["blocking_fps"]
     lines = ["# Production follow-through: measured against the targets", "",
              f"`python bench/production.py` ({os.uname().sysname}, Python {sys.version.split()[0]}).", "",
              "| measure | measured | target | met? |", "|---|---|---|---|",
@@ -141,6 +211,9 @@ def main() -> None:
              f"{f['worst_time_rms_rad']:.2e} rad | <= 1e-3 | {'yes' if f['worst_time_rms_rad'] <= 1e-3 else 'NO'} |",
              f"| same, per-frame recurrence (the paper's), worst RMS 24 vs 120 fps | {f['worst_per_frame_rms_rad']:.2e}"
              " rad | (for contrast) | |",
+             f"| fps independence on blocking animation (stepped + linear keys), RMS 24 vs 120 fps, `solver: time` "
+             f"(largest swing {b['peak_rad']:.2f} rad) | {b['rms_rad']:.2e} rad | <= 1e-4 | "
+             f"{'yes' if b['rms_rad'] <= 1e-4 else 'NO'} |",
              f"| loop seam error, walk loop (value / velocity per frame) | {seam['value']:.1e} / "
              f"{seam['velocity_per_frame']:.1e} | <= 1e-4 | "
              f"{'yes' if max(seam.values()) <= 1e-4 else 'NO'} |"]
@@ -149,6 +222,9 @@ def main() -> None:
         lines.append(f"| sparse keys, {name}: keys / per-frame keys, max error | {row['keys']} / {row['dense_keys']}"
                      f" = {row['key_ratio']:.1%}, {row['max_error']:.2e} | <= 15 %, <= 1e-3 | "
                      f"{'yes' if ok else 'NO'} |")
+        per_turn = row["keys"] / row["turns"]
+        lines.append(f"| sparse keys, {name}: keys / (extrema + end points of the dense curves) | {row['keys']} / "
+                     f"{row['turns']} = {per_turn:.2f}x | <= 1.5x | {'yes' if per_turn <= 1.5 else 'NO'} |")
     lines += ["", "## Cascade vs independent (msd tail preset; processing = median of 5)", "",
               "| chain / mode | keys | MSDeval | processing ms | lag frames root -> tip |", "|---|---|---|---|---|"]
     for name, row in results["cascade_vs_independent"].items():

@@ -1,10 +1,12 @@
 """The paper's experiment as a benchmark: ``python bench/run.py [--quick] [options]`` (``make bench``).
 
 Runs the paper's Table 3 scenarios (the configs in ``examples/paper/``) on the
-5-bone chain and on a rigify rig, the naive listings and a conventional NLA bake
-on the same scenes, a whole-rig MSD and offset run, process-start / ``import bpy``
-timings and the ``overlap apply`` wall time, then writes ``results.json`` and
-``results.md`` (and curve PNGs in ``bench/out/``). See ``bench/README.md``.
+5-bone chain and on a rigify rig, the naive listings, the FAST-insert MSD loop and a
+conventional NLA bake on the same scenes, a whole-rig MSD and offset run,
+process-start / ``import bpy`` timings and the ``overlap apply`` start-up (cold: a
+process each, with overlap_cli's bytecode compiled first; warm: in the workers) on
+both scenes, then writes ``results.json`` and ``results.md`` (and curve PNGs in
+``bench/out/``). See ``bench/README.md``.
 
 Every Blender measurement runs in a child process (``worker.py``, one per scene) of
 the interpreter running this script, so ``$(BIN)/python bench/run.py`` measures
@@ -19,6 +21,7 @@ import json
 import os
 import platform
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -33,6 +36,9 @@ import scenarios  # noqa: E402
 import tables  # noqa: E402
 
 SCHEMA = "overlap.bench/1"
+# The `overlap apply` start-up runs (cold: a process each; warm: in the scene's worker).
+CHAIN5_CLI_CONFIG = ROOT / "examples" / "chain5_offset.yaml"  # the bundled 5-bone example
+RIGIFY_CLI_CONFIG = "impact_msd_body_offset_linear"  # a paper scenario on rigify (spine + arms: msd body, offset)
 NOTES = (
     "Baking rows: `nla.bake` keys every location, rotation and scale channel of the baked bones at every frame "
     "(9 F-Curves per Euler bone, 10 per quaternion bone), hence 5,400 keys for 5 bones x 120 frames; the paper's "
@@ -89,52 +95,79 @@ def overlap_command(python: str) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- steps
-def measure_startup(python: str, env: dict, runs: int) -> dict:
-    cmds = {"python_s": [python, "-c", "pass"],
-            "import_bpy_s": [python, "-c", "import bpy"],
-            "import_jobs_s": [python, "-c", "import overlap_cli.jobs"]}
+def interleaved(cmds: dict[str, tuple[list[str], dict]], runs: int) -> dict:
+    """Wall seconds of each ``{key: (command, env)}``, in turn, ``runs`` rounds after one untimed round (file
+    cache): ``{key: tables.stats}`` plus ``exit_codes``."""
+    for cmd, env in cmds.values():
+        wall(cmd, env)
     times = {k: [] for k in cmds}
     codes = {k: [] for k in cmds}
-    for cmd in cmds.values():  # warm the file cache
-        wall(cmd, env)
     for _ in range(runs):
-        for key, cmd in cmds.items():
+        for key, (cmd, env) in cmds.items():
             seconds, code = wall(cmd, env)
             times[key].append(seconds)
             codes[key].append(code)
-    out = {k: tables.stats(v) for k, v in times.items()}
-    out["exit_codes"] = codes
-    return out
+    return {**{k: tables.stats(v) for k, v in times.items()}, "exit_codes": codes}
 
 
-def measure_cli(python: str, env: dict, chain5: Path, tmp: Path, runs: int) -> dict:
-    """``overlap apply`` on the bundled 5-bone example vs a bare bpy open + save of the same file, interleaved."""
-    out_blend, bare_blend = tmp / "cli.blend", tmp / "bare.blend"
-    ours = overlap_command(python) + ["apply", str(ROOT / "examples" / "chain5_offset.yaml"), "-i", str(chain5),
-                                      "-o", str(out_blend), "--report", str(tmp / "cli.report.json"), "-q"]
-    bare = [python, "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={str(chain5)!r}); "
+def measure_startup(python: str, env: dict, runs: int) -> dict:
+    """Subprocess wall seconds of an empty Python, ``import bpy`` and ``import overlap_cli.jobs`` (``-P``: not
+    the current folder's overlap_cli)."""
+    return interleaved({"python_s": ([python, "-P", "-c", "pass"], env),
+                        "import_bpy_s": ([python, "-P", "-c", "import bpy"], env),
+                        "import_jobs_s": ([python, "-P", "-c", "import overlap_cli.jobs"], env)}, runs)
+
+
+def overlap_package(python: str, env: dict) -> Path:
+    """The overlap_cli folder the children import, found without importing it (no bpy)."""
+    out = subprocess.run([python, "-P", "-c", "import importlib.util, sys; sys.stdout.write("
+                          "importlib.util.find_spec('overlap_cli').submodule_search_locations[0])"],
+                         capture_output=True, text=True, env=env, cwd=ROOT)
+    if out.returncode != 0 or not out.stdout:
+        raise SystemExit(f"bench: cannot find overlap_cli with {python}: {out.stderr.strip()[-500:]}")
+    return Path(out.stdout)
+
+
+def bytecode_envs(python: str, env: dict, package: Path, tmp: Path) -> dict:
+    """Compile ``package`` (a real install has bytecode; PYTHONDONTWRITEBYTECODE=1 here means none is written
+    otherwise) and return the subprocess environments: ``bytecode`` (PYTHONDONTWRITEBYTECODE unset) and
+    ``no_bytecode`` (a copy of ``package`` without .pyc first on PYTHONPATH, PYTHONDONTWRITEBYTECODE=1)."""
+    compile_cmd = [python, "-m", "compileall", "-q", str(package)]
+    if subprocess.call(compile_cmd, env=env, cwd=ROOT) != 0:
+        raise SystemExit(f"bench: {shlex.join(compile_cmd)} failed")
+    copy = tmp / "no-bytecode"
+    shutil.rmtree(copy, ignore_errors=True)
+    shutil.copytree(package, copy / "overlap_cli", ignore=shutil.ignore_patterns("__pycache__"))
+    (copy / "presets").symlink_to(package.parent / "presets")
+    with_bytecode = {k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    without = dict(env, PYTHONDONTWRITEBYTECODE="1",
+                   PYTHONPATH=os.pathsep.join([str(copy), *filter(None, [env.get("PYTHONPATH")])]))
+    return {"bytecode": with_bytecode, "no_bytecode": without, "compileall": shlex.join(compile_cmd),
+            "no_bytecode_copy": str(copy)}
+
+
+def measure_cli(python: str, envs: dict, scene: str, config: Path, blend: Path, tmp: Path, runs: int) -> dict:
+    """Cold start-up on one scene, wall seconds: ``overlap apply CONFIG`` in a fresh process, with and without
+    overlap_cli's bytecode, vs a fresh bare ``import bpy`` + open + save of the same file, interleaved."""
+    out_blend, bare_blend = tmp / f"cli-{scene}.blend", tmp / f"bare-{scene}.blend"
+    ours = overlap_command(python) + ["apply", str(config), "-i", str(blend), "-o", str(out_blend),
+                                      "--report", str(tmp / f"cli-{scene}.report.json"), "-q"]
+    bare = [python, "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={str(blend)!r}); "
                           f"bpy.ops.wm.save_as_mainfile(filepath={str(bare_blend)!r})"]
-    wall(ours, env)
-    wall(bare, env)
-    t_ours, t_bare, c_ours, c_bare = [], [], [], []
-    for _ in range(runs):
-        s, c = wall(ours, env)
-        t_ours.append(s)
-        c_ours.append(c)
-        s, c = wall(bare, env)
-        t_bare.append(s)
-        c_bare.append(c)
-    result = {"overlap_apply_s": tables.stats(t_ours), "bare_open_save_s": tables.stats(t_bare),
-              "overlap_command": shlex.join(ours), "bare_command": shlex.join(bare),
-              "overlap_exit_codes": c_ours, "bare_exit_codes": c_bare}
-    result["difference_s"] = result["overlap_apply_s"]["median"] - result["bare_open_save_s"]["median"]
+    result = interleaved({"overlap_apply_s": (ours, envs["bytecode"]), "bare_open_save_s": (bare, envs["bytecode"]),
+                          "overlap_apply_no_bytecode_s": (ours, envs["no_bytecode"])}, runs)
+    bare_s = tables.median(result["bare_open_save_s"])
+    result.update(config=str(config), overlap_command=shlex.join(ours), bare_command=shlex.join(bare),
+                  difference_s=tables.median(result["overlap_apply_s"]) - bare_s,
+                  difference_no_bytecode_s=tables.median(result["overlap_apply_no_bytecode_s"]) - bare_s)
     return result
 
 
 def worker_job(scene: str, blend: Path, tmp: Path, plan: scenarios.Plan, configs: list[dict],
-               target_configs: list[dict], bakes: list[dict]) -> dict:
+               target_configs: list[dict], bakes: list[dict], startup_config: Path) -> dict:
     return {"scene": scene, "blend": str(blend), "tmp": str(tmp / scene), "out": str(tmp / f"{scene}.raw.json"),
             "runs": plan.runs, "target_runs": plan.target_runs, "naive": plan.naive,
+            "warm": {"config": str(startup_config), "runs": plan.cli_runs},
             "configs": configs, "target_configs": target_configs, "bakes": bakes}
 
 
@@ -216,8 +249,11 @@ def main(argv: list[str] | None = None) -> int:
               env, log_path, "scene build")
     scene_info = json.loads((data / "scenes.json").read_text())["scenes"]
 
+    package = overlap_package(python, env)
+    log(f"precompiling {package}")
+    envs = bytecode_envs(python, env, package, tmp)
     log("process start and import bpy")
-    startup = measure_startup(python, env, plan.cli_runs)
+    startup = measure_startup(python, envs["bytecode"], plan.cli_runs)
 
     # ---- the 5-bone chain: the paper's configs as they are
     chain5_blend = data / "chain5.blend"
@@ -229,10 +265,13 @@ def main(argv: list[str] | None = None) -> int:
         return {"chain": [f"chain.{i:03d}" for i in range(5)]}
 
     log("5-bone chain: paper scenarios, naive listings" + (", bakes" if plan.bake else ""))
-    raw = {"chain5": run_worker(python, env, worker_job(
-        "chain5", chain5_blend, tmp, plan, items,
-        [{"name": stem, "config": str(path)} for stem, path in chain5_configs.items()],
-        bake_items("chain5", plan, chain5_configs, chain5_chains) if plan.bake else []), tmp, log_path)}
+    chain5_job = worker_job("chain5", chain5_blend, tmp, plan, items,
+                            [{"name": stem, "config": str(path)} for stem, path in chain5_configs.items()],
+                            bake_items("chain5", plan, chain5_configs, chain5_chains) if plan.bake else [],
+                            CHAIN5_CLI_CONFIG)
+    chain5_job["insert_scaling"] = plan.naive
+    raw = {"chain5": run_worker(python, env, chain5_job, tmp, log_path)}
+    cli_cases = {"chain5": (CHAIN5_CLI_CONFIG, chain5_blend)}
 
     # ---- the rigify rig: the same configs on control-bone chains, and the whole rig
     if plan.rigify:
@@ -252,12 +291,19 @@ def main(argv: list[str] | None = None) -> int:
         if plan.bake:
             bakes.append({"name": "whole_rig", "config": str(whole["msd"]), "runs": plan.runs,
                           "bones": [b for c in whole_chains.values() for b in c], "frame_range": [1, scenarios.RIG_FRAMES]})
-        log("rigify rig: paper scenarios, whole rig, naive listings" + (", bakes" if plan.bake else ""))
-        raw["rigify"] = run_worker(python, env, worker_job("rigify", rig_blend, tmp, plan, items, [], bakes),
-                                   tmp, log_path)
+        rig_cli_config = scenarios.write_config(scenarios.rigify_config(RIGIFY_CLI_CONFIG),
+                                                cfg_dir / f"rigify_{RIGIFY_CLI_CONFIG}.yaml")
+        log("rigify rig: paper scenarios, whole rig, naive and FAST-insert listings"
+            + (", bakes" if plan.bake else ""))
+        raw["rigify"] = run_worker(python, env, worker_job("rigify", rig_blend, tmp, plan, items, [], bakes,
+                                                           rig_cli_config), tmp, log_path)
+        cli_cases["rigify"] = (rig_cli_config, rig_blend)
 
-    log("overlap apply wall time vs bare bpy open+save")
-    cli = measure_cli(python, env, chain5_blend, tmp, plan.cli_runs)
+    log("overlap apply wall time vs bare bpy open+save (cold: one process each)")
+    cli = {"compileall": envs["compileall"], "no_bytecode_copy": envs["no_bytecode_copy"],
+           "scenes": {scene: measure_cli(python, envs, scene, config, blend, tmp, plan.cli_runs)
+                      for scene, (config, blend) in cli_cases.items()}}
+    warm = {scene: tables.warm_summary(r["warm"]) for scene, r in raw.items() if r.get("warm")}
 
     # ---- aggregate
     rows, whole_rows = [], []
@@ -293,6 +339,8 @@ def main(argv: list[str] | None = None) -> int:
         "whole_rig": whole_rows,
         "chain5_targets": chain5_targets,
         "cli": cli,
+        "warm": warm,
+        "insert_scaling": raw["chain5"].get("insert_scaling"),
         "plots": [],
         "notes": list(NOTES),
         "seconds": None,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from pathlib import Path
 
 import scenarios
 
@@ -12,10 +13,11 @@ TIMING_KEYS = ("load", "read", "sample", "simulate", "passes", "write_back", "pr
 # The issue's targets (2-core machine, medians of >= 5 runs).
 TARGETS = {
     "whole_rig_msd_ms": 70.0,
-    "whole_rig_msd_speedup": 25.0,
+    "whole_rig_msd_speedup": 25.0,  # naive Listing 2 / ours
+    "whole_rig_msd_fast_speedup": 8.0,  # FAST-insert add-on loop / ours
     "whole_rig_offset_ms": 15.0,
     "chain5_scenario_ms": 2.0,
-    "cli_over_bare_s": 0.25,
+    "startup_over_bare_s": 0.15,  # `overlap apply` - bare bpy open + save, cold and warm, both scenes
 }
 
 
@@ -41,11 +43,20 @@ def timing_stats(runs: list[dict]) -> dict:
     return {k: stats([r.get(k) for r in runs]) for k in TIMING_KEYS if any(r.get(k) is not None for r in runs)}
 
 
+def warm_summary(raw: dict) -> dict:
+    """A worker's in-process start-up runs (``worker.measure_warm``, seconds) as stats and differences."""
+    apply_s, bare = stats(raw["apply_s"]), stats(raw["bare_open_save_s"])
+    return {"config": raw["config"], "first_apply_s": raw["first_apply_s"], "apply_s": apply_s,
+            "bare_open_save_s": bare, "difference_s": median(apply_s) - median(bare),
+            "first_difference_s": raw["first_apply_s"] - median(bare)}
+
+
 # ----------------------------------------------------------------------------- rows
 def config_row(scene: str, name: str, raw: dict, bake: dict | None) -> dict:
     meta = scenarios.BY_CONFIG.get(name)
     ours_t = timing_stats([r["timings_s"] for r in raw["ours"]])
     naive = stats([r["process_s"] for r in raw["naive"]])
+    fast = stats([r["process_s"] for r in raw.get("fast", [])])
     bake_s = stats([r["seconds"] for r in bake["runs"]]) if bake else None
     process = median(ours_t.get("process"))
     row = {
@@ -61,10 +72,12 @@ def config_row(scene: str, name: str, raw: dict, bake: dict | None) -> dict:
         "naive": {"process_s": naive, "load_s": stats([r["load_s"] for r in raw["naive"]]),
                   "keys": stats([r["keys_after"] for r in raw["naive"]]),
                   "max_abs_diff_vs_ours": raw.get("ours_vs_naive_max_abs")} if raw["naive"] else None,
+        "fast": {"process_s": fast, "keys": stats([r["keys_after"] for r in raw["fast"]]),
+                 "keys_max_abs_diff_vs_naive": raw.get("fast_vs_naive_keys_max_abs")} if fast else None,
         "bake": ({"seconds": bake_s, "keys": stats([r["keys"] for r in bake["runs"]]),
                   "fcurves": bake["runs"][0]["fcurves"] if bake["runs"] else None,
                   "bones": len(bake["bones"]), "frame_range": bake["frame_range"]} if bake else None),
-        "ratios": {"ours_over_naive": ratio(process, median(naive)),
+        "ratios": {"ours_over_naive": ratio(process, median(naive)), "ours_over_fast": ratio(process, median(fast)),
                    "ours_over_bake": ratio(process, median(bake_s)),
                    "ours_over_paper": ratio(process, meta.paper.time_s) if meta else None},
         "peak_rss_mb": raw.get("peak_rss_mb"),
@@ -110,6 +123,11 @@ def evaluate_targets(results: dict) -> list[dict]:
             TARGETS["whole_rig_msd_speedup"], ">=",
             f"naive median {_ms(median(msd['naive']['process_s']))} ms vs ours {_ms(p)} ms, same run"
             if msd.get("naive") else "naive not run")
+        fast = msd.get("fast")
+        add("whole_rig_msd_fast_speedup", "whole-rig MSD: FAST-insert loop / ours [x]",
+            ratio(median(fast["process_s"]), p) if fast else None, TARGETS["whole_rig_msd_fast_speedup"], ">=",
+            f"FAST-insert median {_ms(median(fast['process_s']))} ms vs ours {_ms(p)} ms, same run; keys "
+            f"max abs(FAST − Listing 2) {_g(fast['keys_max_abs_diff_vs_naive'])}" if fast else "FAST loop not run")
     if offset:
         p = median(offset["timings_s"].get("process"))
         add("whole_rig_offset_ms", "whole-rig offset processing [ms]", p * 1e3 if p is not None else None,
@@ -121,17 +139,26 @@ def evaluate_targets(results: dict) -> list[dict]:
         add("chain5_scenario_ms", "slowest paper scenario on the 5-bone chain, processing [ms]",
             chain5[worst]["process"]["median"] * 1e3, TARGETS["chain5_scenario_ms"], "<=",
             f"{worst}, median of {chain5[worst]['process']['n']} runs")
-    cli = results.get("cli")
-    if cli and cli.get("overlap_apply_s") and cli.get("bare_open_save_s"):
-        over = cli["overlap_apply_s"]["median"] - cli["bare_open_save_s"]["median"]
-        add("cli_over_bare_s", "`overlap apply` wall time minus bare bpy open+save [s]", over,
-            TARGETS["cli_over_bare_s"], "<=",
-            f"overlap apply {cli['overlap_apply_s']['median']:.3f} s vs bare {cli['bare_open_save_s']['median']:.3f} s,"
-            f" medians of {cli['overlap_apply_s']['n']} runs")
+    for scene, cli in ((results.get("cli") or {}).get("scenes") or {}).items():
+        add(f"startup_cold_{scene}_s", f"`overlap apply` − bare bpy open+save, {scene}, cold, with bytecode [s]",
+            cli["difference_s"], TARGETS["startup_over_bare_s"], "<=",
+            f"a process each: overlap apply {cli['overlap_apply_s']['median']:.3f} s vs bare "
+            f"{cli['bare_open_save_s']['median']:.3f} s, medians of {cli['overlap_apply_s']['n']} interleaved runs "
+            f"(no bytecode: {cli['difference_no_bytecode_s']:+.3f} s)")
+    for scene, warm in (results.get("warm") or {}).items():
+        add(f"startup_warm_{scene}_s", f"`jobs.apply` − bare open+save, {scene}, warm (in-process) [s]",
+            warm["difference_s"], TARGETS["startup_over_bare_s"], "<=",
+            f"later applies {warm['apply_s']['median']:.3f} s vs bare {warm['bare_open_save_s']['median']:.3f} s, "
+            f"medians of {warm['apply_s']['n']}; the first apply in the process {warm['first_apply_s']:.3f} s "
+            f"({warm['first_difference_s']:+.3f} s)")
     return out
 
 
 # ----------------------------------------------------------------------------- markdown
+def _g(x: float | None) -> str:
+    return "–" if x is None else f"{x:.2g}"
+
+
 def _ms(seconds: float | None) -> str:
     if seconds is None:
         return "–"
@@ -239,8 +266,9 @@ def breakdown(rows: list[dict]) -> str:
 
 def whole_rig_table(rows: list[dict]) -> str:
     head = ("| run | F-Curves | keys before → after | ours: processing (median) | read | sample | simulate "
-            "| write-back | naive listing (median) | naive / ours | bake (NLA, median) | bake / ours | "
-            "max abs(ours − naive) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+            "| write-back | naive Listing 2 (median) | naive / ours | FAST-insert loop (median) | FAST / ours "
+            "| bake (NLA, median) | bake / ours | max abs(ours − naive) |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         t = r["timings_s"]
@@ -248,14 +276,15 @@ def whole_rig_table(rows: list[dict]) -> str:
         bake = r.get("bake") or {}
         p = median(t.get("process"))
         nv = median(naive.get("process_s"))
+        fs = median((r.get("fast") or {}).get("process_s"))
         bk = median(bake.get("seconds"))
         diff = naive.get("max_abs_diff_vs_ours")
         lines.append(
             f"| {r['config']} | {r['fcurves']} ({r['fcurves_changed']} changed) | {r['keys_before']:,} → "
             f"{median(r['keys']):,.0f} | **{_ms(p)} ms** "
             f"| {_ms(median(t.get('read')))} | {_ms(median(t.get('sample')))} | {_ms(median(t.get('simulate')))} "
-            f"| {_ms(median(t.get('write_back')))} | {_ms(nv)} ms | {_x(ratio(nv, p))} | {_ms(bk)} ms "
-            f"| {_x(ratio(bk, p))} | {'–' if diff is None else f'{diff:.2g}'} |")
+            f"| {_ms(median(t.get('write_back')))} | {_ms(nv)} ms | {_x(ratio(nv, p))} | {_ms(fs)} ms "
+            f"| {_x(ratio(fs, p))} | {_ms(bk)} ms | {_x(ratio(bk, p))} | {_g(diff)} |")
     return "\n".join(lines)
 
 
@@ -276,6 +305,60 @@ def stat_line(s: dict | None, unit: str = "s") -> str:
     if not s:
         return "–"
     return f"median {s['median']:.3f} {unit} (mean {s['mean']:.3f} ± {s['sd']:.3f}, n={s['n']})"
+
+
+def startup_section(results: dict) -> list[str]:
+    """Cold (a process per run) and warm (in the worker) ``overlap apply`` against bare bpy open + save."""
+    cold = (results.get("cli") or {}).get("scenes") or {}
+    warm = results.get("warm") or {}
+    if not cold and not warm:
+        return []
+    lines = ["## `overlap apply` start-up vs bare bpy open + save", "",
+             "Cold: wall time of a fresh process per run, `overlap apply CONFIG -i FILE -o … --report … -q` against "
+             "`python -c \"import bpy; bpy.ops.wm.open_mainfile(…); bpy.ops.wm.save_as_mainfile(…)\"` of the same "
+             "file, interleaved. *With bytecode*: overlap_cli compiled first "
+             f"(`{(results.get('cli') or {}).get('compileall', 'python -m compileall -q overlap_cli')}`) and "
+             "PYTHONDONTWRITEBYTECODE unset, as in a real install; *no bytecode*: a copy without .pyc files and "
+             "PYTHONDONTWRITEBYTECODE=1, so every run compiles overlap_cli. Warm: in one process (the scene's "
+             "worker, before anything else), `load_config` + `jobs.apply` (open, process, save, report) against "
+             "an in-process `open_mainfile` + `save_as_mainfile`; the first apply of the process is apart from "
+             "the later ones. Medians, seconds.", "",
+             "| scene | config | cold: overlap apply | cold: bare | **cold − bare** | cold, no bytecode − bare "
+             "| warm: first apply | warm: later applies | warm: bare | **warm − bare** |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for scene in dict.fromkeys([*cold, *warm]):
+        c, w = cold.get(scene) or {}, warm.get(scene) or {}
+        config = Path(c.get("config") or w.get("config") or "?").name
+        cells = ([f"{median(c['overlap_apply_s']):.3f}", f"{median(c['bare_open_save_s']):.3f}",
+                  f"**{c['difference_s']:+.3f}**", f"{c['difference_no_bytecode_s']:+.3f}"] if c else ["–"] * 4)
+        cells += ([f"{w['first_apply_s']:.3f}", f"{median(w['apply_s']):.3f}", f"{median(w['bare_open_save_s']):.3f}",
+                   f"**{w['difference_s']:+.3f}**"] if w else ["–"] * 4)
+        lines.append(f"| {scene} | `{config}` | " + " | ".join(cells) + " |")
+    failed = {f"{scene} {key}": sorted(set(codes)) for scene, c in cold.items()
+              for key, codes in c["exit_codes"].items() if set(codes) != {0}}
+    lines.append("" if not failed else f"\n**Non-zero exit codes**: {failed}")
+    return lines + [""]
+
+
+def insert_scaling_lines(rows: list[dict] | None) -> list[str]:
+    """Why Listing 2 is quadratic: ``baselines.insert_scaling`` (seconds per n keys) and the exponent between."""
+    if not rows or len(rows) < 2:
+        return []
+    lines = ["## Why Listing 2 is quadratic", "",
+             "Keying frames 1..n of an empty F-Curve (medians): a plain `keyframe_points.insert` recalculates "
+             "the handles of the whole curve (Blender's `insert_vert_fcurve` calls `BKE_fcurve_handles_recalc` "
+             "unless the flag is FAST), so n inserts cost O(n²); with `options={'FAST'}` and one `update()` the "
+             "handles are recalculated once. Both still re-allocate and copy the key array for every new key "
+             "(`insert_bezt_fcurve`), a cheaper O(n) per insert. Exponent e: time ∝ nᵉ between the first and the "
+             "last count.", "",
+             "| keys | plain insert | FAST insert + update() | plain / FAST |", "|---|---|---|---|"]
+    lines += [f"| {r['keys']:,} | {_ms(r['plain_s'])} ms | {_ms(r['fast_s'])} ms | {_x(ratio(r['plain_s'], r['fast_s']))} |"
+              for r in rows]
+    a, b = rows[0], rows[-1]
+    grow = math.log(b["keys"] / a["keys"])
+    lines += ["", f"Exponent e, {a['keys']} → {b['keys']} keys: plain {math.log(b['plain_s'] / a['plain_s']) / grow:.2f}, "
+                  f"FAST {math.log(b['fast_s'] / a['fast_s']) / grow:.2f}.", ""]
+    return lines
 
 
 def markdown(results: dict) -> str:
@@ -328,31 +411,25 @@ def markdown(results: dict) -> str:
                 whole_rig_table(whole), "",
                 "Time broken down (medians, ms):", "", breakdown(whole), ""]
     start = results.get("startup") or {}
-    cli = results.get("cli") or {}
     out += ["## Process start and `import bpy`", "",
             f"- `python -c pass`: {stat_line(start.get('python_s'))}",
             f"- `python -c \"import bpy\"`: {stat_line(start.get('import_bpy_s'))}",
             f"- `python -c \"import overlap_cli.jobs\"` (bpy + overlap): {stat_line(start.get('import_jobs_s'))}",
             f"- in-process `overlap_cli.jobs.IMPORT_BPY_S`: {start.get('import_bpy_inprocess_s') and round(start['import_bpy_inprocess_s'], 3)} s",
             ""]
-    if cli:
-        out += ["## `overlap apply` wall time (subprocess) vs bare bpy open + save", "",
-                f"- `overlap apply examples/chain5_offset.yaml` (5-bone chain): {stat_line(cli.get('overlap_apply_s'))}",
-                f"- `python -c \"import bpy; bpy.ops.wm.open_mainfile(...); bpy.ops.wm.save_as_mainfile(...)\"`: "
-                f"{stat_line(cli.get('bare_open_save_s'))}",
-                f"- difference of medians: {cli.get('difference_s', 0):.3f} s; exit codes: overlap "
-                f"{sorted(set(cli.get('overlap_exit_codes', [])))}, bare {sorted(set(cli.get('bare_exit_codes', [])))}",
-                ""]
-    diffs = [(r["scene"], r["config"], (r.get("naive") or {}).get("max_abs_diff_vs_ours"))
-             for r in results["rows"] + whole if r.get("naive")]
+    out += startup_section(results)
+    diffs = [(r["scene"], r["config"], (r.get("naive") or {}).get("max_abs_diff_vs_ours"),
+              (r.get("fast") or {}).get("keys_max_abs_diff_vs_naive")) for r in results["rows"] + whole if r.get("naive")]
     if diffs:
         out += ["## Baselines compute the same curves", "",
                 "Max |ours − naive| over every chain channel and frame of the range (radians / Blender units). "
                 "The naive MSD does not make quaternions unit length or unwrap Euler angles (the paper's listing "
-                "does neither), so on quaternion rigs the two differ by that normalisation.", "",
-                "| scene | config | max abs diff |", "|---|---|---|"]
-        out += [f"| {s} | {c} | {'–' if d is None else f'{d:.2g}'} |" for s, c, d in diffs]
+                "does neither), so on quaternion rigs the two differ by that normalisation. FAST − Listing 2: max "
+                "difference over every key's frame, value and both handles (msd configs; inf = key counts differ).",
+                "", "| scene | config | max abs(ours − naive) | max abs(FAST − Listing 2), keys |", "|---|---|---|---|"]
+        out += [f"| {s} | {c} | {_g(d)} | {_g(f)} |" for s, c, d, f in diffs]
         out += [""]
+    out += insert_scaling_lines(results.get("insert_scaling"))
     if results.get("plots"):
         out += ["## Curves", ""] + [f"![{p['title']}]({p['path']})" for p in results["plots"]] + [""]
     notes = results.get("notes") or []

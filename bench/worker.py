@@ -8,13 +8,17 @@ report's ``timings_s``). The only addition is a timer around the sampler that
 ``jobs.apply`` hands to the pipeline (``jobs.sample_curves``), which splits the
 msd pass into sampling and simulation.
 
-Every configuration is run once untimed first (warm-up), then ours and the naive
-listing alternate run by run, so machine noise hits both alike.
+Every configuration is run once untimed first (warm-up), then ours, the naive
+listing and (MSD configs) the FAST-insert loop alternate run by run, so machine
+noise hits them alike. Before anything else the worker times the warm start-up
+(``measure_warm``): the first ``jobs.apply`` of the process, then later ones against
+a bare in-process open + save.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import sys
@@ -123,7 +127,9 @@ def run_ours(cfg, blend: Path, out: Path) -> tuple[dict, dict]:
     return run, report
 
 
-def run_naive(cfg, blend: Path, chains: dict[str, list[str]], frame_range, evaluate_original: bool = False):
+def run_naive(cfg, blend: Path, chains: dict[str, list[str]], frame_range, evaluate_original: bool = False,
+              msd=baselines.msd_simulate_FCurve):
+    """One baseline run on a freshly opened ``blend``: ``({"load_s", "process_s"}, original values or None)``."""
     started = time.perf_counter()
     scene.open_blend(blend)
     load = time.perf_counter() - started
@@ -133,9 +139,32 @@ def run_naive(cfg, blend: Path, chains: dict[str, list[str]], frame_range, evalu
         original = evaluate(chain_channels(fcurves, {b for c in chains.values() for b in c}), frame_range)
     started = time.perf_counter()
     _, _, _, fcurves = target_fcurves(cfg)
-    baselines.run_naive(fcurves, chains, cfg.pipeline, frame_range)
+    baselines.run_naive(fcurves, chains, cfg.pipeline, frame_range, msd)
     process = time.perf_counter() - started
     return {"load_s": load, "process_s": process}, original
+
+
+def key_arrays(channels: dict[str, object]) -> dict[str, np.ndarray]:
+    """``{channel id: (keys, 6) array}``: each key's co, handle_left, handle_right (frame, value) as stored."""
+    out = {}
+    for cid, fc in channels.items():
+        points = fc.keyframe_points
+        parts = []
+        for attr in ("co", "handle_left", "handle_right"):
+            buf = np.empty(2 * len(points), dtype=np.float32)
+            points.foreach_get(attr, buf)
+            parts.append(buf.reshape(-1, 2))
+        out[cid] = np.hstack(parts)
+    return out
+
+
+def keys_max_abs(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float | None:
+    """Max |a - b| over every key's co and handles of the channels both have; inf if the key counts differ."""
+    common = [c for c in a if c in b]
+    if not common:
+        return None
+    return max(float(np.abs(a[c] - b[c]).max(initial=0.0)) if a[c].shape == b[c].shape else math.inf
+               for c in common)
 
 
 def frame_range_of(cfg, report) -> tuple[int, int]:
@@ -144,47 +173,60 @@ def frame_range_of(cfg, report) -> tuple[int, int]:
 
 # ----------------------------------------------------------------------------- a configuration
 def measure_config(job: dict, item: dict) -> dict:
+    """Ours, the naive listings and (MSD configs) the FAST-insert loop, alternating run by run.
+
+    Times are seconds. On the last run: max |ours - naive| of the chains' values at every frame, and max
+    |FAST - Listing 2| over every key's co and handles (both write the same keys).
+    """
     blend = Path(job["blend"])
     out = Path(job["tmp"]) / "ours.blend"
     cfg = load_config(Path(item["config"]))
     naive = job.get("naive", True)
+    fast = naive and uses(cfg, "msd")
     runs = item.get("runs", job["runs"])
-    result = {"config": item["config"], "name": item["name"], "ours": [], "naive": []}
+    result = {"config": item["config"], "name": item["name"], "ours": [], "naive": [], "fast": []}
 
     _, report = run_ours(cfg, blend, out)  # warm-up (not reported)
     chains = {name: list(c["bones"]) for name, c in report["chains"].items()}
+    bones = {b for c in chains.values() for b in c}
     frame_range = frame_range_of(cfg, report)
     result.update(chains=chains, frame_range=list(frame_range), fcurves=report["totals"].get("channels"),
                   warnings=report.get("warnings", []))
     if naive:
         run_naive(cfg, blend, chains, frame_range)
+    if fast:
+        run_naive(cfg, blend, chains, frame_range, msd=baselines.msd_fast_insert)
     original = None
     for i in range(runs):
+        last = i == runs - 1
         run, report = run_ours(cfg, blend, out)
         result["ours"].append(run)
-        if i == runs - 1:  # the file in memory now holds our result
-            _, _, _, fcurves = target_fcurves(cfg)
-            bones = {b for c in chains.values() for b in c}
-            ours_channels = chain_channels(fcurves, bones)
-            ours_values = evaluate(ours_channels, frame_range)
+        if last:  # the file in memory now holds our result
+            ours_values = evaluate(chain_channels(target_fcurves(cfg)[3], bones), frame_range)
         if naive:
-            timing, original_i = run_naive(cfg, blend, chains, frame_range, evaluate_original=(i == runs - 1))
-            _, _, _, fcurves = target_fcurves(cfg)
-            naive_channels = chain_channels(fcurves, {b for c in chains.values() for b in c})
+            timing, original_i = run_naive(cfg, blend, chains, frame_range, evaluate_original=last)
+            naive_channels = chain_channels(target_fcurves(cfg)[3], bones)
             timing["keys_after"] = key_total(naive_channels)
             result["naive"].append(timing)
-            if i == runs - 1:
+            if last:
                 original = original_i
                 naive_values = evaluate(naive_channels, frame_range)
+                naive_keys = key_arrays(naive_channels)
                 diffs = [float(np.max(np.abs(ours_values[c] - naive_values[c]))) for c in ours_values
                          if c in naive_values]
                 result["ours_vs_naive_max_abs"] = max(diffs) if diffs else None
+        if fast:
+            timing, _ = run_naive(cfg, blend, chains, frame_range, msd=baselines.msd_fast_insert)
+            fast_channels = chain_channels(target_fcurves(cfg)[3], bones)
+            timing["keys_after"] = key_total(fast_channels)
+            result["fast"].append(timing)
+            if last:
+                result["fast_vs_naive_keys_max_abs"] = keys_max_abs(naive_keys, key_arrays(fast_channels))
     result["peak_rss_mb"] = peak_rss_mb()
     if item.get("curves"):
         if original is None:
             scene.open_blend(blend)
-            _, _, _, fcurves = target_fcurves(cfg)
-            original = evaluate(chain_channels(fcurves, {b for c in chains.values() for b in c}), frame_range)
+            original = evaluate(chain_channels(target_fcurves(cfg)[3], bones), frame_range)
         result["curves"] = curve_data(cfg, chains, frame_range, original, ours_values)
     return result
 
@@ -234,6 +276,32 @@ def measure_bake(job: dict, item: dict) -> dict:
     return result
 
 
+# ----------------------------------------------------------------------------- start-up, warm
+def measure_warm(job: dict, item: dict) -> dict:
+    """``overlap apply``'s work in this process, wall seconds: ``load_config`` + ``jobs.apply`` (open, process,
+    save, report) the first time in the process, then ``item["runs"]`` later times alternating with a bare
+    ``bpy.ops.wm.open_mainfile`` + ``save_as_mainfile`` of the same file. Run before anything else."""
+    blend, tmp = Path(job["blend"]), Path(job["tmp"])
+    paths = Paths(blend, tmp / "warm.blend", tmp / "warm.report.json")
+
+    def apply() -> float:
+        started = time.perf_counter()
+        jobs.apply(load_config(Path(item["config"])), paths)
+        return time.perf_counter() - started
+
+    def bare() -> float:
+        started = time.perf_counter()
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        bpy.ops.wm.save_as_mainfile(filepath=str(tmp / "warm_bare.blend"))
+        return time.perf_counter() - started
+
+    result = {"config": item["config"], "first_apply_s": apply(), "apply_s": [], "bare_open_save_s": []}
+    for _ in range(item["runs"]):
+        result["bare_open_save_s"].append(bare())
+        result["apply_s"].append(apply())
+    return result
+
+
 # ----------------------------------------------------------------------------- ours only, round robin
 def measure_targets(job: dict, items: list[dict]) -> dict:
     blend = Path(job["blend"])
@@ -256,10 +324,15 @@ def main() -> None:
            "import_bpy_s": jobs.IMPORT_BPY_S, "import_overlap_jobs_s": IMPORT_JOBS_S,
            "sample_timer": TIMER.installed, "rss_mb": {"after_import": peak_rss_mb()},
            "configs": {}, "bakes": {}, "targets": {}}
+    if job.get("warm"):  # first: the first jobs.apply of the process
+        out["warm"] = measure_warm(job, job["warm"])
+        print(f"[{job['scene']}] warm start-up: done", file=sys.stderr, flush=True)
     for item in job.get("configs", []):
         out["configs"][item["name"]] = measure_config(job, item)
         print(f"[{job['scene']}] {item['name']}: done", file=sys.stderr, flush=True)
     out["rss_mb"]["after_configs"] = peak_rss_mb()
+    if job.get("insert_scaling"):
+        out["insert_scaling"] = baselines.insert_scaling()
     if job.get("target_configs"):
         out["targets"] = measure_targets(job, job["target_configs"])
         print(f"[{job['scene']}] targets: done", file=sys.stderr, flush=True)

@@ -52,6 +52,11 @@ def test_quick_bench_writes_results(tmp_path):
         assert row["bake"] is None  # no bake in --quick
         assert row["msdeval"]["median"] >= 0  # every paper config names a reference
         assert row["naive"]["max_abs_diff_vs_ours"] < 1e-4, name  # the listings compute the same curves
+        if "msd" in name:  # the FAST-insert loop ran and wrote Listing 2's keys
+            assert row["fast"]["process_s"]["median"] > 0 and row["ratios"]["ours_over_fast"] > 0
+            assert row["fast"]["keys_max_abs_diff_vs_naive"] < 1e-4, name
+        else:
+            assert row["fast"] is None
     # the paper's key counts on the 5-bone chain
     assert rows["bowrise_offset_linear"]["keys"]["median"] == 20
     assert rows["headturn_offset_overshoot_hard"]["keys"]["median"] == 28
@@ -60,10 +65,15 @@ def test_quick_bench_writes_results(tmp_path):
     for key in ("python_s", "import_bpy_s", "import_jobs_s"):
         assert results["startup"][key]["median"] > 0
     assert results["startup"]["import_bpy_inprocess_s"] > 0
-    assert results["cli"]["overlap_apply_s"]["median"] > 0 and results["cli"]["bare_open_save_s"]["median"] > 0
-    assert set(results["cli"]["overlap_exit_codes"]) == {0}
+    cold = results["cli"]["scenes"]["chain5"]  # no rigify in --quick
+    for key in ("overlap_apply_s", "bare_open_save_s", "overlap_apply_no_bytecode_s"):
+        assert cold[key]["median"] > 0 and set(cold["exit_codes"][key]) == {0}, key
+    warm = results["warm"]["chain5"]
+    assert warm["first_apply_s"] > 0 and warm["apply_s"]["median"] > 0 and warm["bare_open_save_s"]["median"] > 0
+    assert [r["keys"] for r in results["insert_scaling"]] == [250, 1000]  # Listing 2's insert vs FAST
+    assert all(r["plain_s"] > 0 and r["fast_s"] > 0 for r in results["insert_scaling"])
     names = {t["name"] for t in results["targets"]}
-    assert {"chain5_scenario_ms", "cli_over_bare_s"} <= names
+    assert {"chain5_scenario_ms", "startup_cold_chain5_s", "startup_warm_chain5_s"} <= names
     for t in results["targets"]:
         assert t["met"] in (True, False) and t["measured"] is not None
 
