@@ -118,7 +118,12 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
     """Keys at the ends and at the extrema of ``values`` (at the parabola's peak between frames, flat handles
     there), more where a segment cannot fit; each segment's two handle lengths chosen to play within
     ``tolerance`` at every whole frame. Returns key times (frames from 0), values, slopes, and per segment the
-    right and left handle lengths (frames)."""
+    right and left handle lengths (frames).
+
+    A stretch between two extrema that one segment cannot fit is covered from its start by the longest
+    segments that do fit (each end found by bisection over the whole frames, the key there on the curve with
+    its slope): the fewest keys when a segment that fits still fits shortened, as a smooth curve's do.
+    """
     values = np.asarray(values, dtype=np.float64)
     slopes = frame_slopes(values)
     last = len(values) - 1
@@ -126,20 +131,29 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
     for i in extrema(values)[1:-1]:
         t, y = _peak(values, int(i))
         keys[t] = (y, 0.0)  # an extremum is where the curve turns: its tangent is flat
-    times = sorted(keys)
     segments = {}
-    todo = list(zip(times[:-1], times[1:]))
-    while todo:
-        ta, tb = todo.pop()
-        (ya, ma), (yb, mb) = keys[ta], keys[tb]
-        h1, h2, error, frames = _fit_segment(values, ta, ya, ma, tb, yb, mb)
-        if error > tolerance:
-            played = _bezier_frames(ta, np.array([h1]), np.array([h2]), tb, ya, ma, mb, yb, frames)[0]
-            worst = float(frames[np.argmax(np.abs(played - values[frames.astype(int)]))])
-            keys[worst] = (values[int(worst)], slopes[int(worst)])
-            todo += [(ta, worst), (worst, tb)]
-            continue
-        segments[ta] = (h1, h2)
+
+    def fit(ta: float, tb: float, key_b=None):
+        """Handle lengths and error of the segment from key ``ta`` to ``tb`` (or a key ``key_b`` there)."""
+        return _fit_segment(values, ta, *keys[ta], tb, *(key_b or keys[tb]))[:3]
+
+    fixed = sorted(keys)
+    for ta, tb in zip(fixed[:-1], fixed[1:]):
+        start, (h1, h2, error) = ta, fit(ta, tb)
+        while error > tolerance:
+            lo, hi = math.floor(start) + 1, math.ceil(tb) - 1  # whole frames strictly inside
+            reach, handles = lo, fit(start, float(lo), (values[lo], slopes[lo]))[:2]  # no frame between: fits
+            while lo < hi:
+                mid = (lo + hi + 1) // 2
+                h1, h2, error = fit(start, float(mid), (values[mid], slopes[mid]))
+                if error <= tolerance:
+                    reach, handles, lo = mid, (h1, h2), mid
+                else:
+                    hi = mid - 1
+            keys[float(reach)] = (values[reach], slopes[reach])
+            segments[start] = handles
+            start, (h1, h2, error) = float(reach), fit(float(reach), tb)
+        segments[start] = (h1, h2)
     times = np.array(sorted(keys))
     right = np.array([segments[t][0] for t in times[:-1]])
     left = np.array([segments[t][1] for t in times[:-1]])

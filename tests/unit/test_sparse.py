@@ -5,7 +5,7 @@ import pytest
 from unit_scenes import PAPER_MSD, euler_curve, evaluate, scenario_targets
 
 from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER
-from overlap_cli.passes.sparse import fit_frames, hermite, sparse_keys
+from overlap_cli.passes.sparse import extrema, fit_frames, hermite, sparse_keys
 from overlap_cli.passes.spring import SpringParams, simulate, spring_chain
 
 # The paper's msd scenarios (Table 3): relaxed fingers with each preset, impact reaction with body.
@@ -31,6 +31,9 @@ def test_sparse_keys_on_the_paper_scenarios(scenario, preset):
     keys = sum(c.key_count for c in out)
     assert stats["sparse"]["keys"] == keys and stats["sparse"]["dense_keys"] == dense.size == 1250
     assert keys <= 0.15 * dense.size, f"{keys} keys = {keys / dense.size:.1%} of the per-frame count"
+    if SpringParams(**PAPER_MSD[preset], solver="time").resolved().damping_ratio < 0.5:  # a bouncy preset
+        turns = sum(len(extrema(row)) for row in dense)
+        assert keys <= 1.5 * turns, f"{keys} keys for {turns} extrema and end points"
 
 
 def test_keys_have_aligned_handles_inside_their_segments_and_play_as_fitted():
@@ -50,8 +53,6 @@ def test_keys_have_aligned_handles_inside_their_segments_and_play_as_fitted():
 
 def test_a_bouncy_spring_keeps_about_one_key_per_half_swing():
     """Hair on a whip-like 6-bone chain, tolerance 1e-3: at most 1.5x the dense curve's extrema and end points."""
-    from overlap_cli.passes.sparse import extrema
-
     weights = np.linspace(0.3, 1.8, 6)[:, None]  # the motion grows down the chain
     targets = scenario_targets("Impact", 24.0)[:1] * weights
     params = SpringParams(**PAPER_MSD["hair"], keys="sparse", tolerance=1e-3)
