@@ -10,6 +10,7 @@ step, so the change can be undone.
 
 from __future__ import annotations
 
+import functools
 import resource
 import time
 from pathlib import Path
@@ -18,11 +19,24 @@ import bpy
 
 from .. import jobs
 from ..blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
+from ..blend.fcurves import purge_discarded
 from ..config import Config, Reference
 from ..curves import parse_bone_path
 from ..errors import InputError, OverlapError
 from ..paths import Paths
 from ..report import file_entry, new_report
+
+
+def _purging(command):
+    """Remove the temporary actions overlap discarded (``fcurves.discard_action``) when ``command`` ends: the
+    session stays open, and they would sit among its orphan data until the file is saved and reopened."""
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        finally:
+            purge_discarded()
+    return wrapper
 
 
 def open_file() -> Path:
@@ -35,6 +49,7 @@ def _raise(exc: OverlapError, changed: bool):
     raise exc
 
 
+@_purging
 def apply(config: Config, discard_edits: bool = False) -> dict:
     """Run the config's pipeline on the open file; returns the report (``input`` and ``output`` are the open file,
     with no sha256: nothing is read from or written to disk)."""
@@ -71,6 +86,7 @@ def apply(config: Config, discard_edits: bool = False) -> dict:
     return report
 
 
+@_purging
 def reset(action_name: str | None, discard_edits: bool = False) -> dict:
     """Restore the originals of every action overlap processed in the open file (or only ``action_name``)."""
     report = new_report("reset", BLENDER_VERSION)
@@ -90,6 +106,7 @@ def reset(action_name: str | None, discard_edits: bool = False) -> dict:
     return report
 
 
+@_purging
 def evaluate(armature, reference: Reference, action_name: str | None,
              frame_range: tuple[int, int] | None) -> dict:
     """MSDeval of ``armature``'s action (default: its active one) against ``reference``, as ``overlap eval``:

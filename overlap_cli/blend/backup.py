@@ -19,7 +19,7 @@ from .. import __version__
 from ..curves import KEY_FIELDS, parse_bone_path
 from ..errors import InputError
 from . import compat, nla
-from .fcurves import fcurve_index, read_keys, write_keys
+from .fcurves import discard_action, fcurve_index, read_keys, write_keys
 
 PROP = "overlap"
 SCHEMA = "overlap.backup/2"
@@ -80,9 +80,9 @@ def is_originals(action) -> bool:
 
 
 def drop_originals(copy) -> None:
-    import bpy
-
-    bpy.data.actions.remove(copy)
+    """Give up a copy of originals that is not needed (nothing changed, the run failed, or reset)."""
+    copy.name = ".overlap-dropped"  # frees ``.overlap.<action>`` for the next copy
+    discard_action(copy)
 
 
 def save_backup(action, slot, originals, fcurves: list, created: list = (), created_groups: list[str] = ()) -> None:

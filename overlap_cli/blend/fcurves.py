@@ -45,19 +45,37 @@ def lazy_keys(fcurve) -> LazyKeys:
     return LazyKeys(functools.partial(read_field, fcurve))
 
 
+DISCARDED = "overlap_discarded"  # ID property of an action overlap no longer needs (``discard_action``)
+
+
+def discard_action(action) -> None:
+    """Leave a temporary ``action`` to be dropped instead of removing it: with no users and no fake user, saving
+    leaves it out of the file. Removing an ID makes Blender rebuild the scene's whole dependency graph at its
+    next update (about 20 ms on the rigify rig, more on a full shot), and the save pays for it."""
+    action.use_fake_user = False
+    action[DISCARDED] = True
+
+
+def purge_discarded() -> None:
+    """Remove the actions ``discard_action`` left: for a session that stays open (the panel), not a file about
+    to be saved."""
+    import bpy
+
+    for action in [a for a in bpy.data.actions if DISCARDED in a.keys()]:
+        bpy.data.actions.remove(action)
+
+
 def added_key_defaults() -> dict[str, object]:
     """Every attribute but the position of a key made by ``keyframe_points.add()`` (probed once per process)."""
     global _added_defaults
     if _added_defaults is None:
-        import bpy
-
         action, fcurves = compat.new_scratch_fcurves("overlap-probe")
         try:
             fc = fcurves.new("overlap_probe", index=0)
             fc.keyframe_points.add(1)
             probe = read_keys(fc)
         finally:
-            bpy.data.actions.remove(action)
+            discard_action(action)
         _added_defaults = {name: probe[name][0] for name in KEY_FIELDS
                            if name not in ("co", "handle_left", "handle_right")}
     return _added_defaults
@@ -184,7 +202,7 @@ def sample_curves(curves: list[Curve], start: int, end: int) -> np.ndarray:
 
     The arrays are written to scratch F-Curves (so handles are computed by Blender
     exactly as they will be in the file), sampled in C with convert_to_samples, and
-    the scratch action is removed again.
+    the scratch action is discarded (``discard_action``).
     """
     frames = end - start + 1
     out = np.empty((len(curves), frames), dtype=np.float64)
@@ -203,9 +221,7 @@ def sample_curves(curves: list[Curve], start: int, end: int) -> np.ndarray:
             out[i] = flat[1::2]
             fcurves.remove(fc)  # two curves may share a data path
     finally:
-        import bpy
-
-        bpy.data.actions.remove(action)
+        discard_action(action)
     return out
 
 
@@ -220,10 +236,8 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
 
     Each owning action is copied once (one C call for all its curves) and the
     copies are sampled in place — modifiers included, exactly as Blender plays
-    them — then removed.
+    them — then discarded (``discard_action``).
     """
-    import bpy
-
     out = np.empty((len(fcurves), end - start + 1), dtype=np.float64)
     flat = np.empty(out.shape[1] * 2, dtype=np.float32)
     by_action: dict[int, tuple[object, list[int]]] = {}
@@ -238,5 +252,5 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
                 sample_fcurve(twins[position[fcurves[i].as_pointer()]], start, end, flat)
                 out[i] = flat[1::2]
         finally:
-            bpy.data.actions.remove(copy)
+            discard_action(copy)
     return out

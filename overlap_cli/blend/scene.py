@@ -15,6 +15,7 @@ from ..errors import InputError, OutputError, suggest
 from ..files import blend_is_complete, commit, temp_path_for
 from ..stdio import captured_blender_output
 from . import backup, compat
+from .fcurves import DISCARDED
 
 # First bytes of a .blend: plain, zstd-compressed (Blender >= 3.0), gzip-compressed (older).
 BLEND_MAGICS = (b"BLENDER", b"\x28\xb5\x2f\xfd", b"\x1f\x8b")
@@ -143,8 +144,9 @@ def fps() -> float:
 
 
 def actions() -> list:
-    """The file's actions, without overlap's hidden copies of originals (``backup.copy_originals``)."""
-    return [a for a in bpy.data.actions if not backup.is_originals(a)]
+    """The file's actions, without overlap's own: copies of originals (``backup.copy_originals``) and discarded
+    temporary actions."""
+    return [a for a in bpy.data.actions if not backup.is_originals(a) and DISCARDED not in a.keys()]
 
 
 def armatures() -> list:

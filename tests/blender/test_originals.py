@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from helpers import chain5_config, file_curves
 
 from overlap_cli import jobs
-from overlap_cli.blend import backup, compat
+from overlap_cli.blend import backup, compat, scene
 from overlap_cli.blend.fcurves import read_keys
 from overlap_cli.cli import cli
 from overlap_cli.config import load_config
@@ -66,7 +66,10 @@ def test_a_failed_run_leaves_no_copy_behind(work):
     (work / "shot.yaml").write_text(yaml.safe_dump(chain5_config(pipeline=OFFSET)))
     with pytest.raises(InputError, match="NaN"):
         jobs.apply(load_config(work / "shot.yaml"), Paths(work / "shot.blend", work / "out.blend", None))
-    assert ".overlap.HeadTurn" not in bpy.data.actions  # the open file is as it was loaded
+    ours = [a for a in bpy.data.actions if a.name.startswith(".overlap")]
+    assert ours and all(a.users == 0 for a in ours)  # nothing a save would keep
+    assert "HeadTurn" in [a.name for a in scene.actions()] and not any(a in scene.actions() for a in ours)
+    assert not backup.has_backup(bpy.data.actions["HeadTurn"])
 
 
 def test_an_edit_to_an_attribute_overlap_kept_is_caught(work):
