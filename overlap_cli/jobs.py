@@ -263,7 +263,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
             if pristine:
                 out[pristine] = evaluate_fcurves([fcurve_of[curves[i].channel_id] for i in pristine], start, end)
             if changed:
-                out[changed] = sample_curves([curves[i] for i in changed], start, end)
+                out[changed] = sample_curves([curves[i] for i in changed], start, end, action)
             return out
         finally:
             timings["sample"] += time.perf_counter() - began
@@ -302,7 +302,8 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
         timings["msdeval"] = time.perf_counter() - started
     if plot_dir is not None:
         report["plots"] = report.get("plots", []) + _plot(
-            plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed}, frame_range, sim, refv)
+            plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed}, frame_range, sim, refv,
+            action)
     if backup.has_backup(action):
         backup.trim_originals(action)  # nothing reads the unchanged channels' originals any more
     return outcome
@@ -448,14 +449,15 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
 
 
 def _plot(folder: Path, stem: str, chains: dict[str, list[str]], originals: dict, written: dict,
-          frame_range: tuple[int, int], sim: dict, refv: dict) -> list[str]:
-    """One PNG per chain and channel (e.g. rotation_euler[0]): a panel per bone, original / result / reference."""
+          frame_range: tuple[int, int], sim: dict, refv: dict, source) -> list[str]:
+    """One PNG per chain and channel (e.g. rotation_euler[0]): a panel per bone, original / result / reference.
+    ``source``: the action the channels are in."""
     from .plot import plot_chain
 
     start, end = frame_range
     frames = range(start, end + 1)
     ids = sorted(written)
-    before = dict(zip(ids, sample_curves([originals[c] for c in ids], start, end)))
+    before = dict(zip(ids, sample_curves([originals[c] for c in ids], start, end, source)))
     after = {c: sim[c] for c in ids if c in sim}
     rest = [c for c in ids if c not in after]
     after.update(zip(rest, evaluate_fcurves([written[c] for c in rest], start, end)))

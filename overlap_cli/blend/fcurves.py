@@ -65,18 +65,13 @@ def purge_discarded() -> None:
         bpy.data.actions.remove(action)
 
 
-def added_key_defaults() -> dict[str, object]:
-    """Every attribute but the position of a key made by ``keyframe_points.add()`` (probed once per process)."""
+def added_key_defaults(fcurve) -> dict[str, object]:
+    """Every attribute but the position of a key made by ``keyframe_points.add()``, read once per process from
+    the first key of ``fcurve``, just added (not from a scratch F-Curve: making one costs the save a
+    dependency-graph rebuild)."""
     global _added_defaults
     if _added_defaults is None:
-        action, fcurves = compat.new_scratch_fcurves("overlap-probe")
-        try:
-            fc = fcurves.new("overlap_probe", index=0)
-            fc.keyframe_points.add(1)
-            probe = read_keys(fc)
-        finally:
-            discard_action(action)
-        _added_defaults = {name: probe[name][0] for name in KEY_FIELDS
+        _added_defaults = {name: read_field(fcurve, name)[0] for name in KEY_FIELDS
                            if name not in ("co", "handle_left", "handle_right")}
     return _added_defaults
 
@@ -166,8 +161,8 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
         points.add(count)
     names = fields or KEY_FIELDS
     skip, kept = set(), set()
-    if fresh:
-        skip = {name for name, value in added_key_defaults().items()
+    if fresh and count:
+        skip = {name for name, value in added_key_defaults(fcurve).items()
                 if name in names and _all_equal(keys[name], name, value)}
     elif previous is not None:
         kept = {name for name in names if _same_array(keys, previous, name)}
@@ -197,31 +192,45 @@ def fcurve_index(fcurves) -> dict[tuple[str, int], object]:
     return {(fc.data_path, fc.array_index): fc for fc in fcurves}
 
 
-def sample_curves(curves: list[Curve], start: int, end: int) -> np.ndarray:
+def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.ndarray:
     """Evaluate each curve at whole frames ``start..end`` the way Blender plays it back.
 
     The arrays are written to scratch F-Curves (so handles are computed by Blender
-    exactly as they will be in the file), sampled in C with convert_to_samples, and
-    the scratch action is discarded (``discard_action``).
+    exactly as they will be in the file) and sampled in C with convert_to_samples.
+    With ``source`` (the action the curves come from) the scratch F-Curves are those
+    of a copy of it, stripped of their modifiers: making F-Curves has Blender rebuild
+    the scene's dependency graph at its next update (the save pays ~20 ms on the
+    rigify rig), copying an action does not. Curves it lacks, or a second curve on
+    one channel, get F-Curves of a scratch action. Both are discarded afterwards.
     """
     frames = end - start + 1
     out = np.empty((len(curves), frames), dtype=np.float64)
     if not curves:
         return out
-    action, fcurves = compat.new_scratch_fcurves("overlap-scratch")
+    copy = source.copy() if source is not None else None
+    twins = fcurve_index(compat.all_fcurves(copy)) if copy is not None else {}
+    scratch = None
     try:
         flat = np.empty(frames * 2, dtype=np.float32)  # sampled points are float32 (see FLOAT32_FIELDS)
         for i, curve in enumerate(curves):
-            fc = fcurves.new(curve.data_path, index=curve.array_index)
+            fc = twins.pop((curve.data_path, curve.array_index), None)  # each twin once: sampling destroys it
+            if fc is None:
+                scratch = scratch or compat.new_scratch_fcurves("overlap-scratch")
+                fc = scratch[1].new(curve.data_path, index=curve.array_index)
+            for modifier in list(fc.modifiers):
+                fc.modifiers.remove(modifier)
             fc.extrapolation = curve.extrapolation
             if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
                 fc.modifiers.new("CYCLES")
             write_keys(fc, curve.keys, curve.recalc_handles, PLAYBACK_FIELDS)
             sample_fcurve(fc, start, end, flat)
             out[i] = flat[1::2]
-            fcurves.remove(fc)  # two curves may share a data path
+            if scratch is not None and fc.id_data == scratch[0]:
+                scratch[1].remove(fc)  # two curves may share a data path
     finally:
-        discard_action(action)
+        for action in (copy, scratch and scratch[0]):
+            if action is not None:
+                discard_action(action)
     return out
 
 
