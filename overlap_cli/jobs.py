@@ -222,15 +222,13 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     by_id = {}
     fcurve_of = {}
     for fc, twin in zip(fcurves, twins, strict=True):  # action.copy() keeps the order
-        parsed = parse_bone_path(fc.data_path)
-        if parsed is None or parsed[0] not in chain_bones:
-            continue  # only the chains' channels are read
-        curve = read_curve(fc, source=twin)
-        if curve is not None and curve.key_count:
-            if config.cyclic:
-                curve = dataclasses.replace(curve, cyclic=True)
-            by_id[curve.channel_id] = curve
-            fcurve_of[curve.channel_id] = fc
+        path = fc.data_path
+        parsed = parse_bone_path(path)
+        if parsed is None or parsed[0] not in chain_bones or not len(twin.keyframe_points):
+            continue  # only the chains' keyed channels are read
+        curve = read_curve(fc, source=twin, bone_path=(path, *parsed), cyclic=config.cyclic or None)
+        by_id[curve.channel_id] = curve
+        fcurve_of[curve.channel_id] = fc
     _check_curves(config, pipeline, action, chains, by_id)
     keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6

@@ -106,16 +106,16 @@ def _computed(types: np.ndarray) -> bool:
     return _answer(types, "computed", all_computed)
 
 
-def read_curve(fcurve, source=None) -> Curve | None:
+def read_curve(fcurve, source=None, bone_path=None, cyclic: bool | None = None) -> Curve | None:
     """``fcurve`` as a Curve (None if it is not a bone channel); its keys are read lazily from ``source``, an
-    unchanging twin of ``fcurve`` (default: ``fcurve`` itself, read at once)."""
-    parsed = parse_bone_path(fcurve.data_path)
-    if parsed is None:
+    unchanging twin of ``fcurve`` (default: ``fcurve`` itself, read at once). ``bone_path``: its data path, bone
+    and property when the caller has them; ``cyclic``: whether it loops, if not from its modifiers."""
+    data_path, bone, prop = bone_path or (fcurve.data_path, *(parse_bone_path(fcurve.data_path) or (None, None)))
+    if bone is None:
         return None
-    bone, prop = parsed
     keys = read_keys(fcurve) if source is None else lazy_keys(source)
-    return Curve(fcurve.data_path, fcurve.array_index, bone, prop, keys,
-                 extrapolation=fcurve.extrapolation, cyclic=is_cyclic(fcurve))
+    return Curve(data_path, fcurve.array_index, bone, prop, keys, extrapolation=fcurve.extrapolation,
+                 cyclic=is_cyclic(fcurve) if cyclic is None else cyclic)
 
 
 def is_cyclic(fcurve) -> bool:
