@@ -104,16 +104,23 @@ def _turns(dense) -> int:
     return sum(len(extrema(np.asarray(row))) for row in dense)
 
 
-def whip_sparse() -> dict:
-    """Hair on a whip-like 6-bone chain (the Impact scenario's root motion, growing 0.3x -> 1.8x down the chain),
-    tolerance 1e-3 rad: the sparse keys against the dense curve's extrema + end points."""
+def damping_ratio(preset: str) -> float:
+    """The msd preset's damping ratio (``solver: time``'s equivalent): below 0.5 it is a bouncy preset, which
+    the sparse-keys target is about."""
+    return SpringParams(**load_presets()[("msd", preset)].params, solver="time").resolved().damping_ratio
+
+
+def whip_sparse(preset: str) -> dict:
+    """A preset on a whip-like 6-bone chain (the Impact scenario's root motion, growing 0.3x -> 1.8x down the
+    chain), tolerance 1e-3 rad: the sparse keys against the dense curve's extrema + end points."""
     from unit_scenes import euler_curve
 
-    hair = load_presets()[("msd", "hair")].params
+    params = load_presets()[("msd", preset)].params
     targets = scenario_targets("Impact", 24.0)[:1] * np.linspace(0.3, 1.8, 6)[:, None]
     curves = [euler_curve(f"chain.{i:03d}", times=(1.0, 250.0)) for i in range(6)]
-    _, stats, _ = spring_chain(curves, targets, 1, SpringParams(**hair, keys="sparse", tolerance=1e-3))
-    return {**stats["sparse"], "turns": _turns(simulate(targets, *(hair[x] for x in "kmd")))}
+    _, stats, _ = spring_chain(curves, targets, 1, SpringParams(**params, keys="sparse", tolerance=1e-3))
+    return {**stats["sparse"], "turns": _turns(simulate(targets, *(params[x] for x in "kmd"))),
+            "damping_ratio": damping_ratio(preset)}
 
 
 class DenseCurves:
@@ -177,7 +184,7 @@ def blender_runs() -> dict:
             row = report["passes"][0]["chains"]["chain"]["sparse"]
             if sum(map(len, dense.rows)) != row["dense_keys"]:
                 raise RuntimeError(f"{stem}: {len(dense.rows)} dense curves recorded, not the fitted ones")
-            sparse[f"{scenario}/{preset}"] = {**row, "turns": _turns(dense.rows)}
+            sparse[f"{scenario}/{preset}"] = {**row, "turns": _turns(dense.rows), "damping_ratio": damping_ratio(preset)}
         out["sparse"] = {"rows": sparse, "target_ratio": 0.15, "target_max_error": 1e-3, "target_turns": 1.5}
         modes = {}
         for name, rel, chain in (("fingers (chain5, tail preset)", "paper/fingers_msd_tail.yaml", "chain"),
@@ -200,7 +207,8 @@ def blender_runs() -> dict:
 
 def main() -> None:
     results = {"fps_independence": fps_independence(), "blocking_fps": blocking_fps(), **blender_runs()}
-    results["sparse"]["rows"]["whip chain (6 bones, hair; pure maths)"] = whip_sparse()
+    for preset in ("hair", "tail"):  # the two bouncy presets
+        results["sparse"]["rows"][f"whip chain (6 bones, {preset}; pure maths)"] = whip_sparse(preset)
     (ROOT / "bench" / "production.json").write_text(json.dumps(results, indent=2) + "\n")
     f, s, seam = results["fps_independence"], results["sparse"], results["loop_seam"]["seam_error"]
     b = results["blocking_fps"]
@@ -222,9 +230,11 @@ def main() -> None:
         lines.append(f"| sparse keys, {name}: keys / per-frame keys, max error | {row['keys']} / {row['dense_keys']}"
                      f" = {row['key_ratio']:.1%}, {row['max_error']:.2e} | <= 15 %, <= 1e-3 | "
                      f"{'yes' if ok else 'NO'} |")
-        per_turn = row["keys"] / row["turns"]
-        lines.append(f"| sparse keys, {name}: keys / (extrema + end points of the dense curves) | {row['keys']} / "
-                     f"{row['turns']} = {per_turn:.2f}x | <= 1.5x | {'yes' if per_turn <= 1.5 else 'NO'} |")
+        per_turn, bouncy = row["keys"] / row["turns"], row["damping_ratio"] < 0.5
+        lines.append(f"| sparse keys, {name} (damping ratio {row['damping_ratio']:.2f}): keys / (extrema + end points "
+                     f"of the dense curves) | {row['keys']} / {row['turns']} = {per_turn:.2f}x | "
+                     + (f"<= 1.5x | {'yes' if per_turn <= 1.5 else 'NO'} |" if bouncy else
+                        "(not a bouncy preset: for information) | |"))
     lines += ["", "## Cascade vs independent (msd tail preset; processing = median of 5)", "",
               "| chain / mode | keys | MSDeval | processing ms | lag frames root -> tip |", "|---|---|---|---|---|"]
     for name, row in results["cascade_vs_independent"].items():
