@@ -110,8 +110,8 @@ class LazyKeys(Mapping):
 
     Reading a key attribute from Blender costs a bulk call and an array per curve; most passes use two or three
     of the fourteen (an offset moves ``co`` and the handles), so the others are never read. ``replace`` gives the
-    same keys with some arrays swapped, still reading the rest from the source; ``inherits`` tells a writer which
-    arrays it need not write back.
+    same keys with some arrays swapped, still reading the rest from the source; ``inherited`` tells a writer
+    which arrays it need not write back.
     """
 
     __slots__ = ("_load", "_arrays", "_own")
@@ -143,10 +143,11 @@ class LazyKeys(Mapping):
         """Attribute ``name`` is in memory (read, or given)."""
         return name in self._arrays
 
-    def inherits(self, name: str, source: Mapping) -> bool:
-        """Attribute ``name`` is ``source``'s own, unreplaced (``source``: the keys these were made from)."""
-        return isinstance(source, LazyKeys) and source._load is self._load and name not in self._own \
-            and name not in source._own
+    def inherited(self, source: Mapping) -> frozenset[str]:
+        """The attributes that are still ``source``'s own, unreplaced (``source``: the keys these were made from)."""
+        if not isinstance(source, LazyKeys) or source._load is not self._load:
+            return frozenset()
+        return frozenset(KEY_FIELDS).difference(self._own, source._own)
 
 
 def replace_keys(keys: Mapping[str, np.ndarray], **arrays: np.ndarray) -> Mapping[str, np.ndarray]:
@@ -174,7 +175,7 @@ class Curve:
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
     cyclic: bool = False
 
-    @property
+    @functools.cached_property  # asked for often (reports, checks) and the keys never change
     def key_count(self) -> int:
         return len(self.keys["co"])
 

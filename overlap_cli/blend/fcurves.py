@@ -165,7 +165,8 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
         skip = {name for name, value in added_key_defaults(fcurve).items()
                 if name in names and _all_equal(keys[name], name, value)}
     elif previous is not None:
-        kept = {name for name in names if _same_array(keys, previous, name)}
+        inherited = keys.inherited(previous) if isinstance(keys, LazyKeys) else frozenset()
+        kept = {name for name in names if name in inherited or _same_array(keys, previous, name)}
     if recalc_handles and all(_computed(keys[t]) for t in ("handle_left_type", "handle_right_type")):
         skip.update(("handle_left", "handle_right"))
     for name in names:
@@ -180,9 +181,7 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
 
 
 def _same_array(keys, previous, name: str) -> bool:
-    """``keys[name]`` is ``previous[name]`` itself, found without reading either from Blender when they are lazy."""
-    if isinstance(keys, LazyKeys) and keys.inherits(name, previous):
-        return True
+    """``keys[name]`` is ``previous[name]`` itself, found without reading ``previous`` from Blender when lazy."""
     if isinstance(previous, LazyKeys) and not previous.has_read(name):
         return False  # never read, so ``keys`` cannot hold it
     return keys[name] is previous[name]
