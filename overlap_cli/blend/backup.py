@@ -3,8 +3,8 @@
 The originals are a copy of the action made before anything changes it (``copy_originals``: one C call, however
 big the rig), named ``.overlap.<action>`` (a leading dot hides it from Blender's action menus), with a fake user,
 and trimmed to the changed channels once the run is done. The action's ID property ``overlap`` points at it and
-says what was changed, created and written. Schema 1 (``overlap.backup/1``, before 0.1.0's action copy) kept the
-key arrays themselves in that property, concatenated per attribute; it is still restored.
+says what was changed, created and written. Schema 1 (``overlap.backup/1``, written before overlap kept an action
+copy) held the key arrays themselves in that property, concatenated per attribute; it is still restored.
 """
 
 from __future__ import annotations
