@@ -24,7 +24,7 @@ from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config, Reference
 from .curves import parse_bone_path
-from .errors import InputError
+from .errors import InputError, OverlapError
 from .files import sha256
 from .metrics import msdeval
 from .paths import Paths
@@ -95,16 +95,7 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     report["config"] = config.to_dict()
     report["warnings"] += list(config.warnings)
     report["input"] = _open(paths.input, timings)
-    missing = scene.missing_libraries()
-    report["warnings"] += missing
-    try:
-        targets = _targets(config)
-        outcomes = [_apply_target(config, t, paths, report, plot_dir, discard_edits) for t in targets]
-    except InputError as exc:
-        if not missing:
-            raise
-        raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
-    summarise_targets(config, report, targets, outcomes)
+    process_open_file(config, paths, report, plot_dir, discard_edits)
 
     started = time.perf_counter()
     scene.save_blend(paths.output)
@@ -115,6 +106,33 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     if paths.report:
         write_report(report, paths.report)
     return report
+
+
+def process_open_file(config: Config, paths: Paths, report: dict, plot_dir: Path | None = None,
+                      discard_edits: bool = False) -> None:
+    """``apply``'s work on the file open in Blender, between loading and saving (the panel calls it alone).
+
+    Fills ``report``. An OverlapError it raises carries ``file_changed``: True when the open file had already
+    changed (an action put back to its originals, or one armature of several processed). A missing library is a
+    warning, and an InputError it may have caused starts with it.
+    """
+    missing = scene.missing_libraries()
+    report["warnings"] += missing
+    changed, outcomes = False, []
+    try:
+        targets = _targets(config)
+        for target in targets:
+            changed = changed or backup.has_backup(target.action)  # re-applying starts by restoring the originals
+            outcomes.append(_apply_target(config, target, paths, report, plot_dir, discard_edits))
+            changed = True
+    except OverlapError as exc:
+        exc.file_changed = changed
+        if not (missing and isinstance(exc, InputError)):
+            raise
+        caused = InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where)
+        caused.file_changed = changed
+        raise caused from None
+    summarise_targets(config, report, targets, outcomes)
 
 
 def summarise_targets(config: Config, report: dict, targets: list[Target], outcomes: list[dict]) -> None:

@@ -22,7 +22,7 @@ from ..blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
 from ..blend.fcurves import purge_discarded
 from ..config import Config, Reference
 from ..curves import parse_bone_path
-from ..errors import InputError, OverlapError
+from ..errors import OverlapError
 from ..paths import Paths
 from ..report import file_entry, new_report
 
@@ -62,24 +62,7 @@ def apply(config: Config, discard_edits: bool = False) -> dict:
     here = open_file()
     report["input"] = file_entry(here, None)  # in memory: no file digest
     timings["load"] = 0.0
-    paths = Paths(here, here, None)
-    missing = scene.missing_libraries()
-    report["warnings"] += missing
-    changed = False
-    outcomes = []
-    try:
-        targets = jobs._targets(config)
-        for target in targets:
-            changed = changed or backup.has_backup(target.action)  # re-applying starts by restoring the originals
-            outcomes.append(jobs._apply_target(config, target, paths, report, None, discard_edits))
-            changed = True
-    except InputError as exc:
-        if missing:
-            exc = InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where)
-        _raise(exc, changed)
-    except OverlapError as exc:
-        _raise(exc, changed)
-    jobs.summarise_targets(config, report, targets, outcomes)
+    jobs.process_open_file(config, Paths(here, here, None), report, None, discard_edits)
     report["output"] = file_entry(here, None)  # the same file, in memory: nothing is written
     timings["total"] = time.perf_counter() - job_started
     report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
