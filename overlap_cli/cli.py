@@ -400,14 +400,10 @@ def presets(preset_dirs, as_json, passes):
     if as_json:
         _print_json(rows)
         return
-    out, Table = _rich()
-    table = Table(box=None)
-    for column in ("pass", "preset", "parameters", "description", "source"):
-        table.add_column(column)
-    for r in rows:
-        params = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
-        table.add_row(r["pass"], r["name"], params, r["description"], r["source"])
-    out.print(table)
+    _print_table(("pass", "preset", "parameters", "description", "source"), [
+        (r["pass"], r["name"], ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                         for k, v in r["params"].items()), r["description"], r["source"])
+        for r in rows])
 
 
 def _print_passes(as_json: bool) -> None:
@@ -422,14 +418,20 @@ def _print_passes(as_json: bool) -> None:
     if as_json:
         _print_json(listing)
         return
+    _print_table(("pass", "parameter", "default", "unit / range", "meaning"), [
+        (name, p["name"], str(p["default"]), " ".join(x for x in (p["unit"], p["range"], " | ".join(p["choices"])) if x),
+         p["help"])
+        for name, entry in listing.items() for p in entry["params"]])
+
+
+def _print_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
+    """A plain table on stdout (rich, no box): the ``presets`` listings."""
     out, Table = _rich()
     table = Table(box=None)
-    for column in ("pass", "parameter", "default", "unit / range", "meaning"):
+    for column in columns:
         table.add_column(column)
-    for name, entry in listing.items():
-        for p in entry["params"]:
-            limits = " ".join(x for x in (p["unit"], p["range"], " | ".join(p["choices"])) if x)
-            table.add_row(name, p["name"], str(p["default"]), limits, p["help"])
+    for row in rows:
+        table.add_row(*row)
     out.print(table)
 
 
