@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import chain5_config
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "examples"))
@@ -158,3 +159,26 @@ def _outputs_match_their_schemas(request, tmp_path_factory, monkeypatch):
         _validated[path] = stamp
         for doc in documents(text):
             assert_valid(doc, str(path))
+
+
+@pytest.fixture
+def shots(tmp_path, chain5_blend):
+    """``shots(count)``: that many copies of the chain5 scene in tmp_path/shots (their paths), and a config for
+    them (offset + overshoot, no input/output: a batch names its files)."""
+
+    def make(count):
+        folder = tmp_path / "shots"
+        folder.mkdir(exist_ok=True)
+        paths = []
+        for i in range(count):
+            path = folder / f"sh{i:03d}.blend"
+            shutil.copy(chain5_blend, path)
+            paths.append(path)
+        config = tmp_path / "batch.yaml"
+        cfg = chain5_config(pipeline=[{"pass": "offset", "preset": "linear"}, {"pass": "overshoot", "preset": "hard"}])
+        for key in ("input", "output", "report"):
+            cfg.pop(key)
+        config.write_text(yaml.safe_dump(cfg))
+        return config, paths
+
+    return make

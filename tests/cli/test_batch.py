@@ -11,33 +11,9 @@ import sys
 import time
 
 import pytest
-import yaml
-from helpers import chain5_config
 from helpers import run_overlap as overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE
-
-
-@pytest.fixture
-def shots(tmp_path, chain5_blend):
-    """``count`` copies of the chain5 scene in tmp_path/shots, and the config."""
-
-    def make(count):
-        folder = tmp_path / "shots"
-        folder.mkdir(exist_ok=True)
-        paths = []
-        for i in range(count):
-            path = folder / f"sh{i:03d}.blend"
-            shutil.copy(chain5_blend, path)
-            paths.append(path)
-        config = tmp_path / "batch.yaml"
-        cfg = chain5_config(pipeline=[{"pass": "offset", "preset": "linear"}, {"pass": "overshoot", "preset": "hard"}])
-        for key in ("input", "output", "report"):
-            cfg.pop(key)
-        config.write_text(yaml.safe_dump(cfg))
-        return config, paths
-
-    return make
 
 
 def curves_of(path):

@@ -31,23 +31,13 @@ FARM_ENV = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ['PATH']}"}
 
 
 @pytest.fixture
-def shots(tmp_path, chain5_blend):
-    """``count`` shots (chain5 copies) in tmp_path/shots, their list (absolute paths) and the config."""
+def shots(shots, tmp_path):
+    """conftest's ``shots``, plus the list of the shots' absolute paths in tmp_path/shots.txt, as a farm gets it."""
 
     def make(count):
-        folder = tmp_path / "shots"
-        folder.mkdir(exist_ok=True)
-        paths = []
-        for i in range(count):
-            shutil.copy(chain5_blend, folder / f"sh{i:03d}.blend")
-            paths.append(folder / f"sh{i:03d}.blend")
+        config, paths = shots(count)
         listing = tmp_path / "shots.txt"
         listing.write_text("".join(f"{p}\n" for p in paths))
-        cfg = chain5_config(pipeline=[{"pass": "offset", "preset": "linear"}, {"pass": "overshoot", "preset": "hard"}])
-        for key in ("input", "output", "report"):
-            cfg.pop(key)
-        config = tmp_path / "farm.yaml"
-        config.write_text(yaml.safe_dump(cfg))
         return config, listing, paths
 
     return make
