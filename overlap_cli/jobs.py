@@ -405,7 +405,7 @@ def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
 
 def _check_edits(action, slot, discard: bool, report: dict, where: str, doing: str) -> None:
     """Refuse to drop hand edits: channels overlap wrote that changed since (unless ``discard``: then a warning)."""
-    edited = backup.edited_channels(action, slot)
+    edited = backup.edited_channels(action, slot, where)
     if not edited:
         return
     listing = "; ".join(edited[:8]) + (f"; and {len(edited) - 8} more" if len(edited) > 8 else "")

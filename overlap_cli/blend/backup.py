@@ -292,17 +292,18 @@ def record_written(action, fcurves: list, keys: list, computed_handles: list[boo
                           if keys else np.empty(0, dtype=np.float32))
 
 
-def edited_channels(action, slot) -> list[str]:
+def edited_channels(action, slot, where: str = "") -> list[str]:
     """The channels overlap wrote that changed since, each as ``"<channel> (<what changed>)"``.
 
-    What overlap wrote is checked against its fingerprint, the attributes it kept against the originals.
+    What overlap wrote is checked against its fingerprint, the attributes it kept against the originals
+    (deleted originals are an InputError at ``where``).
     Empty for a backup from before overlap recorded what it wrote.
     """
     data = action[PROP]
     if "written_paths" not in data or not data["written_paths"]:
         return []
     existing = fcurve_index(compat.action_fcurves(action, slot))
-    copy = _originals_copy(action, "")
+    copy = _originals_copy(action, where)
     twins = _copy_fcurves(data, copy) if copy is not None else {}
     counts = np.asarray(list(data["written_counts"]), dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(counts)]) * 2

@@ -94,6 +94,7 @@ def test_deleted_originals_are_a_clear_error(work):
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert result.exit_code == EXIT_FAILED and len(lines) == 1 and "Traceback" not in result.output
     assert "originals of action 'HeadTurn'" in lines[0] and "deleted" in lines[0]
+    assert lines[0].startswith(f"overlap: error: {work / 'out.blend'}: ")  # names the file
     assert (work / "out.blend").read_bytes() == before and not (work / "r.blend").exists()
 
 
