@@ -95,7 +95,9 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     report["config"] = config.to_dict()
     report["warnings"] += list(config.warnings)
     report["input"] = _open(paths.input, timings)
+    started = time.perf_counter()
     process_open_file(config, paths, report, plot_dir, discard_edits)
+    timings["process"] = time.perf_counter() - started - timings.get("msdeval", 0.0) - timings.get("plots", 0.0)
 
     started = time.perf_counter()
     scene.save_blend(paths.output)
@@ -148,10 +150,9 @@ def summarise_targets(config: Config, report: dict, targets: list[Target], outco
     for key in ("channels_changed", "channels_created"):
         report["totals"][key] = sum(o[key] for o in outcomes)
     report["resettable"] = bool(report["totals"]["channels_changed"] or report["totals"]["channels_created"])
-    for key in ("read", "sample", "passes", "write_back", "msdeval"):
+    for key in ("read", "sample", "passes", "write_back", "msdeval", "plots"):
         if any(key in o["timings_s"] for o in outcomes):
             timings[key] = sum(o["timings_s"].get(key, 0.0) for o in outcomes)
-    timings["process"] = timings["read"] + timings["passes"] + timings["write_back"]
     if config.reference is not None:
         report["msdeval"] = _merge_msdeval([o.pop("msdeval") for o in outcomes])
 
@@ -317,11 +318,15 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
             report["chains"][chain]["msdeval"] = value
         timings["msdeval"] = time.perf_counter() - started
     if plot_dir is not None:
+        started = time.perf_counter()
         report["plots"] = report.get("plots", []) + _plot(
             plot_dir, paths.output.stem, chains, by_id, {c: fcurve_of[c] for c in changed}, frame_range, sim, refv,
             action)
+        timings["plots"] = time.perf_counter() - started
     if backup.has_backup(action):
-        backup.trim_originals(action)  # nothing reads the unchanged channels' originals any more
+        started = time.perf_counter()
+        backup.trim_originals(action)  # last: the curves read lazily (by_id) may read their originals until here
+        timings["write_back"] += time.perf_counter() - started
     return outcome
 
 
