@@ -82,11 +82,16 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
     """
     co = np.empty((len(times), 2))
     co[:, 0], co[:, 1] = times, values
-    keys = dict(_default_keys(len(co), key_type))
-    keys["co"] = co
-    keys["handle_left"] = co.copy()
-    keys["handle_right"] = co.copy()
-    return keys
+    return dict(_default_keys(len(co), key_type), co=co, handle_left=co.copy(), handle_right=co.copy())
+
+
+def new_keys_per_frame(times, values: np.ndarray) -> list[dict[str, np.ndarray]]:
+    """``new_keys(times, row)`` for each row of ``values`` (curves, frames), built in one go for a whole rig."""
+    co = np.empty((*values.shape, 2))
+    co[..., 0], co[..., 1] = times, values
+    handles = co.copy(), co.copy()
+    shared = _default_keys(values.shape[1], KEYTYPE_KEYFRAME)
+    return [dict(shared, co=co[c], handle_left=handles[0][c], handle_right=handles[1][c]) for c in range(len(co))]
 
 
 @functools.cache
@@ -95,13 +100,20 @@ def _default_keys(count: int, key_type: int) -> dict[str, np.ndarray]:
 
     Read-only: a pass that wants other values assigns a new array (writing into a
     shared one raises instead of changing other curves). Sharing makes a whole
-    rig's per-frame keys cheap to build and lets ``write_keys`` check them once.
+    rig's per-frame keys cheap to build and lets ``write_keys`` check them once
+    (``is_shared``).
     """
     keys = empty_keys(count)
     keys["type"][:] = key_type
     for array in keys.values():
         array.flags.writeable = False
     return keys
+
+
+def is_shared(array: np.ndarray) -> bool:
+    """``array`` is read-only and owns its data, like the default arrays every new key shares: an answer about it
+    may be remembered by its id (with the array kept alive), and there are few such arrays."""
+    return not array.flags.writeable and array.base is None
 
 
 class LazyKeys(Mapping):
@@ -187,7 +199,7 @@ class Curve:
     def values(self) -> np.ndarray:
         return self.keys["co"][:, 1]
 
-    @property
+    @functools.cached_property  # a dictionary key of every stage of a run
     def channel_id(self) -> str:
         return f"{self.data_path}[{self.array_index}]"
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import gc
 import resource
 import time
 from dataclasses import dataclass
@@ -125,7 +127,8 @@ def process_open_file(config: Config, paths: Paths, report: dict, plot_dir: Path
         targets = _targets(config)
         for target in targets:
             changed = changed or backup.has_backup(target.action)  # re-applying starts by restoring the originals
-            outcomes.append(_apply_target(config, target, paths, report, plot_dir, discard_edits))
+            with _collector_paused():
+                outcomes.append(_apply_target(config, target, paths, report, plot_dir, discard_edits))
             changed = True
     except OverlapError as exc:
         exc.file_changed = changed
@@ -135,6 +138,20 @@ def process_open_file(config: Config, paths: Paths, report: dict, plot_dir: Path
         caused.file_changed = changed
         raise caused from None
     summarise_targets(config, report, targets, outcomes)
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """Python's cycle collector paused for one armature's run: the run makes thousands of short-lived objects (a
+    Curve and key arrays per channel), whose collections cost a whole rig ~0.7 ms; nothing of it is cyclic, and
+    the collector resumes after it."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def summarise_targets(config: Config, report: dict, targets: list[Target], outcomes: list[dict]) -> None:

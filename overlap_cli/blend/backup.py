@@ -12,11 +12,12 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import operator
 
 import numpy as np
 
 from .. import __version__
-from ..curves import KEY_FIELDS, parse_bone_path
+from ..curves import KEY_FIELDS, is_shared, parse_bone_path
 from ..errors import InputError
 from . import compat, nla
 from .fcurves import discard_action, fcurve_index, read_keys, write_keys
@@ -226,12 +227,23 @@ def _mask(names: frozenset[str]) -> int:
 
 def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
     """Fingerprint of attributes ``names`` of ``arrays`` as Blender stores them: a digest of each attribute's
-    digest (so the shared default arrays of new keys are hashed once per run, ``_field_digest``); with
-    ``per_field`` False, schema 1's digest of the attributes' bytes one after the other."""
+    digest (so the shared default arrays of new keys are hashed once per run, ``_field_digest``; a fingerprint
+    made of such arrays only, once); with ``per_field`` False, schema 1's digest of the attributes' bytes one
+    after the other."""
+    parts = [arrays[name] for name in names]
+    memo = (per_field, len(arrays["co"]), names, *map(id, parts))
+    hit = _digests.get(memo)
+    if hit is not None and all(map(operator.is_, hit[0], parts)):  # kept alive, so their ids are still theirs
+        return hit[1]
     digest = hashlib.sha1(str(len(arrays["co"])).encode())
-    for name in names:
-        digest.update(_field_digest(arrays[name], name) if per_field else _stored_bytes(arrays[name], name))
+    for name, values in zip(names, parts):
+        digest.update(_field_digest(values, name) if per_field else _stored_bytes(values, name))
+    if all(map(is_shared, parts)):
+        _digests[memo] = (parts, digest.hexdigest())
     return digest.hexdigest()
+
+
+_digests: dict[tuple, tuple[list, str]] = {}
 
 
 def _stored_bytes(values: np.ndarray, name: str) -> bytes:
@@ -243,8 +255,8 @@ _field_digests: dict[int, tuple[np.ndarray, bytes]] = {}
 
 
 def _field_digest(values: np.ndarray, name: str) -> bytes:
-    """sha1 of one attribute's stored bytes, remembered for read-only arrays (``curves._default_keys``)."""
-    if values.flags.writeable:
+    """sha1 of one attribute's stored bytes, remembered for shared arrays (``curves.is_shared``)."""
+    if not is_shared(values):
         return hashlib.sha1(_stored_bytes(values, name)).digest()
     hit = _field_digests.get(id(values))
     if hit is None or hit[0] is not values:  # keeping the array alive keeps its id valid

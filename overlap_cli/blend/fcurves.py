@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import functools
+import operator
 
 import numpy as np
 
-from ..curves import HANDLE_AUTO, HANDLE_AUTO_CLAMPED, HANDLE_VECTOR, KEY_FIELDS, Curve, LazyKeys, parse_bone_path
+from ..curves import (
+    HANDLE_AUTO,
+    HANDLE_AUTO_CLAMPED,
+    HANDLE_VECTOR,
+    KEY_FIELDS,
+    Curve,
+    LazyKeys,
+    is_shared,
+    parse_bone_path,
+)
 from . import compat
 
 # Key attributes Blender keeps as 32-bit floats. They go through float32 buffers, which
@@ -76,34 +86,59 @@ def added_key_defaults(fcurve) -> dict[str, object]:
     return _added_defaults
 
 
-_remembered: dict[tuple[int, str], tuple[np.ndarray, bool]] = {}
-
-
-def _answer(values: np.ndarray, question: str, answer) -> bool:
-    """``answer(values)``, remembered per ``question`` for read-only arrays: the shared defaults of new keys,
-    asked again for each of a rig's curves."""
-    if values.flags.writeable:
-        return answer(values)
-    hit = _remembered.get((id(values), question))
-    if hit is None or hit[0] is not values:  # keeping the array alive keeps its id valid
-        hit = _remembered[(id(values), question)] = (values, answer(values))
-    return hit[1]
-
-
 def _all_equal(values: np.ndarray, name: str, value) -> bool:
     """Every key's attribute ``name`` is ``value``, compared as Blender stores it."""
     dtype = np.float32 if name in FLOAT32_FIELDS else KEY_FIELDS[name][1]
-    return _answer(values, name, lambda v: bool((v.astype(dtype, copy=False) == dtype(value)).all()))
+    return bool((values.astype(dtype, copy=False) == dtype(value)).all())
 
 
 def _computed(types: np.ndarray) -> bool:
     """Every handle type in ``types`` is vector or auto: its position is Blender's to compute."""
-    def all_computed(t):
-        try:
-            return bool(_COMPUTED[t].all())
-        except IndexError:  # a type code this table does not know
-            return False
-    return _answer(types, "computed", all_computed)
+    try:
+        return bool(_COMPUTED[types].all())
+    except IndexError:  # a type code this table does not know
+        return False
+
+
+def _needless(fcurve, keys, names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> frozenset[str]:
+    """The attributes among ``names`` whose write would change nothing: on ``fresh`` keys (just added) those
+    already at ``keyframe_points.add()``'s values, and with ``recalc_handles`` the handle positions when Blender
+    is about to compute them (every handle vector or auto)."""
+    skip = set()
+    if fresh:
+        skip = {name for name, value in added_key_defaults(fcurve).items()
+                if name in names and _all_equal(keys[name], name, value)}
+    if recalc_handles and _computed(keys["handle_left_type"]) and _computed(keys["handle_right_type"]):
+        skip.update(("handle_left", "handle_right"))
+    return frozenset(skip)
+
+
+@functools.cache
+def _deciding(names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> tuple[str, ...]:
+    """The attributes ``_needless`` looks at."""
+    types = ("handle_left_type", "handle_right_type") if recalc_handles else ()
+    defaulted = tuple(n for n in names if n not in ("co", "handle_left", "handle_right") and n not in types)
+    return types + (defaulted if fresh else ())
+
+
+_remembered: dict[tuple, tuple[list, frozenset[str]]] = {}
+
+
+def _needless_remembered(fcurve, keys, names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> frozenset[str]:
+    """``_needless``, remembered when the arrays it looks at are read-only: the shared attribute arrays of new keys
+    (``curves._default_keys``) get the same answer for each of a rig's curves."""
+    deciding = _deciding(names, fresh, recalc_handles)
+    if not deciding:
+        return frozenset()
+    arrays = [keys[name] for name in deciding]
+    memo = (names, fresh, recalc_handles, *map(id, arrays))
+    hit = _remembered.get(memo)
+    if hit is not None and all(map(operator.is_, hit[0], arrays)):  # kept alive, so their ids are still theirs
+        return hit[1]
+    answer = _needless(fcurve, keys, names, fresh, recalc_handles)
+    if all(map(is_shared, arrays)):
+        _remembered[memo] = (arrays, answer)
+    return answer
 
 
 def read_curve(fcurve, source=None, bone_path=None, cyclic: bool | None = None) -> Curve | None:
@@ -159,25 +194,33 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
     if fresh:
         points.clear()
         points.add(count)
-    names = fields or KEY_FIELDS
-    skip, kept = set(), set()
-    if fresh and count:
-        skip = {name for name, value in added_key_defaults(fcurve).items()
-                if name in names and _all_equal(keys[name], name, value)}
-    elif previous is not None:
+    names = tuple(fields or KEY_FIELDS)
+    kept = set()
+    if not fresh and previous is not None:
         inherited = keys.inherited(previous) if isinstance(keys, LazyKeys) else frozenset()
         kept = {name for name in names if name in inherited or _same_array(keys, previous, name)}
-    if recalc_handles and all(_computed(keys[t]) for t in ("handle_left_type", "handle_right_type")):
-        skip.update(("handle_left", "handle_right"))
+    skip = _needless_remembered(fcurve, keys, names, fresh and count > 0, recalc_handles)
     for name in names:
-        if name in skip or name in kept:
-            continue
-        values = keys[name]
-        values = values.astype(np.float32) if name in FLOAT32_FIELDS else np.ascontiguousarray(values)
-        points.foreach_set(name, values.ravel())
+        if name not in skip and name not in kept:
+            points.foreach_set(name, _as_stored(keys[name], name))
     if recalc_handles:
         fcurve.update()
     return frozenset(names).difference(kept)
+
+
+_stored: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _as_stored(values: np.ndarray, name: str) -> np.ndarray:
+    """``values`` flat, in the type Blender stores attribute ``name`` in (see FLOAT32_FIELDS); made once for a
+    shared array (``curves.is_shared``: the defaults of new keys, written to every curve of a rig)."""
+    hit = _stored.get(id(values))
+    if hit is not None and hit[0] is values:  # kept alive, so its id is still its own
+        return hit[1]
+    flat = (values.astype(np.float32) if name in FLOAT32_FIELDS else np.ascontiguousarray(values)).ravel()
+    if is_shared(values):
+        _stored[id(values)] = (values, flat)
+    return flat
 
 
 def _same_array(keys, previous, name: str) -> bool:

@@ -42,7 +42,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys, select_keys
+from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys_per_frame, select_keys
 from ..metrics import lag_frames, seam_error
 from ..rotations import hemisphere_continuous, qmul
 from . import exact
@@ -148,15 +148,21 @@ def simulate(targets: np.ndarray, k: float, m: float, d: float) -> np.ndarray:
 
 
 def _recurrence(targets: np.ndarray, kappa: float, keep: float) -> np.ndarray:
-    """The paper's recurrence, frame by frame, vectorised over channels."""
-    out = np.empty_like(targets)
-    pos = targets[:, 0].copy()
+    """The paper's recurrence, frame by frame, vectorised over channels (in place on one frame's channels side by
+    side: a rig's hundreds of channels are a few microseconds a frame)."""
+    by_frame = np.ascontiguousarray(np.asarray(targets).T)
+    out = np.empty_like(by_frame)
+    pos = by_frame[0].copy()
     vel = np.zeros_like(pos)
-    for t in range(targets.shape[1]):
-        vel = keep * vel + kappa * (targets[:, t] - pos)
-        pos = pos + vel
-        out[:, t] = pos
-    return out
+    pull = np.empty_like(pos)
+    for t, target in enumerate(by_frame):  # vel = keep * vel + kappa * (target - pos); pos = pos + vel
+        np.subtract(target, pos, out=pull)
+        pull *= kappa
+        vel *= keep
+        vel += pull
+        pos += vel
+        out[t] = pos
+    return out.T
 
 
 def _quaternion_groups(curves: list[Curve]) -> list[list[int]]:
@@ -350,13 +356,14 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
 
     lo, hi = frames[0], frames[-1]
     result, kept, worst, squares = [], 0, 0.0, 0.0
+    dense = new_keys_per_frame(frames, values) if params.keys == "dense" else None
     for c, curve in enumerate(curves):
         if params.keys == "sparse":
             keys, played = sparse_keys(frame_start, values[c], params.tolerance, cyclic)
             error = played - values[c]
             kept, worst, squares = kept + len(keys["co"]), max(worst, float(np.abs(error).max())), squares + error @ error
         else:
-            keys = new_keys(frames, values[c])
+            keys = dense[c]
         times = curve.times
         if times[0] < lo or times[-1] > hi:  # keys outside the range stay (times are sorted)
             keys = concat_keys([select_keys(curve.keys, (times < lo) | (times > hi)), keys])
