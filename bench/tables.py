@@ -373,8 +373,8 @@ def markdown(results: dict) -> str:
         f"Protocol: every configuration once untimed (warm-up), then n = {plan['runs']} measured runs (the paper's "
         f"n); ours and the naive listing alternate run by run in one Blender process per scene. Targets use "
         f"medians of {plan['target_runs']} runs. Times are seconds on this machine (shared, noisy: compare the "
-        "ratios, which are measured in the same run). *Processing* = the report's `timings_s.process` = read + "
-        "passes (sample + simulate) + write-back, i.e. everything between loading and saving.",
+        "ratios, which are measured in the same run). *Processing* = the report's `timings_s.process`: everything "
+        "between loading and saving (read + passes (sample + simulate) + write-back, and the report's bookkeeping).",
         "",
         "## Targets",
         "",

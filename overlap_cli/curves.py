@@ -187,7 +187,7 @@ class Curve:
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
     cyclic: bool = False
 
-    @functools.cached_property  # asked for often (reports, checks) and the keys never change
+    @property  # not functools.cached_property: on Python 3.11 its first read takes a lock, dearer than this
     def key_count(self) -> int:
         return len(self.keys["co"])
 
@@ -199,7 +199,7 @@ class Curve:
     def values(self) -> np.ndarray:
         return self.keys["co"][:, 1]
 
-    @functools.cached_property  # a dictionary key of every stage of a run
+    @property
     def channel_id(self) -> str:
         return f"{self.data_path}[{self.array_index}]"
 
@@ -264,12 +264,14 @@ def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str
     return concat_keys([out, new])
 
 
-def bezier_at(px, py, frames, iterations: int = 60) -> tuple[np.ndarray, np.ndarray]:
+def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Value and slope (per frame) at ``frames`` of Bezier segments with control points ``px``, ``py`` (four
     arrays each, broadcasting against ``frames``), as Blender evaluates them: x(u) = frame solved for u.
 
     The handles must lie inside their segment (x(u) monotonic, no correction by Blender): bisection then
-    finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment.
+    finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment. ``newton`` Newton steps
+    after them, each kept inside the bracket the halvings left, converge quadratically from there (8 halvings
+    and 3 steps: about 1e-9 of the segment with handles at least 1% of it long, at a fifth of 40 halvings' cost).
     """
     lo = np.zeros(np.broadcast(px[0], frames).shape)
     hi = np.ones_like(lo)
@@ -279,6 +281,10 @@ def bezier_at(px, py, frames, iterations: int = 60) -> tuple[np.ndarray, np.ndar
         below = x < frames
         lo, hi = np.where(below, u, lo), np.where(below, hi, u)
     u = 0.5 * (lo + hi)
+    for _ in range(newton):
+        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
+        dx = 3 * (1 - u) ** 2 * (px[1] - px[0]) + 6 * (1 - u) * u * (px[2] - px[1]) + 3 * u * u * (px[3] - px[2])
+        u = np.clip(u - np.divide(x - frames, dx, out=np.zeros_like(u), where=dx > 0), lo, hi)
     y = (1 - u) ** 3 * py[0] + 3 * (1 - u) ** 2 * u * py[1] + 3 * (1 - u) * u * u * py[2] + u**3 * py[3]
     dx = 3 * (1 - u) ** 2 * (px[1] - px[0]) + 6 * (1 - u) * u * (px[2] - px[1]) + 3 * u * u * (px[3] - px[2])
     dy = 3 * (1 - u) ** 2 * (py[1] - py[0]) + 6 * (1 - u) * u * (py[2] - py[1]) + 3 * u * u * (py[3] - py[2])

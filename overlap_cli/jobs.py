@@ -19,6 +19,7 @@ from .blend.fcurves import (
     is_cyclic,
     layered_modifiers,
     read_curve,
+    read_field_of_all,
     sample_curves,
     write_keys,
 )
@@ -244,7 +245,14 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
             f"the msd spring is per frame and its presets are tuned at 24 fps: at {fps:g} fps its motion "
             f"is {fps / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
     skeleton = scene.skeleton_of(armature)
-    keyed = scene.keyed_bones(fcurves)
+    keyed_channels = []  # (F-Curve, its twin in the originals, (data path, bone, property), key count)
+    for fc, twin in zip(fcurves, twins, strict=True):  # action.copy() keeps the order
+        path = fc.data_path
+        parsed = parse_bone_path(path)
+        count = len(twin.keyframe_points) if parsed is not None else 0
+        if count:
+            keyed_channels.append((fc, twin, (path, *parsed), count))
+    keyed = {bone for _fc, _twin, (_path, bone, _prop), _count in keyed_channels}
     simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}  # need no keys of their own
     chains = {name: resolve_chain(config.chains[name], skeleton,
                                   set(skeleton.bones) if name in simulated else keyed, target.label)
@@ -255,14 +263,12 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     report["warnings"] += rig.warnings(list(chains), chains, target.label)
     report["warnings"] += scene.playing_warnings(armature, action, target.label)
     chain_bones = {b for bones in chains.values() for b in bones}
+    chain_channels = [c for c in keyed_channels if c[2][1] in chain_bones]  # only the chains' channels are read
+    positions = read_field_of_all([c[1] for c in chain_channels], "co", [c[3] for c in chain_channels])
     by_id = {}
     fcurve_of = {}
-    for fc, twin in zip(fcurves, twins, strict=True):  # action.copy() keeps the order
-        path = fc.data_path
-        parsed = parse_bone_path(path)
-        if parsed is None or parsed[0] not in chain_bones or not len(twin.keyframe_points):
-            continue  # only the chains' keyed channels are read
-        curve = read_curve(fc, source=twin, bone_path=(path, *parsed), cyclic=config.cyclic or None)
+    for (fc, twin, bone_path, _count), co in zip(chain_channels, positions):
+        curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or None, known={"co": co})
         by_id[curve.channel_id] = curve
         fcurve_of[curve.channel_id] = fc
     _check_curves(config, pipeline, action, chains, by_id)
@@ -361,7 +367,7 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
         return changed, created, []
     groups = compat.channel_groups(action, slot)
     new_groups = sorted({new_state[c].bone for c in created} - groups)
-    backup.save_backup(action, slot, originals, [fcurve_of[c] for c in changed],
+    backup.save_backup(action, slot, originals, [(by_id[c].data_path, by_id[c].array_index) for c in changed],
                        created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
                        created_groups=new_groups)
     written = []
@@ -373,7 +379,8 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
         written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles))
     ids = changed + created
-    backup.record_written(action, [fcurve_of[c] for c in ids], [new_state[c].keys for c in ids],
+    backup.record_written(action, [(new_state[c].data_path, new_state[c].array_index) for c in ids],
+                          [new_state[c].keys for c in ids],
                           [new_state[c].recalc_handles for c in ids], written)
     strips = []
     if nla.strips_of(armature, action):

@@ -86,9 +86,10 @@ def drop_originals(copy) -> None:
     discard_action(copy)
 
 
-def save_backup(action, slot, originals, fcurves: list, created: list = (), created_groups: list[str] = ()) -> None:
-    """Keep ``originals`` (``copy_originals(action)``, made before ``fcurves`` changed) as the originals of
-    ``fcurves`` (of ``slot`` of ``action``).
+def save_backup(action, slot, originals, channels: list[tuple[str, int]], created: list = (),
+                created_groups: list[str] = ()) -> None:
+    """Keep ``originals`` (``copy_originals(action)``, made before anything changed) as the originals of the
+    ``channels`` (data_path, index) overlap changes in ``slot`` of ``action``.
 
     ``created``: (data_path, index) of channels overlap adds, and ``created_groups`` the channel groups it adds
     for them: reset deletes both. ``trim_originals`` then drops what the copy need not keep.
@@ -98,8 +99,8 @@ def save_backup(action, slot, originals, fcurves: list, created: list = (), crea
         "tool_version": __version__,
         "slot": compat.slot_identifier(slot) or "",
         "originals": originals,
-        "paths": "\n".join(fc.data_path for fc in fcurves),
-        "indices": [fc.array_index for fc in fcurves],
+        "paths": "\n".join(path for path, _ in channels),
+        "indices": [index for _, index in channels],
         "created_paths": "\n".join(path for path, _ in created),
         "created_indices": [index for _, index in created],
         "created_groups": "\n".join(created_groups),
@@ -286,21 +287,22 @@ def record_nla(action, changes: list[dict]) -> None:
     action[PROP]["nla"] = json.dumps(changes)
 
 
-def record_written(action, fcurves: list, keys: list, computed_handles: list[bool],
+def record_written(action, channels: list[tuple[str, int]], keys: list, computed_handles: list[bool],
                    written: list[frozenset[str]]) -> None:
-    """Remember what overlap wrote on ``fcurves`` (their ``keys`` as written; ``computed_handles``: written with
+    """Remember what overlap wrote on the ``channels`` (data_path, index; their F-Curves hold ``keys`` as
+    written; ``computed_handles``: written with
     Blender recomputing handles, so their positions are Blender's; ``written``: the attributes each now holds from
     ``keys``, ``write_keys``'s answer; the others are the originals'), so a later run can tell a hand edit.
     Nothing is read back from Blender."""
     data = action[PROP]
-    data["written_paths"] = "\n".join(fc.data_path for fc in fcurves)
-    data["written_indices"] = [fc.array_index for fc in fcurves]
+    data["written_paths"] = "\n".join(path for path, _ in channels)
+    data["written_indices"] = [index for _, index in channels]
     data["written_handles"] = [int(not c) for c in computed_handles]
     data["written_fields"] = [_mask(w) for w in written]
     data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_mask(frozenset(["co"]))))
                                         for k, c, w in zip(keys, computed_handles, written))
     data["written_counts"] = [len(k["co"]) for k in keys]
-    data["written_co"] = (np.concatenate([np.asarray(k["co"], dtype=np.float32).ravel() for k in keys])
+    data["written_co"] = (np.concatenate([k["co"].ravel() for k in keys]).astype(np.float32)
                           if keys else np.empty(0, dtype=np.float32))
 
 

@@ -44,15 +44,31 @@ def read_field(fcurve, name: str) -> np.ndarray:
     return flat.reshape(-1, width) if width > 1 else flat
 
 
+def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.ndarray]:
+    """``read_field(fc, name)`` for each of ``fcurves`` (``counts``: their key counts), through one buffer: a rig's
+    curves cost one bulk read each and one conversion in all."""
+    width, dtype = KEY_FIELDS[name]
+    stored = np.float32 if name in FLOAT32_FIELDS else dtype
+    ends = np.cumsum(counts, dtype=np.int64) * width
+    flat = np.empty(int(ends[-1]) if len(ends) else 0, dtype=stored)
+    begin = 0
+    for fcurve, end in zip(fcurves, ends.tolist()):
+        fcurve.keyframe_points.foreach_get(name, flat[begin:end])
+        begin = end
+    flat = flat.astype(dtype, copy=False)
+    parts = np.split(flat, ends[:-1])
+    return [part.reshape(-1, width) for part in parts] if width > 1 else parts
+
+
 def read_keys(fcurve) -> dict[str, np.ndarray]:
     """Every key attribute of ``fcurve`` as arrays (see curves.KEY_FIELDS)."""
     return {name: read_field(fcurve, name) for name in KEY_FIELDS}
 
 
-def lazy_keys(fcurve) -> LazyKeys:
-    """The keys of ``fcurve``, each attribute read when first asked for: ``fcurve`` must not change meanwhile
-    (jobs reads them from its copy of the originals)."""
-    return LazyKeys(functools.partial(read_field, fcurve))
+def lazy_keys(fcurve, known: dict[str, np.ndarray] | None = None) -> LazyKeys:
+    """The keys of ``fcurve``, each attribute read when first asked for (``known``: attributes already read):
+    ``fcurve`` must not change meanwhile (jobs reads them from its copy of the originals)."""
+    return LazyKeys(functools.partial(read_field, fcurve), dict(known) if known else None)
 
 
 DISCARDED = "overlap_discarded"  # ID property of an action overlap no longer needs (``discard_action``)
@@ -141,14 +157,15 @@ def _needless_remembered(fcurve, keys, names: tuple[str, ...], fresh: bool, reca
     return answer
 
 
-def read_curve(fcurve, source=None, bone_path=None, cyclic: bool | None = None) -> Curve | None:
+def read_curve(fcurve, source=None, bone_path=None, cyclic: bool | None = None, known=None) -> Curve | None:
     """``fcurve`` as a Curve (None if it is not a bone channel); its keys are read lazily from ``source``, an
-    unchanging twin of ``fcurve`` (default: ``fcurve`` itself, read at once). ``bone_path``: its data path, bone
-    and property when the caller has them; ``cyclic``: whether it loops, if not from its modifiers."""
+    unchanging twin of ``fcurve`` (default: ``fcurve`` itself, read at once), but for the attributes ``known``
+    already. ``bone_path``: its data path, bone and property when the caller has them; ``cyclic``: whether it
+    loops, if not from its modifiers."""
     data_path, bone, prop = bone_path or (fcurve.data_path, *(parse_bone_path(fcurve.data_path) or (None, None)))
     if bone is None:
         return None
-    keys = read_keys(fcurve) if source is None else lazy_keys(source)
+    keys = read_keys(fcurve) if source is None else lazy_keys(source, known)
     return Curve(data_path, fcurve.array_index, bone, prop, keys, extrapolation=fcurve.extrapolation,
                  cyclic=is_cyclic(fcurve) if cyclic is None else cyclic)
 

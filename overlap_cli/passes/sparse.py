@@ -65,7 +65,7 @@ def _bezier_frames(x0, h1, h2, x1, y0, m0, m1, y1, frames: np.ndarray) -> np.nda
     along slopes ``m0``, ``m1``, evaluated as Blender does (``curves.bezier_at``): ``(G, T)``."""
     px = [np.full_like(h1, x0)[:, None], (x0 + h1)[:, None], (x1 - h2)[:, None], np.full_like(h1, x1)[:, None]]
     py = [np.full_like(h1, y0)[:, None], (y0 + m0 * h1)[:, None], (y1 - m1 * h2)[:, None], np.full_like(h1, y1)[:, None]]
-    return bezier_at(px, py, frames, iterations=40)[0]
+    return bezier_at(px, py, frames, iterations=8, newton=3)[0]
 
 
 def _fit_segment(values, ta: float, ya: float, ma: float, tb: float, yb: float, mb: float):

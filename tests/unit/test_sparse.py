@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from unit_scenes import PAPER_MSD, euler_curve, evaluate, scenario_targets
 
-from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER
+from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER, bezier_at
 from overlap_cli.passes.sparse import extrema, fit_frames, hermite, sparse_keys
 from overlap_cli.passes.spring import SpringParams, simulate, spring_chain
 
@@ -94,3 +94,20 @@ def test_keys_outside_the_range_stay():
     (out,), stats, _ = spring_chain([curve], targets, 1, SpringParams(keys="sparse", tolerance=1e-3))
     assert out.times[0] == -5.0 and out.times[-1] == 300.0
     assert stats["sparse"]["keys"] == out.key_count - 2 < 20
+
+
+def test_the_fit_s_bezier_solve_matches_bisection_to_rounding():
+    """The fit solves x(u) = frame with 8 halvings and 3 Newton steps (``bezier_at``): on segments with handles
+    1% to 99% of their length, as the fit tries them, it plays what 60 halvings play."""
+    rng = np.random.default_rng(7)
+    f1, f2 = rng.uniform(0.01, 0.99, (2, 2000))
+    over = np.maximum(f1 + f2, 1.0)  # handles reaching past each other are scaled back, as the fit keeps them
+    f1, f2 = f1 / over, f2 / over
+    span = 40.0
+    px = [np.zeros((2000, 1)), (f1 * span)[:, None], (span - f2 * span)[:, None], np.full((2000, 1), span)]
+    py = [rng.normal(size=(2000, 1)) for _ in range(4)]
+    frames = np.linspace(0.25, span - 0.25, 80)
+    fast, _ = bezier_at(px, py, frames, iterations=8, newton=3)
+    exact, _ = bezier_at(px, py, frames, iterations=60)
+    assert np.abs(fast - exact).max() < 1e-9
+    assert np.abs(bezier_at(px, py, frames, iterations=8)[0] - exact).max() > 1e-4  # the Newton steps do the work
