@@ -24,7 +24,10 @@ from .passes.registry import params_dict as _params_dict
 from .passes.registry import plain as _plain
 
 CONFIG_VERSION = 1
-BUNDLED_PRESETS = Path(__file__).resolve().parent.parent / "presets"
+# A wheel carries the bundled presets inside the package (pyproject.toml); the repository and the extension keep
+# them beside it, at the top.
+_PACKAGED_PRESETS = Path(__file__).resolve().parent / "presets"
+BUNDLED_PRESETS = _PACKAGED_PRESETS if _PACKAGED_PRESETS.is_dir() else _PACKAGED_PRESETS.parent.parent / "presets"
 
 TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame_range", "chains", "pipeline",
             "reference", "presets", "cyclic", "colliders")

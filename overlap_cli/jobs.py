@@ -539,10 +539,17 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     where = str(path)
     armature = scene.find_armature(armature_name, f"{where} --armature")
     action, slot = scene.find_action(armature, action_name, f"{where} --action")
-    fcurves = compat.action_fcurves(action, slot)
+    evaluate_open_file(report, armature, action, slot, reference, frame_range, "--reference-action")
+    return report
+
+
+def evaluate_open_file(report: dict, armature, action, slot, reference: Reference,
+                       frame_range: tuple[int, int] | None, reference_where: str) -> None:
+    """``evaluate``'s work on the file open in Blender (the panel calls it alone): fills ``report`` with the MSDeval
+    of ``armature``'s ``action`` against ``reference`` (named ``reference_where`` in errors)."""
     stored = backup.stored_channels(action)
     chosen = {}
-    for fc in fcurves:
+    for fc in compat.action_fcurves(action, slot):
         parsed = parse_bone_path(fc.data_path)
         if parsed and len(fc.keyframe_points) and (stored is None or _key(fc) in stored):
             chosen[f"{fc.data_path}[{fc.array_index}]"] = fc
@@ -550,8 +557,7 @@ def evaluate(path: Path, reference: Reference, armature_name: str | None, action
     frame_range = frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
                   frame_range=list(frame_range), fps=scene.fps())
-    report["msdeval"] = _msdeval(reference, "--reference-action", slot, chosen, bone_of, {}, frame_range)[0]
-    return report
+    report["msdeval"] = _msdeval(reference, reference_where, slot, chosen, bone_of, {}, frame_range)[0]
 
 
 def actions_to_reset(action_name: str | None, discard_edits: bool, report: dict, where: str) -> list:

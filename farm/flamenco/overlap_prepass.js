@@ -79,7 +79,8 @@ function compileJob(job) {
     const overlapTasks = [];
     for (let index = 1; index <= shards; index++) {
         const task = author.Task(`overlap-${index}-of-${shards}`, OVERLAP_TASK_TYPE);
-        // `exe` and `args` as in Flamenco's documented exec example (its table names the first `exec`).
+        // The worker's `exec` command takes `exe` (one executable, required) and `args` (a list of strings):
+        // Flamenco's internal/worker/command_exec.go, cmdExecParams. Its docs' table calls the first `exec`.
         task.addCommand(author.Command("exec", {
             exe: settings.overlap_cmd,
             args: ["apply", settings.config, "--output-dir", settings.output_dir, "--shard", `${index}/${shards}`,

@@ -18,10 +18,9 @@ from pathlib import Path
 import bpy
 
 from .. import jobs
-from ..blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, scene
+from ..blend import BLENDER_VERSION, IMPORT_BPY_S, backup, scene
 from ..blend.fcurves import purge_discarded
 from ..config import Config, Reference
-from ..curves import parse_bone_path
 from ..errors import OverlapError
 from ..paths import Paths
 from ..report import file_entry, new_report
@@ -98,15 +97,5 @@ def evaluate(armature, reference: Reference, action_name: str | None,
     where = str(open_file())
     report["input"] = file_entry(open_file(), None)
     action, slot = scene.find_action(armature, action_name, f"{where} action")
-    stored = backup.stored_channels(action)
-    chosen = {}
-    for fc in compat.action_fcurves(action, slot):
-        parsed = parse_bone_path(fc.data_path)
-        if parsed and len(fc.keyframe_points) and (stored is None or (fc.data_path, fc.array_index) in stored):
-            chosen[f"{fc.data_path}[{fc.array_index}]"] = fc
-    bone_of = {cid: parse_bone_path(fc.data_path)[0] for cid, fc in chosen.items()}
-    frame_range = frame_range or scene.action_frame_range(action)
-    report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
-                  frame_range=list(frame_range), fps=scene.fps())
-    report["msdeval"] = jobs._msdeval(reference, "reference action", slot, chosen, bone_of, {}, frame_range)[0]
+    jobs.evaluate_open_file(report, armature, action, slot, reference, frame_range, "reference action")
     return report
