@@ -321,7 +321,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
 
     bone_of = {cid: curve.bone for cid, curve in new_state.items()}
     before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
-    after = _by_bone({cid: len(fc.keyframe_points) for cid, fc in fcurve_of.items()}, bone_of)
+    after = _by_bone({cid: curve.key_count for cid, curve in new_state.items()}, bone_of)  # what write_keys wrote
     summary = chain_summary(chains, before, after)
     report["chains"].update(summary)
     report["warnings"] += [w for r in results for w in r.warnings]
