@@ -14,15 +14,18 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
+from . import __version__
 from .errors import EXIT_FAILED
 from .paths import Paths
 
 Result = dict  # one file's record: schema, input, output, report, status, exit_code, error, keys_before,
 #               keys_after, warnings, seconds (README "Many files")
 LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/batch-1.json
+CHECK_SCHEMA = "overlap.check/1"  # a check job's record (checks.SCHEMA; this module stays free of bpy)
 
 
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
@@ -35,6 +38,20 @@ def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) 
     return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "failed",
             "exit_code": exit_code, "error": error, "keys_before": None, "keys_after": None, "warnings": [],
             "seconds": seconds}
+
+
+def failed_check(job: dict, exit_code: int, message: str, seconds: float) -> dict:
+    """The check record (``checks.check_file``'s shape) of a file whose check failed: ``message`` says why."""
+    return {"schema": CHECK_SCHEMA, "input": job["input"], "config": job["config"],
+            "config_digest": job["config_digest"], "tool": __version__, "status": "failed", "exit_code": exit_code,
+            "message": message, "actions": [], "seconds": seconds}
+
+
+def _stopped(job: dict, what: str, seconds: float) -> dict:
+    """The record of a job whose worker crashed or was stopped (``what`` happened to it)."""
+    if job["kind"] == "check":
+        return failed_check(job, EXIT_FAILED, f"checking this file {what}", seconds)
+    return failed_result(job, EXIT_FAILED, f"processing this file {what}; the output was not written", None)
 
 
 # How a worker starts: this Python, which imports bpy. Inside a Blender binary (``blender -c overlap``) the
@@ -56,9 +73,10 @@ class _Worker:
                                 stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1)
 
     def run(self, job: dict, timeout: float | None) -> Result:
-        """Process one job; a crash or a job over ``timeout`` seconds is a failed result (the worker is replaced)."""
+        """Do one job; a crash or a job over ``timeout`` seconds is a failed record (the worker is replaced)."""
         if self.process is None or self.process.poll() is not None:
             self.process = self._start()
+        started = time.perf_counter()
         line, timed_out = "", False
         try:
             self.process.stdin.write(json.dumps(job) + "\n")
@@ -77,7 +95,7 @@ class _Worker:
         else:
             what = f"crashed Blender ({_describe_exit(self.process.wait())}{self._last_log_line()})"
         self.process = None
-        return failed_result(job, EXIT_FAILED, f"processing this file {what}; the output was not written", None)
+        return _stopped(job, what, time.perf_counter() - started)
 
     def _last_log_line(self) -> str:
         self.log.seek(0)
@@ -119,13 +137,44 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose
     unfinished outputs are removed, and propagates.
     """
+    jobs = [{"kind": "apply", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
+             "input": str(plan.input), "output": str(plan.output), "report": str(plan.report),
+             "discard_edits": discard_edits} for plan in plans]
+    results = []
+
+    def received(result: Result) -> None:
+        results.append({"schema": LINE_SCHEMA, **result})
+        on_result(results[-1])
+
+    _run(jobs, workers, received, timeout)
+    return results
+
+
+def run_checks(config: Path, preset_dirs: tuple[Path, ...], config_digest: str, inputs: list[Path], workers: int,
+               on_record: Callable[[int, dict], None]) -> None:
+    """``checks.check_file`` of each of ``inputs`` on ``workers`` worker processes; ``on_record(i, record)`` is
+    called in this thread for input ``i``, in finishing order (``config_digest``: the config's, for the record of
+    a file whose worker crashed)."""
+    jobs = [{"kind": "check", "index": i, "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
+             "config_digest": config_digest, "input": str(path)} for i, path in enumerate(inputs)]
+    by_input = {}
+    for job in jobs:
+        by_input.setdefault(job["input"], []).append(job["index"])
+
+    def received(record: dict) -> None:
+        on_record(by_input[record["input"]].pop(0), record)
+
+    _run(jobs, workers, received, None)
+
+
+def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], timeout: float | None) -> None:
+    """Do ``jobs`` on a pool of ``workers`` worker processes; ``on_result`` gets each record in this thread."""
     todo: queue.Queue = queue.Queue()
-    for plan in plans:
-        todo.put({"config": str(config), "preset_dirs": [str(p) for p in preset_dirs], "input": str(plan.input),
-                  "output": str(plan.output), "report": str(plan.report), "discard_edits": discard_edits})
+    for job in jobs:
+        todo.put(job)
     done: queue.Queue = queue.Queue()
     stopping = threading.Event()
-    pool = [_Worker() for _ in range(max(1, min(workers, len(plans))))]
+    pool = [_Worker() for _ in range(max(1, min(workers, len(jobs))))]
 
     def serve(worker: _Worker) -> None:
         while not stopping.is_set():
@@ -133,24 +182,23 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
                 job = todo.get_nowait()
             except queue.Empty:
                 return
-            done.put({"schema": LINE_SCHEMA, **worker.run(job, timeout)})
+            done.put(worker.run(job, timeout))
 
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
     for t in threads:
         t.start()
-    results = []
+    received = 0
     try:
-        while len(results) < len(plans):
+        while received < len(jobs):
             try:
                 result = done.get(timeout=0.2)
             except queue.Empty:
                 if not any(t.is_alive() for t in threads) and done.empty():
                     break
                 continue
-            results.append(result)
+            received += 1
             on_result(result)
     finally:
         stopping.set()
         for w in pool:
             w.close()
-    return results

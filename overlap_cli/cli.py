@@ -445,25 +445,32 @@ def _print_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
               help="Also write a JUnit XML report, one test case per file.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Leave out the lines of files that are up to date.")
+@click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Blender worker processes checking files in parallel (the lines keep the files' order).")
 @guarded
-def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet):
+def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, workers):
     """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
-    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
-    inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
+    preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    cfg = load_config(config, preset_dirs)
+    inputs = [p.resolve() for p in list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()]
+                                                  if inputs_from else [])]
     if junit_path is not None:
         from . import junit
 
         junit_path = junit.check_target(junit_path)
-    from .checks import LABELS, UP_TO_DATE, check_file
+    from .checks import LABELS, UP_TO_DATE
 
     started = time.perf_counter()
-    finished = {}
-    try:
-        for path in inputs:
-            began = time.perf_counter()
-            record = check_file(cfg, path.resolve())
-            record["seconds"] = time.perf_counter() - began
+    finished = {}  # input -> its record, for the JUnit report
+    shown: list[dict] = []  # in the files' order, in which workers need not finish them
+    waiting: dict[int, dict] = {}
+
+    def show(index: int, record: dict) -> None:
+        waiting[index] = record
+        while len(shown) in waiting:
+            record = waiting.pop(len(shown))
+            shown.append(record)
             finished[record["input"]] = record
             if as_json:
                 click.echo(json.dumps(record))
@@ -472,9 +479,21 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet):
                     click.echo(f"{LABELS[UP_TO_DATE]:<15}{record['input']}")
             else:
                 click.echo(f"{LABELS[record['status']]:<15}{record['input']}: {record['message']}")
+
+    try:
+        if workers > 1 and len(inputs) > 1:
+            from .batch import run_checks
+
+            run_checks(config.resolve(), preset_dirs, cfg.digest(), inputs, workers, show)
+        else:
+            from .checks import check_file
+
+            for index, path in enumerate(inputs):
+                began = time.perf_counter()
+                show(index, {**check_file(cfg, path), "seconds": time.perf_counter() - began})
     finally:
         if junit_path is not None:
-            _write_junit(junit_path, "overlap check", [str(p.resolve()) for p in inputs], finished,
+            _write_junit(junit_path, "overlap check", [str(p) for p in inputs], finished,
                          time.perf_counter() - started)
     stale = [r for r in finished.values() if r["status"] != UP_TO_DATE]
     _say(f"overlap: {len(finished) - len(stale)} up to date, {len(stale)} not up to date of {len(inputs)} files "

@@ -1,5 +1,8 @@
 """A long-lived Blender worker for batches: one job per line on stdin, one JSON result per line back.
 
+A job's ``kind`` is ``apply`` (``jobs.apply``, a batch record back) or ``check`` (``checks.check_file``, its
+check record back).
+
 Started by ``batch.py`` as ``python -m overlap_cli.worker``. Results go to the
 original stdout; everything else that would reach stdout (Blender's messages)
 is sent to stderr, which the parent keeps in a log file. The worker ignores
@@ -46,7 +49,8 @@ def main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_term)
     from . import jobs
-    from .batch import failed_result
+    from .batch import failed_check, failed_result
+    from .checks import check_file
     from .config import load_config
     from .errors import EXIT_BUG, OverlapError
     from .paths import Paths
@@ -61,18 +65,24 @@ def main() -> None:
                 key = (job["config"], tuple(job["preset_dirs"]))
                 if key not in configs:
                     configs[key] = load_config(Path(job["config"]), tuple(Path(p) for p in job["preset_dirs"]))
-                report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
-                                    discard_edits=job.get("discard_edits", False))
-                result = {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok",
-                          "exit_code": 0, "error": None, "keys_before": report["totals"]["keys_before"],
-                          "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"],
-                          "seconds": time.perf_counter() - started}
-            except OverlapError as exc:
-                result = failed_result(job, exc.exit_code, str(exc), time.perf_counter() - started)
-            except Exception as exc:  # a bug: keep the traceback in the worker log, go on with the next file
-                traceback.print_exc()
-                result = failed_result(job, EXIT_BUG, f"internal error (a bug in overlap): {exc!r}",
-                                       time.perf_counter() - started)
+                if job["kind"] == "check":
+                    result = {**check_file(configs[key], Path(job["input"])), "seconds": time.perf_counter() - started}
+                else:
+                    report = jobs.apply(configs[key],
+                                        Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
+                                        discard_edits=job.get("discard_edits", False))
+                    result = {"input": job["input"], "output": job["output"], "report": job["report"],
+                              "status": "ok", "exit_code": 0, "error": None,
+                              "keys_before": report["totals"]["keys_before"],
+                              "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"],
+                              "seconds": time.perf_counter() - started}
+            except Exception as exc:  # an OverlapError is the file's; anything else a bug (traceback in the log)
+                code, message = (exc.exit_code, str(exc)) if isinstance(exc, OverlapError) else (
+                    EXIT_BUG, f"internal error (a bug in overlap): {exc!r}")
+                if not isinstance(exc, OverlapError):
+                    traceback.print_exc()
+                failed = failed_check if job["kind"] == "check" else failed_result
+                result = failed(job, code, message, time.perf_counter() - started)
             protocol.write(json.dumps(result) + "\n")
     except Stop:
         pass

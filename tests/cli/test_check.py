@@ -283,3 +283,38 @@ def test_a_shot_with_two_characters_names_the_action_that_is_stale(shot):
     from schema_validation import assert_valid
 
     assert_valid(record, "check --json in process")
+
+
+def _comparable(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "seconds"}
+
+
+def test_parallel_check_gives_the_same_records_in_the_files_order(repo):
+    """``-j 2`` checks on worker processes (which finish in any order) and prints the records of ``-j 1``, in the
+    order of the files given."""
+    edit_key(repo / "sh001.blend")
+    (repo / "junk.blend").write_bytes(b"not a blend file at all")
+    files = [repo / "sh003.blend", repo / "sh001.blend", repo / "junk.blend", repo / "sh000.blend", repo / "sh002.blend"]
+    one = overlap("check", repo / "anim.yaml", *files, "--json")
+    two = overlap("check", repo / "anim.yaml", *files, "--json", "-j", 2)
+    assert one.returncode == two.returncode == EXIT_FAILED, two.stderr
+    records = [json.loads(line) for line in two.stdout.splitlines()]
+    assert [r["input"] for r in records] == [str(f) for f in files]
+    assert [_comparable(r) for r in records] == [_comparable(json.loads(line)) for line in one.stdout.splitlines()]
+    assert [r["status"] for r in records] == ["not_processed", "edited", "failed", "up_to_date", "up_to_date"]
+    assert "2 up to date, 3 not up to date of 5 files" in two.stderr
+
+
+def test_a_worker_that_crashes_fails_its_file_only(repo, tmp_path):
+    import junitparser
+
+    report = tmp_path / "check.xml"
+    files = [repo / f"sh{i:03d}.blend" for i in range(3)]
+    result = overlap("check", repo / "anim.yaml", *files, "--json", "-j", 2, "--junit", report,
+                     env={"OVERLAP_FAULT_CRASH": "sh001.blend"})
+    assert result.returncode == EXIT_FAILED, result.stderr
+    records = [json.loads(line) for line in result.stdout.splitlines()]  # each validated by conftest's schema hook
+    assert [r["status"] for r in records] == ["up_to_date", "failed", "up_to_date"]
+    assert records[1]["message"].startswith("checking this file crashed Blender (killed by SIGABRT")
+    cases = [case for suite in junitparser.JUnitXml.fromfile(str(report)) for case in suite]
+    assert [bool(c.result) for c in cases] == [False, True, False]
