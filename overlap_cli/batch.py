@@ -155,11 +155,11 @@ def run_checks(config: Path, preset_dirs: tuple[Path, ...], config_digest: str, 
     """``checks.check_file`` of each of ``inputs`` on ``workers`` worker processes; ``on_record(i, record)`` is
     called in this thread for input ``i``, in finishing order (``config_digest``: the config's, for the record of
     a file whose worker crashed)."""
-    jobs = [{"kind": "check", "index": i, "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
-             "config_digest": config_digest, "input": str(path)} for i, path in enumerate(inputs)]
-    by_input = {}
-    for job in jobs:
-        by_input.setdefault(job["input"], []).append(job["index"])
+    jobs = [{"kind": "check", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
+             "config_digest": config_digest, "input": str(path)} for path in inputs]
+    by_input: dict[str, list[int]] = {}  # a file given twice is checked twice
+    for i, job in enumerate(jobs):
+        by_input.setdefault(job["input"], []).append(i)
 
     def received(record: dict) -> None:
         on_record(by_input[record["input"]].pop(0), record)

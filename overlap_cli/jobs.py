@@ -144,8 +144,8 @@ def process_open_file(config: Config, paths: Paths, report: dict, plot_dir: Path
 @contextlib.contextmanager
 def _collector_paused():
     """Python's cycle collector paused for one armature's run: the run makes thousands of short-lived objects (a
-    Curve and key arrays per channel), whose collections cost a whole rig ~0.7 ms; nothing of it is cyclic, and
-    the collector resumes after it."""
+    Curve and key arrays per channel), whose collections cost a whole rig ~0.7 ms and find nothing; whatever a
+    run leaves cyclic (a caught exception's frames) is collected once the collector resumes."""
     enabled = gc.isenabled()
     gc.disable()
     try:

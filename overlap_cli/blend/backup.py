@@ -289,11 +289,10 @@ def record_nla(action, changes: list[dict]) -> None:
 
 def record_written(action, channels: list[tuple[str, int]], keys: list, computed_handles: list[bool],
                    written: list[frozenset[str]]) -> None:
-    """Remember what overlap wrote on the ``channels`` (data_path, index; their F-Curves hold ``keys`` as
-    written; ``computed_handles``: written with
-    Blender recomputing handles, so their positions are Blender's; ``written``: the attributes each now holds from
-    ``keys``, ``write_keys``'s answer; the others are the originals'), so a later run can tell a hand edit.
-    Nothing is read back from Blender."""
+    """Remember what overlap wrote on the ``channels`` (data_path, index), so a later run can tell a hand edit:
+    their F-Curves hold ``keys`` as written; ``computed_handles``: written with Blender recomputing handles, so
+    their positions are Blender's; ``written``: the attributes each now holds from ``keys`` (``write_keys``'s
+    answer; the others are the originals'). Nothing is read back from Blender."""
     data = action[PROP]
     data["written_paths"] = "\n".join(path for path, _ in channels)
     data["written_indices"] = [index for _, index in channels]

@@ -47,10 +47,12 @@ def read_field(fcurve, name: str) -> np.ndarray:
 def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.ndarray]:
     """``read_field(fc, name)`` for each of ``fcurves`` (``counts``: their key counts), through one buffer: a rig's
     curves cost one bulk read each and one conversion in all."""
+    if not fcurves:
+        return []
     width, dtype = KEY_FIELDS[name]
     stored = np.float32 if name in FLOAT32_FIELDS else dtype
     ends = np.cumsum(counts, dtype=np.int64) * width
-    flat = np.empty(int(ends[-1]) if len(ends) else 0, dtype=stored)
+    flat = np.empty(int(ends[-1]), dtype=stored)
     begin = 0
     for fcurve, end in zip(fcurves, ends.tolist()):
         fcurve.keyframe_points.foreach_get(name, flat[begin:end])
@@ -141,8 +143,8 @@ _remembered: dict[tuple, tuple[list, frozenset[str]]] = {}
 
 
 def _needless_remembered(fcurve, keys, names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> frozenset[str]:
-    """``_needless``, remembered when the arrays it looks at are read-only: the shared attribute arrays of new keys
-    (``curves._default_keys``) get the same answer for each of a rig's curves."""
+    """``_needless``, remembered when the arrays it looks at are shared (``curves.is_shared``): the default arrays
+    of new keys get the same answer for each of a rig's curves."""
     deciding = _deciding(names, fresh, recalc_handles)
     if not deciding:
         return frozenset()
