@@ -463,14 +463,15 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
 
     started = time.perf_counter()
     finished = {}  # input -> its record, for the JUnit report
-    shown: list[dict] = []  # in the files' order, in which workers need not finish them
-    waiting: dict[int, dict] = {}
+    waiting: dict[int, dict] = {}  # records by position: shown in the files' order, which workers need not keep
+    shown = 0
 
     def show(index: int, record: dict) -> None:
+        nonlocal shown
         waiting[index] = record
-        while len(shown) in waiting:
-            record = waiting.pop(len(shown))
-            shown.append(record)
+        while shown in waiting:
+            record = waiting.pop(shown)
+            shown += 1
             finished[record["input"]] = record
             if as_json:
                 click.echo(json.dumps(record))

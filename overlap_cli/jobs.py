@@ -245,13 +245,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
             f"the msd spring is per frame and its presets are tuned at 24 fps: at {fps:g} fps its motion "
             f"is {fps / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)")
     skeleton = scene.skeleton_of(armature)
-    keyed_channels = []  # (F-Curve, its twin in the originals, (data path, bone, property), key count)
-    for fc, twin in zip(fcurves, twins, strict=True):  # action.copy() keeps the order
-        path = fc.data_path
-        parsed = parse_bone_path(path)
-        count = len(twin.keyframe_points) if parsed is not None else 0
-        if count:
-            keyed_channels.append((fc, twin, (path, *parsed), count))
+    keyed_channels = scene.keyed_channels(fcurves, twins)  # counted on the copy: action.copy() keeps the order
     keyed = {bone for _fc, _twin, (_path, bone, _prop), _count in keyed_channels}
     simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}  # need no keys of their own
     chains = {name: resolve_chain(config.chains[name], skeleton,
@@ -267,10 +261,13 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     positions = read_field_of_all([c[1] for c in chain_channels], "co", [c[3] for c in chain_channels])
     by_id = {}
     fcurve_of = {}
+    loops_itself = {}  # channel id -> its F-Curve loops by its own Cycles modifier (``is_cyclic``)
     for (fc, twin, bone_path, _count), co in zip(chain_channels, positions):
-        curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or None, known={"co": co})
+        own = is_cyclic(fc)
+        curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or own, known={"co": co})
         by_id[curve.channel_id] = curve
         fcurve_of[curve.channel_id] = fc
+        loops_itself[curve.channel_id] = own
     _check_curves(config, pipeline, action, chains, by_id)
     keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
@@ -296,7 +293,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
         try:
             pristine, changed = [], []
             for i, c in enumerate(curves):  # `cyclic: true` on a curve without a Cycles modifier needs the scratch loop
-                as_read = (by_id.get(c.channel_id) is c and c.cyclic == is_cyclic(fcurve_of[c.channel_id])
+                as_read = (by_id.get(c.channel_id) is c and c.cyclic == loops_itself[c.channel_id]
                            and not layered[c.channel_id])
                 (pristine if as_read else changed).append(i)
             out = np.empty((len(curves), end - start + 1))

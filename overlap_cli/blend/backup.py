@@ -20,7 +20,7 @@ from .. import __version__
 from ..curves import KEY_FIELDS, is_shared, parse_bone_path
 from ..errors import InputError
 from . import compat, nla
-from .fcurves import discard_action, fcurve_index, read_keys, write_keys
+from .fcurves import discard_action, fcurve_index, read_field, read_keys, write_keys
 
 PROP = "overlap"
 SCHEMA = "overlap.backup/2"
@@ -226,6 +226,9 @@ def _mask(names: frozenset[str]) -> int:
     return sum(1 << _FIELD_BIT[n] for n in names)
 
 
+_CO_BIT = _mask(frozenset(["co"]))  # positions are kept as written (written_co), not fingerprinted
+
+
 def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
     """Fingerprint of attributes ``names`` of ``arrays`` as Blender stores them: a digest of each attribute's
     digest (so the shared default arrays of new keys are hashed once per run, ``_field_digest``; a fingerprint
@@ -265,17 +268,6 @@ def _field_digest(values: np.ndarray, name: str) -> bytes:
     return hit[1]
 
 
-def _read_fingerprinted(fcurve, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    points = fcurve.keyframe_points
-    out = {}
-    for name in names:
-        width, dtype = KEY_FIELDS[name]
-        flat = np.empty(len(points) * width, dtype=np.float32 if dtype == np.float64 else dtype)
-        points.foreach_get(name, flat)
-        out[name] = flat.reshape(-1, width) if width > 1 else flat
-    return out
-
-
 def record_config(action, digest: str, path: str) -> None:
     """Remember which config processed ``action`` (``Config.digest``, and its path as given), for ``overlap check``."""
     action[PROP]["config_digest"] = digest
@@ -298,7 +290,7 @@ def record_written(action, channels: list[tuple[str, int]], keys: list, computed
     data["written_indices"] = [index for _, index in channels]
     data["written_handles"] = [int(not c) for c in computed_handles]
     data["written_fields"] = [_mask(w) for w in written]
-    data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_mask(frozenset(["co"]))))
+    data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_CO_BIT))
                                         for k, c, w in zip(keys, computed_handles, written))
     data["written_counts"] = [len(k["co"]) for k in keys]
     data["written_co"] = (np.concatenate([k["co"].ravel() for k in keys]).astype(np.float32)
@@ -332,7 +324,7 @@ def edited_channels(action, slot, where: str = "") -> list[str]:
             continue
         written = _fingerprinted(bool(handles[i]), masks[i])
         kept = tuple(n for n in _fingerprinted(bool(handles[i])) if n not in written)
-        current = _read_fingerprinted(fcurve, written + kept)
+        current = {name: read_field(fcurve, name) for name in written + kept}
         was = co[starts[i]:starts[i + 1]].reshape(-1, 2)
         now_co = current["co"]
         if copy is None:  # schema 1: the digest covers the keys' positions too
@@ -340,7 +332,7 @@ def edited_channels(action, slot, where: str = "") -> list[str]:
         else:  # the positions as written are kept exactly (written_co)
             same = np.array_equal(was, now_co) and _digest(current, tuple(n for n in written if n != "co")) == digest
         if same and kept:
-            original = _read_fingerprinted(twins[(path, index)], kept)
+            original = {name: read_field(twins[(path, index)], name) for name in kept}
             same = all(np.array_equal(current[n], original[n]) for n in kept)
         if same:
             continue

@@ -258,14 +258,23 @@ def skeleton_of(armature) -> Skeleton:
     return Skeleton(tuple(b.name for b in bones), {b.name: (b.parent.name if b.parent else None) for b in bones})
 
 
+def keyed_channels(fcurves, counted=None) -> list[tuple[object, object, tuple[str, str, str], int]]:
+    """The bone channels of ``fcurves`` that have keys: (F-Curve, its twin in ``counted``, (data path, bone,
+    property), key count), the keys counted on ``counted`` (F-Curves in the same order, e.g. a copy of the action;
+    default ``fcurves`` itself)."""
+    out = []
+    for fc, twin in zip(fcurves, fcurves if counted is None else counted, strict=True):
+        path = fc.data_path
+        parsed = parse_bone_path(path)
+        count = len(twin.keyframe_points) if parsed is not None else 0
+        if count:
+            out.append((fc, twin, (path, *parsed), count))
+    return out
+
+
 def keyed_bones(fcurves) -> set[str]:
     """Bones with at least one key in ``fcurves``."""
-    keyed = set()
-    for fc in fcurves:
-        parsed = parse_bone_path(fc.data_path)
-        if parsed and len(fc.keyframe_points):
-            keyed.add(parsed[0])
-    return keyed
+    return {bone for _fc, _twin, (_path, bone, _prop), _count in keyed_channels(fcurves)}
 
 
 def action_frame_range(action) -> tuple[int, int]:
