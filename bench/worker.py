@@ -6,7 +6,9 @@ writes its results to the job's ``out``. overlap runs through its real code path
 in this process, so load and save are timed apart from the processing (the
 report's ``timings_s``). The only addition is a timer around the sampler that
 ``jobs.apply`` hands to the pipeline (``jobs.sample_curves``), which splits the
-msd pass into sampling and simulation.
+msd pass into sampling and simulation. Like every ``overlap`` command, the process
+first has malloc keep the memory it frees (``overlap_cli.allocator``), so ours and the
+baselines run under what ``overlap apply`` runs under.
 
 Every configuration is run once untimed first (warm-up), then ours, the naive
 listing and (MSD configs) the FAST-insert loop alternate run by run, so machine
@@ -17,6 +19,8 @@ a bare in-process open + save.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import json
 import math
 import os
@@ -317,12 +321,14 @@ def measure_targets(job: dict, items: list[dict]) -> dict:
 
 def main() -> None:
     job = json.loads(Path(sys.argv[1]).read_text())
+    allocator = importlib.util.find_spec("overlap_cli.allocator")  # an overlap from before it has none
+    kept = bool(allocator) and importlib.import_module("overlap_cli.allocator").keep_freed_memory()
     Path(job["tmp"]).mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     out = {"scene": job["scene"], "blend": job["blend"], "blender": bpy.app.version_string,
            "python": sys.version.split()[0], "overlap_cli": str(Path(jobs.__file__).resolve().parent),
            "import_bpy_s": jobs.IMPORT_BPY_S, "import_overlap_jobs_s": IMPORT_JOBS_S,
-           "sample_timer": TIMER.installed, "rss_mb": {"after_import": peak_rss_mb()},
+           "sample_timer": TIMER.installed, "keep_freed_memory": kept, "rss_mb": {"after_import": peak_rss_mb()},
            "configs": {}, "bakes": {}, "targets": {}}
     if job.get("warm"):  # first: the first jobs.apply of the process
         out["warm"] = measure_warm(job, job["warm"])

@@ -18,6 +18,7 @@ from pathlib import Path
 import click
 
 from . import __version__
+from .allocator import keep_freed_memory
 from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
@@ -91,6 +92,7 @@ def _print_json(data) -> None:
 @click.version_option(__version__, prog_name="overlap")
 def cli():
     """Follow-through and overlapping action on Blender bone chains, from a YAML config."""
+    keep_freed_memory()  # each command is a process that runs jobs and exits (allocator.py)
 
 
 @cli.command()

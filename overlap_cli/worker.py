@@ -48,6 +48,9 @@ def main() -> None:
     os.dup2(2, 1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_term)
+    from .allocator import keep_freed_memory
+
+    keep_freed_memory()
     from . import jobs
     from .batch import failed_check, failed_result
     from .checks import check_file
