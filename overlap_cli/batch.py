@@ -85,7 +85,7 @@ class _Worker:
                 line = self.process.stdout.readline()
             else:
                 timed_out = True
-        except (BrokenPipeError, OSError):
+        except (BrokenPipeError, OSError, ValueError):  # ValueError: an interruption closed its pipe meanwhile
             pass
         if line:
             return json.loads(line)
@@ -182,14 +182,21 @@ def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], time
                 job = todo.get_nowait()
             except queue.Empty:
                 return
-            done.put(worker.run(job, timeout))
+            try:
+                result = worker.run(job, timeout)
+            except Exception:
+                if stopping.is_set():  # the batch was interrupted: its workers and their logs are closed
+                    return
+                raise
+            done.put(result)
 
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
     for t in threads:
         t.start()
     received = 0
+    signals = _DeferredSignals()
     try:
-        while received < len(jobs):
+        while received < len(jobs) and not signals.pending:
             try:
                 result = done.get(timeout=0.2)
             except queue.Empty:
@@ -199,6 +206,38 @@ def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], time
             received += 1
             on_result(result)
     finally:
+        signals.restore()
         stopping.set()
         for w in pool:
             w.close()
+        signals.deliver()
+
+
+class _DeferredSignals:
+    """SIGINT and SIGTERM held while the main thread waits on the pool, then delivered to the handlers there were.
+
+    A handler that raises (the CLI's, Python's KeyboardInterrupt) can fire inside ``Queue.get``, between a lock's
+    release and its reacquiring; the waiting loop then ends in "release unlocked lock" instead of the
+    interruption. Held, the signal ends the loop at its next poll (<= 0.2 s), the workers are stopped, and the
+    handler raises from there. Outside the main thread (where signals cannot be handled) nothing is held.
+    """
+
+    NAMES = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.pending: list[int] = []
+        self.previous = {}
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {s: signal.signal(s, self._hold) for s in self.NAMES}
+
+    def _hold(self, signum, _frame) -> None:
+        self.pending.append(signum)
+
+    def restore(self) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous = {}
+
+    def deliver(self) -> None:
+        if self.pending:
+            signal.raise_signal(self.pending[0])  # runs the restored handler here
