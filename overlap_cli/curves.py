@@ -86,12 +86,17 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
 
 
 def new_keys_per_frame(times, values: np.ndarray) -> list[dict[str, np.ndarray]]:
-    """``new_keys(times, row)`` for each row of ``values`` (curves, frames), built in one go for a whole rig."""
+    """``new_keys(times, row)`` for each row of ``values`` (curves, frames), built in one go for a whole rig.
+
+    The provisional handles are read-only views of the positions, not copies (a whole rig's copies cost
+    ~1.3 ms): they are on the key, as ``new_keys``' are, and a pass that wants others assigns new arrays.
+    """
     co = np.empty((*values.shape, 2))
     co[..., 0], co[..., 1] = times, values
-    handles = co.copy(), co.copy()
+    on_key = co.view()
+    on_key.flags.writeable = False
     shared = _default_keys(values.shape[1], KEYTYPE_KEYFRAME)
-    return [dict(shared, co=co[c], handle_left=handles[0][c], handle_right=handles[1][c]) for c in range(len(co))]
+    return [dict(shared, co=co[c], handle_left=on_key[c], handle_right=on_key[c]) for c in range(len(co))]
 
 
 @functools.cache

@@ -21,6 +21,7 @@ from .blend.fcurves import (
     read_curve,
     read_field_of_all,
     sample_curves,
+    split_flat,
     write_keys,
 )
 from .blend.rig import BlenderRig
@@ -367,18 +368,20 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
     backup.save_backup(action, slot, originals, [(by_id[c].data_path, by_id[c].array_index) for c in changed],
                        created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
                        created_groups=new_groups)
+    ids = changed + created
+    keys = [new_state[c].keys for c in ids]
+    positions = backup.stored_positions(keys)  # one conversion: written, and recorded as written
+    stored = split_flat(positions, [len(k["co"]) for k in keys], 2)
     written = []
-    for cid in changed:
+    for cid, co in zip(changed, stored):
         written.append(write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles,
-                                  previous=by_id[cid].keys))
-    for cid in created:
+                                  previous=by_id[cid].keys, stored={"co": co}))
+    for cid, co in zip(created, stored[len(changed):]):
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
-        written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles))
-    ids = changed + created
-    backup.record_written(action, [(new_state[c].data_path, new_state[c].array_index) for c in ids],
-                          [new_state[c].keys for c in ids],
-                          [new_state[c].recalc_handles for c in ids], written)
+        written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles, stored={"co": co}))
+    backup.record_written(action, [(new_state[c].data_path, new_state[c].array_index) for c in ids], keys,
+                          [new_state[c].recalc_handles for c in ids], written, positions)
     strips = []
     if nla.strips_of(armature, action):
         keys_after = nla.key_range(action, slot)

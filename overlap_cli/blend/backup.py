@@ -116,9 +116,9 @@ def trim_originals(action) -> None:
     copy = data["originals"]
     for slot_id in compat.action_slots(copy) or [None]:
         slot = compat.find_slot(copy, slot_id)
-        for fcurve in [fc for fc in compat.action_fcurves(copy, slot) if
-                       slot_id != (data.get("slot") or None) or (fc.data_path, fc.array_index) not in keep]:
-            compat.remove_fcurve(copy, slot, fcurve, drop_group=False)
+        compat.remove_fcurves(copy, slot, [fc for fc in compat.action_fcurves(copy, slot) if
+                                           slot_id != (data.get("slot") or None)
+                                           or (fc.data_path, fc.array_index) not in keep])
 
 
 def restore_backup(action, recreate_missing: bool = False, where: str = "") -> list[str]:
@@ -146,12 +146,10 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
             setattr(fcurve, name, value)
         write_keys(fcurve, keys, recalc_handles=False)
         restored.append(f"{path}[{index}]")
-    groups = set(filter(None, data.get("created_groups", "").split("\n")))
-    for path, index in _created(data):
-        fcurve = existing.get((path, index))
-        if fcurve is not None:  # deleted by hand since: nothing to take back
-            compat.remove_fcurve(action, slot, fcurve, drop_group=fcurve.group is not None and fcurve.group.name in groups)
-        restored.append(f"{path}[{index}]")
+    created = [(f"{path}[{index}]", existing.get((path, index))) for path, index in _created(data)]
+    compat.remove_fcurves(action, slot, [fc for _cid, fc in created if fc is not None],  # None: deleted by hand
+                          frozenset(filter(None, data.get("created_groups", "").split("\n"))))
+    restored += [cid for cid, _fc in created]
     nla.restore(json.loads(data.get("nla", "[]")))
     del action[PROP]
     if copy is not None:
@@ -279,12 +277,20 @@ def record_nla(action, changes: list[dict]) -> None:
     action[PROP]["nla"] = json.dumps(changes)
 
 
+def stored_positions(keys: list) -> np.ndarray:
+    """The key positions of each of ``keys`` one after the other, flat, as Blender stores them (float32)."""
+    if not keys:
+        return np.empty(0, dtype=np.float32)
+    return np.concatenate([k["co"].ravel() for k in keys]).astype(np.float32)
+
+
 def record_written(action, channels: list[tuple[str, int]], keys: list, computed_handles: list[bool],
-                   written: list[frozenset[str]]) -> None:
+                   written: list[frozenset[str]], positions: np.ndarray) -> None:
     """Remember what overlap wrote on the ``channels`` (data_path, index), so a later run can tell a hand edit:
     their F-Curves hold ``keys`` as written; ``computed_handles``: written with Blender recomputing handles, so
     their positions are Blender's; ``written``: the attributes each now holds from ``keys`` (``write_keys``'s
-    answer; the others are the originals'). Nothing is read back from Blender."""
+    answer; the others are the originals'); ``positions``: ``stored_positions(keys)``, as written.
+    Nothing is read back from Blender."""
     data = action[PROP]
     data["written_paths"] = "\n".join(path for path, _ in channels)
     data["written_indices"] = [index for _, index in channels]
@@ -293,8 +299,7 @@ def record_written(action, channels: list[tuple[str, int]], keys: list, computed
     data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_CO_BIT))
                                         for k, c, w in zip(keys, computed_handles, written))
     data["written_counts"] = [len(k["co"]) for k in keys]
-    data["written_co"] = (np.concatenate([k["co"].ravel() for k in keys]).astype(np.float32)
-                          if keys else np.empty(0, dtype=np.float32))
+    data["written_co"] = positions
 
 
 def edited_channels(action, slot, where: str = "") -> list[str]:

@@ -73,14 +73,18 @@ def channel_groups(action, slot) -> set[str]:
     return {g.name for g in owner.groups} if owner is not None else set()
 
 
-def remove_fcurve(action, slot, fcurve, drop_group: bool) -> None:
-    """Delete ``fcurve`` from ``slot`` of ``action``; with ``drop_group`` also its group once that is empty."""
+def remove_fcurves(action, slot, fcurves: list, drop_groups: frozenset[str] = frozenset()) -> None:
+    """Delete ``fcurves`` from ``slot`` of ``action``, and each emptied group named in ``drop_groups``."""
     owner = action if not LAYERED else _channelbag(action, slot, create=False)
-    name = fcurve.group.name if fcurve.group is not None else None
-    owner.fcurves.remove(fcurve)
-    group = owner.groups.get(name) if drop_group and name is not None else None
-    if group is not None and not len(group.channels):  # newer Blender drops an emptied group by itself
-        owner.groups.remove(group)
+    emptied = set()
+    for fcurve in fcurves:
+        if drop_groups and fcurve.group is not None and fcurve.group.name in drop_groups:
+            emptied.add(fcurve.group.name)
+        owner.fcurves.remove(fcurve)
+    for name in emptied:
+        group = owner.groups.get(name)
+        if group is not None and not len(group.channels):  # newer Blender drops an emptied group by itself
+            owner.groups.remove(group)
 
 
 def new_scratch_fcurves(name: str):

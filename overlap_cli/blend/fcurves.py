@@ -31,6 +31,7 @@ PLAYBACK_FIELDS = ("co", "handle_left", "handle_right", "interpolation", "handle
 _COMPUTED = np.zeros(max(HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED) + 1, dtype=bool)
 _COMPUTED[[HANDLE_VECTOR, HANDLE_AUTO, HANDLE_AUTO_CLAMPED]] = True
 _added_defaults: dict[str, object] | None = None
+_ALL_FIELDS = tuple(KEY_FIELDS)
 
 
 def read_field(fcurve, name: str) -> np.ndarray:
@@ -51,15 +52,18 @@ def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.nd
         return []
     width, dtype = KEY_FIELDS[name]
     stored = np.float32 if name in FLOAT32_FIELDS else dtype
-    ends = np.cumsum(counts, dtype=np.int64) * width
-    flat = np.empty(int(ends[-1]), dtype=stored)
-    begin = 0
-    for fcurve, end in zip(fcurves, ends.tolist()):
-        fcurve.keyframe_points.foreach_get(name, flat[begin:end])
-        begin = end
-    flat = flat.astype(dtype, copy=False)
-    parts = np.split(flat, ends[:-1])
+    flat = np.empty(sum(counts) * width, dtype=stored)
+    for fcurve, part in zip(fcurves, split_flat(flat, counts, width)):
+        fcurve.keyframe_points.foreach_get(name, part)
+    parts = split_flat(flat.astype(dtype, copy=False), counts, width)
     return [part.reshape(-1, width) for part in parts] if width > 1 else parts
+
+
+def split_flat(flat: np.ndarray, counts, width: int) -> list[np.ndarray]:
+    """Views of ``flat`` (one curve's keys after another's) per curve: ``counts`` keys of ``width`` values each.
+    Plain slices: ``np.split`` costs ~4x as much for a rig's hundreds of pieces."""
+    ends = np.cumsum(counts, dtype=np.int64) * width
+    return [flat[begin:end] for begin, end in zip([0, *ends[:-1].tolist()], ends.tolist())]
 
 
 def read_keys(fcurve) -> dict[str, np.ndarray]:
@@ -194,7 +198,7 @@ def layered_modifiers(fcurve) -> list[str]:
     return [m.type for m in mods]
 
 
-def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -> frozenset[str]:
+def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None, stored=None) -> frozenset[str]:
     """Replace all keys of ``fcurve`` with ``keys`` (only the attributes in ``fields``, default all).
 
     With ``recalc_handles`` Blender recomputes auto/vector handles (new keys);
@@ -204,6 +208,8 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
     for this when lazy), attributes of freshly added keys already at
     ``keyframe_points.add()``'s values, and handle positions Blender is about to
     compute (``recalc_handles`` and every handle vector or auto).
+    ``stored``: attributes of ``keys`` already flat in Blender's storage type
+    (``_as_stored``), e.g. a slice of one conversion for a whole rig.
     Returns the attributes that now hold ``keys``' values because they were
     written or are a fresh key's defaults (not those kept from ``previous``).
     """
@@ -213,7 +219,7 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
     if fresh:
         points.clear()
         points.add(count)
-    names = tuple(fields or KEY_FIELDS)
+    names = tuple(fields) if fields else _ALL_FIELDS
     kept = set()
     if not fresh and previous is not None:
         inherited = keys.inherited(previous) if isinstance(keys, LazyKeys) else frozenset()
@@ -221,7 +227,7 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None) -
     skip = _needless_remembered(fcurve, keys, names, fresh and count > 0, recalc_handles)
     for name in names:
         if name not in skip and name not in kept:
-            points.foreach_set(name, _as_stored(keys[name], name))
+            points.foreach_set(name, stored[name] if stored and name in stored else _as_stored(keys[name], name))
     if recalc_handles:
         fcurve.update()
     return frozenset(names).difference(kept)
