@@ -16,8 +16,7 @@ from .blend import BLENDER_VERSION, IMPORT_BPY_S, backup, compat, nla, scene
 from .blend.fcurves import (
     evaluate_fcurves,
     fcurve_index,
-    is_cyclic,
-    layered_modifiers,
+    loop_and_layers,
     read_curve,
     read_field_of_all,
     sample_curves,
@@ -263,12 +262,12 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     by_id = {}
     fcurve_of = {}
     loops_itself = {}  # channel id -> its F-Curve loops by its own Cycles modifier (``is_cyclic``)
+    layered = {}  # channel id -> the modifiers acting on top of its keys
     for (fc, twin, bone_path, _count), co in zip(chain_channels, positions):
-        own = is_cyclic(fc)
+        own, layers = loop_and_layers(fc)
         curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or own, known={"co": co})
-        by_id[curve.channel_id] = curve
-        fcurve_of[curve.channel_id] = fc
-        loops_itself[curve.channel_id] = own
+        cid = curve.channel_id
+        by_id[cid], fcurve_of[cid], loops_itself[cid], layered[cid] = curve, fc, own, layers
     _check_curves(config, pipeline, action, chains, by_id)
     keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
@@ -280,7 +279,6 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
 
     started = time.perf_counter()
     timings["sample"] = 0.0
-    layered = {cid: layered_modifiers(fc) for cid, fc in fcurve_of.items()}
     report["warnings"] += [f"{cid} has F-Curve modifiers ({', '.join(types)}): the passes work on its keys and the "
                            "modifiers keep acting on the result" for cid, types in layered.items() if types]
 
@@ -294,9 +292,11 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
         try:
             pristine, changed = [], []
             for i, c in enumerate(curves):  # `cyclic: true` on a curve without a Cycles modifier needs the scratch loop
-                as_read = (by_id.get(c.channel_id) is c and c.cyclic == loops_itself[c.channel_id]
-                           and not layered[c.channel_id])
+                cid = c.channel_id
+                as_read = by_id.get(cid) is c and c.cyclic == loops_itself[cid] and not layered[cid]
                 (pristine if as_read else changed).append(i)
+            if not changed:  # a first pass's usual case: no copy of a rig's samples into place
+                return evaluate_fcurves([fcurve_of[c.channel_id] for c in curves], start, end)
             out = np.empty((len(curves), end - start + 1))
             if pristine:
                 out[pristine] = evaluate_fcurves([fcurve_of[curves[i].channel_id] for i in pristine], start, end)

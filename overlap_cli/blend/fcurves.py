@@ -189,13 +189,15 @@ def is_cyclic(fcurve) -> bool:
             and m.mode_before == m.mode_after == "REPEAT" and m.cycles_before == m.cycles_after == 0)
 
 
-def layered_modifiers(fcurve) -> list[str]:
-    """Types of the modifiers that act on ``fcurve`` on top of its keys: every unmuted one but a leading plain
-    Cycles (which ``is_cyclic`` turns into the curve's loop)."""
+def loop_and_layers(fcurve) -> tuple[bool, list[str]]:
+    """Whether ``fcurve`` loops by its own Cycles modifier (``is_cyclic``), and the types of the modifiers that act
+    on top of its keys: every unmuted one but that leading Cycles. One read of the modifiers when there are none,
+    as on most curves of a rig."""
+    if not len(fcurve.modifiers):
+        return False, []
+    loops = is_cyclic(fcurve)
     mods = [m for m in fcurve.modifiers if not m.mute]
-    if mods and is_cyclic(fcurve):
-        mods = mods[1:]
-    return [m.type for m in mods]
+    return loops, [m.type for m in (mods[1:] if loops else mods)]
 
 
 def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None, stored=None) -> frozenset[str]:

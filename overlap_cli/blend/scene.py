@@ -254,8 +254,11 @@ def _blend_name() -> str:
 
 
 def skeleton_of(armature) -> Skeleton:
-    bones = armature.data.bones
-    return Skeleton(tuple(b.name for b in bones), {b.name: (b.parent.name if b.parent else None) for b in bones})
+    parents = {}
+    for bone in armature.data.bones:  # one pass: a production rig has ~700 bones, each attribute an RNA read
+        parent = bone.parent
+        parents[bone.name] = parent.name if parent else None
+    return Skeleton(tuple(parents), parents)
 
 
 def keyed_channels(fcurves, counted=None) -> list[tuple[object, object, tuple[str, str, str], int]]:

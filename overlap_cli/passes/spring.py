@@ -211,8 +211,9 @@ def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: boo
 
 def _spring(targets, quat_groups, params, fps, cyclic, exact_curves=None, frame_start=0):
     values, velocities = _simulate(targets, params, fps, cyclic, exact_curves, frame_start)
-    if quat_groups:  # all bones at once: (bones, 4, frames)
-        values[quat_groups] = values[quat_groups] / np.linalg.norm(values[quat_groups], axis=1, keepdims=True)
+    if quat_groups:  # all bones at once: (bones, 4, frames), gathered once
+        quats = values[quat_groups]
+        values[quat_groups] = quats / np.linalg.norm(quats, axis=1, keepdims=True)
     return values, velocities
 
 
