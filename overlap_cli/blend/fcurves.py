@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import operator
+from collections.abc import Callable
 
 import numpy as np
 
@@ -136,26 +137,30 @@ def _needless(fcurve, keys, names: tuple[str, ...], fresh: bool, recalc_handles:
 
 
 @functools.cache
-def _deciding(names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> tuple[str, ...]:
-    """The attributes ``_needless`` looks at."""
+def _deciding(names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> tuple[tuple[str, ...], Callable]:
+    """The attributes ``_needless`` looks at, and a function of the keys that returns them as a tuple."""
     types = ("handle_left_type", "handle_right_type") if recalc_handles else ()
     defaulted = tuple(n for n in names if n not in ("co", "handle_left", "handle_right") and n not in types)
-    return types + (defaulted if fresh else ())
+    deciding = types + (defaulted if fresh else ())
+    if len(deciding) < 2:  # itemgetter of one name gives the array itself, of none is an error
+        return deciding, lambda keys: tuple(keys[name] for name in deciding)
+    return deciding, operator.itemgetter(*deciding)
 
 
-_remembered: dict[tuple, tuple[list, frozenset[str]]] = {}
+# (names, fresh, recalc_handles) -> the shared arrays last looked at with them, and ``_needless``'s answer
+_remembered: dict[tuple, tuple[tuple, frozenset[str]]] = {}
 
 
 def _needless_remembered(fcurve, keys, names: tuple[str, ...], fresh: bool, recalc_handles: bool) -> frozenset[str]:
     """``_needless``, remembered when the arrays it looks at are shared (``curves.is_shared``): the default arrays
     of new keys get the same answer for each of a rig's curves."""
-    deciding = _deciding(names, fresh, recalc_handles)
+    deciding, get = _deciding(names, fresh, recalc_handles)
     if not deciding:
         return frozenset()
-    arrays = [keys[name] for name in deciding]
-    memo = (names, fresh, recalc_handles, *map(id, arrays))
+    arrays = get(keys)
+    memo = (names, fresh, recalc_handles)
     hit = _remembered.get(memo)
-    if hit is not None and all(map(operator.is_, hit[0], arrays)):  # kept alive, so their ids are still theirs
+    if hit is not None and all(map(operator.is_, hit[0], arrays)):  # kept alive, so these are still those arrays
         return hit[1]
     answer = _needless(fcurve, keys, names, fresh, recalc_handles)
     if all(map(is_shared, arrays)):
@@ -232,9 +237,10 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None, s
             points.foreach_set(name, stored[name] if stored and name in stored else _as_stored(keys[name], name))
     if recalc_handles:
         fcurve.update()
-    return frozenset(names).difference(kept)
+    return _frozen(names).difference(kept) if kept else _frozen(names)
 
 
+_frozen = functools.cache(frozenset)  # the attribute names write_keys is given, as a set (a few tuples per run)
 _stored: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -318,16 +324,16 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
     """
     out = np.empty((len(fcurves), end - start + 1), dtype=np.float64)
     flat = np.empty(out.shape[1] * 2, dtype=np.float32)
-    by_action: dict[int, tuple[object, list[int]]] = {}
+    by_action: dict[object, list[int]] = {}  # Blender structs hash and compare by what they point to
     for i, fc in enumerate(fcurves):
-        by_action.setdefault(fc.id_data.as_pointer(), (fc.id_data, []))[1].append(i)
-    for original, rows in by_action.values():
-        position = {fc.as_pointer(): n for n, fc in enumerate(compat.all_fcurves(original))}
+        by_action.setdefault(fc.id_data, []).append(i)
+    for original, rows in by_action.items():
+        position = {fc: n for n, fc in enumerate(compat.all_fcurves(original))}
         copy = original.copy()
         try:
             twins = compat.all_fcurves(copy)
             for i in rows:
-                sample_fcurve(twins[position[fcurves[i].as_pointer()]], start, end, flat)
+                sample_fcurve(twins[position[fcurves[i]]], start, end, flat)
                 out[i] = flat[1::2]
         finally:
             discard_action(copy)

@@ -405,10 +405,11 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         if ids:
             windows[chain] = (ids, *chain_window([ctx.state[c] for c in ids], ctx.frame_range))
     # One sampler call per window, not per chain: each call costs Blender a scratch action.
-    sampled = {}
+    sampled, blocks = {}, {}  # channel -> its samples; the channels of a window -> all their samples
     for window in dict.fromkeys((start, end) for _, start, end, _, _ in windows.values()):
         ids = [c for chain_ids, *span, _, _ in windows.values() if tuple(span) == window for c in chain_ids]
-        sampled.update(zip(ids, ctx.sample([ctx.state[c] for c in ids], *window)))
+        blocks[tuple(ids)] = ctx.sample([ctx.state[c] for c in ids], *window)
+        sampled.update(zip(ids, blocks[tuple(ids)]))
     for chain, (_ids, _start, _end, _cyclic, why) in windows.items():
         if why:
             ctx.warnings.append(f"pipeline[{spec.index}] (msd): chain {chain!r} {why}")
@@ -416,7 +417,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     for group in _spring_groups(windows, spec.params):
         ids = [c for chain in group for c in windows[chain][0]]
         _, start, _end, cyclic, _why = windows[group[0]]
-        targets = np.array([sampled[c] for c in ids])
+        block = blocks.get(tuple(ids))  # a rig's one group is its one window: no restacking
+        targets = block if block is not None else np.array([sampled[c] for c in ids])
         new, stats, warnings = spring_chain([ctx.state[c] for c in ids], targets, start, spec.params, ctx.fps, cyclic)
         ctx.state.update(zip(ids, new))
         for chain in group:
