@@ -233,19 +233,19 @@ def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
     made of such arrays only, once); with ``per_field`` False, schema 1's digest of the attributes' bytes one
     after the other."""
     parts = [arrays[name] for name in names]
-    memo = (per_field, len(arrays["co"]), names, *map(id, parts))
+    memo = (per_field, names)
     hit = _digests.get(memo)
-    if hit is not None and all(map(operator.is_, hit[0], parts)):  # kept alive, so their ids are still theirs
+    if hit is not None and all(map(operator.is_, hit[0], parts)):  # kept alive, so these are still those arrays
         return hit[1]
     digest = hashlib.sha1(str(len(arrays["co"])).encode())
     for name, values in zip(names, parts):
         digest.update(_field_digest(values, name) if per_field else _stored_bytes(values, name))
-    if all(map(is_shared, parts)):
+    if parts and all(map(is_shared, parts)):  # a shared array has one length: the key count is the same too
         _digests[memo] = (parts, digest.hexdigest())
     return digest.hexdigest()
 
 
-_digests: dict[tuple, tuple[list, str]] = {}
+_digests: dict[tuple, tuple[list, str]] = {}  # (per_field, names) -> the shared arrays last fingerprinted, and that
 
 
 def _stored_bytes(values: np.ndarray, name: str) -> bytes:
