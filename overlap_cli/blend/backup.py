@@ -245,7 +245,8 @@ def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
     return digest.hexdigest()
 
 
-_digests: dict[tuple, tuple[list, str]] = {}  # (per_field, names) -> the shared arrays last fingerprinted, and that
+# (per_field, names) -> the shared arrays last fingerprinted with them, and their fingerprint
+_digests: dict[tuple, tuple[list, str]] = {}
 
 
 def _stored_bytes(values: np.ndarray, name: str) -> bytes:
