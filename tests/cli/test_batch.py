@@ -188,6 +188,7 @@ def test_interrupted_batch_leaves_no_partial_output_and_reruns(shots, tmp_path, 
         raise
     assert process.returncode == EXIT_INTERRUPTED, stderr
     assert "interrupted" in stderr
+    assert "Traceback" not in stderr  # an interruption is no bug: no worker thread's error either
     assert temp_files(tmp_path) == []
     written = sorted(out.glob("*.overlap.blend"))
     assert 1 <= len(written) < 40
