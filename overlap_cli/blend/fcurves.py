@@ -49,8 +49,6 @@ def read_field(fcurve, name: str) -> np.ndarray:
 def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.ndarray]:
     """``read_field(fc, name)`` for each of ``fcurves`` (``counts``: their key counts), through one buffer: a rig's
     curves cost one bulk read each and one conversion in all."""
-    if not fcurves:
-        return []
     width, dtype = KEY_FIELDS[name]
     stored = np.float32 if name in FLOAT32_FIELDS else dtype
     flat = np.empty(sum(counts) * width, dtype=stored)
