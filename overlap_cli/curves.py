@@ -269,6 +269,11 @@ def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str
     return concat_keys([out, new])
 
 
+def _power_basis(p) -> tuple:
+    """The coefficients of u, u**2 and u**3 of the cubic with Bezier control values ``p`` (its constant is p[0])."""
+    return 3.0 * (p[1] - p[0]), 3.0 * (p[2] - 2.0 * p[1] + p[0]), p[3] - 3.0 * (p[2] - p[1]) - p[0]
+
+
 def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Value and slope (per frame) at ``frames`` of Bezier segments with control points ``px``, ``py`` (four
     arrays each, broadcasting against ``frames``), as Blender evaluates them: x(u) = frame solved for u.
@@ -277,20 +282,23 @@ def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np
     finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment. ``newton`` Newton steps
     after them, each kept inside the bracket the halvings left, converge quadratically from there (8 halvings
     and 3 steps: about 1e-9 of the segment with handles at least 1% of it long, at a fifth of 40 halvings' cost).
+    The cubics are evaluated in the power basis (Horner): a third of the Bernstein form's arithmetic.
     """
-    lo = np.zeros(np.broadcast(px[0], frames).shape)
-    hi = np.ones_like(lo)
-    for _ in range(iterations):
-        u = 0.5 * (lo + hi)
-        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
-        below = x < frames
-        lo, hi = np.where(below, u, lo), np.where(below, hi, u)
-    u = 0.5 * (lo + hi)
+    x1, x2, x3 = _power_basis(px)
+    target = frames - px[0]  # x(u) - x(0) = target
+    lo = np.zeros(np.broadcast(target, x1).shape)
+    width = 1.0
+    for _ in range(iterations):  # [lo, lo + width] holds u
+        width *= 0.5
+        u = lo + width
+        lo = np.where(((x3 * u + x2) * u + x1) * u < target, u, lo)
+    u, hi = lo + 0.5 * width, lo + width
     for _ in range(newton):
-        x = (1 - u) ** 3 * px[0] + 3 * (1 - u) ** 2 * u * px[1] + 3 * (1 - u) * u * u * px[2] + u**3 * px[3]
-        dx = 3 * (1 - u) ** 2 * (px[1] - px[0]) + 6 * (1 - u) * u * (px[2] - px[1]) + 3 * u * u * (px[3] - px[2])
-        u = np.clip(u - np.divide(x - frames, dx, out=np.zeros_like(u), where=dx > 0), lo, hi)
-    y = (1 - u) ** 3 * py[0] + 3 * (1 - u) ** 2 * u * py[1] + 3 * (1 - u) * u * u * py[2] + u**3 * py[3]
-    dx = 3 * (1 - u) ** 2 * (px[1] - px[0]) + 6 * (1 - u) * u * (px[2] - px[1]) + 3 * u * u * (px[3] - px[2])
-    dy = 3 * (1 - u) ** 2 * (py[1] - py[0]) + 6 * (1 - u) * u * (py[2] - py[1]) + 3 * u * u * (py[3] - py[2])
+        dx = (3.0 * x3 * u + 2.0 * x2) * u + x1
+        step = np.divide(((x3 * u + x2) * u + x1) * u - target, dx, out=np.zeros_like(u), where=dx > 0)
+        u = np.clip(u - step, lo, hi)
+    y1, y2, y3 = _power_basis(py)
+    y = ((y3 * u + y2) * u + y1) * u + py[0]
+    dx = (3.0 * x3 * u + 2.0 * x2) * u + x1
+    dy = (3.0 * y3 * u + 2.0 * y2) * u + y1
     return y, np.divide(dy, dx, out=np.zeros_like(y), where=dx > 0)

@@ -61,35 +61,47 @@ _GRID = np.linspace(0.05, 0.95, 19)
 
 
 def _bezier_frames(x0, h1, h2, x1, y0, m0, m1, y1, frames: np.ndarray) -> np.ndarray:
-    """Values at ``frames`` (T,) of Bezier segments (candidates ``(G,)``) with handle x-lengths ``h1``, ``h2``
-    along slopes ``m0``, ``m1``, evaluated as Blender does (``curves.bezier_at``): ``(G, T)``."""
-    px = [np.full_like(h1, x0)[:, None], (x0 + h1)[:, None], (x1 - h2)[:, None], np.full_like(h1, x1)[:, None]]
-    py = [np.full_like(h1, y0)[:, None], (y0 + m0 * h1)[:, None], (y1 - m1 * h2)[:, None], np.full_like(h1, y1)[:, None]]
+    """Values at ``frames`` (T,) of Bezier segments with handle x-lengths ``h1``, ``h2`` along slopes ``m0``,
+    ``m1`` (arrays broadcast together, shape ``C``), evaluated as Blender does (``curves.bezier_at``): ``C + (T,)``."""
+    h1, h2 = h1[..., None], h2[..., None]
+    px = [np.full_like(h1, x0), x0 + h1, x1 - h2, np.full_like(h1, x1)]
+    py = [np.full_like(h1, y0), y0 + m0[..., None] * h1, y1 - m1[..., None] * h2, np.full_like(h1, y1)]
     return bezier_at(px, py, frames, iterations=8, newton=3)[0]
 
 
-def _fit_segment(values, ta: float, ya: float, ma: float, tb: float, yb: float, mb: float):
+def _fit_segment(values, ta: float, ya: float, ma, tb: float, yb: float, mb):
     """The handle x-lengths of the segment from key (ta, ya, slope ma) to key (tb, yb, mb) that play closest to
-    ``values`` at the whole frames strictly between them (max error), and that error."""
-    span = tb - ta
+    ``values`` at the whole frames strictly between them (max error), that error, and those frames.
+
+    ``ma`` and ``mb`` may be arrays of candidate slopes (broadcast together, shape (S,)): the lengths and errors
+    are then (S,) arrays, one segment per candidate; for plain floats, (1,) arrays.
+    """
+    ma, mb = np.broadcast_arrays(np.atleast_1d(np.asarray(ma, dtype=np.float64)),
+                                 np.atleast_1d(np.asarray(mb, dtype=np.float64)))
+    span, count = tb - ta, len(ma)
     frames = np.arange(math.floor(ta) + 1, math.ceil(tb), dtype=np.float64)
     if not len(frames):
-        return span / 3, span / 3, 0.0, frames
+        return np.full(count, span / 3), np.full(count, span / 3), np.zeros(count), frames
     wanted = values[frames.astype(int)]
     f1, f2 = np.meshgrid(_GRID, _GRID, indexing="ij")
     keep = f1 + f2 <= 1.0
-    best = None
-    for level in range(3):  # a grid, then two finer grids around its best
-        h1, h2 = f1[keep].ravel() * span, f2[keep].ravel() * span
-        error = np.abs(_bezier_frames(ta, h1, h2, tb, ya, ma, mb, yb, frames) - wanted).max(axis=1)
-        k = int(np.argmin(error))
-        if best is None or error[k] < best[2]:
-            best = (float(h1[k]), float(h2[k]), float(error[k]))
-        step = (_GRID[1] - _GRID[0]) / (4 ** (level + 1))
-        f1, f2 = np.meshgrid(np.clip(best[0] / span + step * np.arange(-4, 5), 0.01, 0.99),
-                             np.clip(best[1] / span + step * np.arange(-4, 5), 0.01, 0.99), indexing="ij")
-        keep = f1 + f2 <= 1.0
-    return (*best, frames)
+    f1, f2 = f1[keep][None], f2[keep][None]  # (1, G): every candidate starts from the same grid
+    rows = np.arange(count)
+    best_h1, best_h2, best_error = np.zeros(count), np.zeros(count), np.full(count, np.inf)
+    for level in range(3):  # a grid, then two finer grids around each candidate's best
+        h1, h2 = f1 * span, f2 * span
+        error = np.abs(_bezier_frames(ta, h1, h2, tb, ya, ma[:, None], mb[:, None], yb, frames) - wanted).max(axis=-1)
+        error = np.where(f1 + f2 <= 1.0, error, np.inf)  # (S, G)
+        at = (rows, np.argmin(error, axis=1))
+        better = error[at] < best_error
+        best_h1 = np.where(better, np.broadcast_to(h1, error.shape)[at], best_h1)
+        best_h2 = np.where(better, np.broadcast_to(h2, error.shape)[at], best_h2)
+        best_error = np.where(better, error[at], best_error)
+        offsets = (_GRID[1] - _GRID[0]) / (4 ** (level + 1)) * np.arange(-4, 5)
+        g1 = np.clip(best_h1[:, None] / span + offsets, 0.01, 0.99)
+        g2 = np.clip(best_h2[:, None] / span + offsets, 0.01, 0.99)
+        f1, f2 = np.repeat(g1, len(offsets), axis=1), np.tile(g2, (1, len(offsets)))  # meshgrid "ij", raveled
+    return best_h1, best_h2, best_error, frames
 
 
 def extrema(values: np.ndarray) -> np.ndarray:
@@ -122,7 +134,8 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
 
     A stretch between two extrema that one segment cannot fit is covered from its start by the longest
     segments that do fit (each end found by bisection over the whole frames, the key there on the curve with
-    its slope): the fewest keys when a segment that fits still fits shortened, as a smooth curve's do.
+    its slope): the fewest keys when a segment that fits still fits shortened, as a smooth curve's do. Two
+    such keys side by side then become one where a key with a slope of its own can do both (``_merge_added``).
     """
     values = np.asarray(values, dtype=np.float64)
     slopes = frame_slopes(values)
@@ -135,7 +148,8 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
 
     def fit(ta: float, tb: float, key_b=None):
         """Handle lengths and error of the segment from key ``ta`` to ``tb`` (or a key ``key_b`` there)."""
-        return _fit_segment(values, ta, *keys[ta], tb, *(key_b or keys[tb]))[:3]
+        h1, h2, error, _frames = _fit_segment(values, ta, *keys[ta], tb, *(key_b or keys[tb]))
+        return float(h1[0]), float(h2[0]), float(error[0])
 
     fixed = sorted(keys)
     for ta, tb in zip(fixed[:-1], fixed[1:]):
@@ -154,10 +168,103 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
             segments[start] = handles
             start, (h1, h2, error) = float(reach), fit(float(reach), tb)
         segments[start] = (h1, h2)
+    _merge_added(values, slopes, keys, segments, set(fixed), tolerance)
     times = np.array(sorted(keys))
     right = np.array([segments[t][0] for t in times[:-1]])
     left = np.array([segments[t][1] for t in times[:-1]])
     return (times, np.array([keys[t][0] for t in times]), np.array([keys[t][1] for t in times]), right, left)
+
+
+# A key that replaces two (``_merge_added``) tries these times the curve's own slope at its frame. The curve's
+# first or last key beside it may lean its slope by these times the chord between the pair's neighbours, tried
+# with the few (_LEANED) slopes of the new key that fit best unleaned.
+_KEY_SLOPES = np.linspace(-0.5, 2.5, 13)
+_END_LEANS = np.linspace(-0.3, 0.3, 13)
+_LEANED = 3
+
+
+def _merge_added(values, slopes, keys, segments: dict, fixed: set, tolerance: float) -> None:
+    """Replace two neighbouring added keys (not in ``fixed``) by one wherever one can do: at a whole frame from 3
+    before the first of them to the second, on the curve, its slope free (``_KEY_SLOPES``), with the segments
+    to both neighbours within ``tolerance``. A neighbour that is the curve's first or last key may lean its
+    slope (``_END_LEANS``): nothing plays beyond it. Changes ``keys`` (time -> value, slope) and ``segments``
+    (time -> handle lengths of the segment from it) in place.
+    """
+    ends = {0.0, float(len(values) - 1)}
+    times = sorted(keys)
+    i = 1
+    while i + 2 < len(times):
+        prev, a, b, after = times[i - 1:i + 3]
+        merged = None if a in fixed or b in fixed else _one_for_two(values, slopes, keys, prev, a, b, after, ends,
+                                                                    tolerance)
+        if merged is None:
+            i += 1
+            continue
+        m, (slope_prev, left), (slope_m, right), slope_after = merged
+        for t in (a, b):
+            del keys[t], segments[t]
+        keys[prev] = (keys[prev][0], slope_prev)
+        keys[m] = (values[int(m)], slope_m)
+        keys[after] = (keys[after][0], slope_after)
+        segments[prev], segments[m] = left, right
+        times = sorted(keys)  # the new key may merge with the next one too
+
+
+def _one_for_two(values, slopes, keys, prev: float, a: float, b: float, after: float, ends: set, tolerance: float):
+    """The key (frame, the slopes and the two segments' handle lengths) that replaces added keys ``a`` and ``b``
+    between keys ``prev`` and ``after`` (see ``_merge_added``), or None. Frames are tried in order until the
+    segment from ``prev`` no longer fits with any slope: it only grows from there."""
+    (y_prev, m_prev), (y_after, m_after) = keys[prev], keys[after]
+    chord = (y_after - y_prev) / (after - prev)
+    prev_slopes = m_prev + (_END_LEANS * chord if prev in ends else 0.0)
+    after_slopes = m_after + (_END_LEANS * chord if after in ends else 0.0)
+    for m in range(max(math.floor(prev) + 1, int(a) - 3), int(b) + 1):
+        y, own = values[m], slopes[m] * _KEY_SLOPES
+        error, slope_prev, h1, h2 = _fit_beside(values, (prev, y_prev, m_prev, prev_slopes), (float(m), y, own), tolerance)
+        fits = np.flatnonzero(error <= tolerance)
+        if not len(fits):
+            return None
+        error_r, slope_after, h1r, h2r = _fit_beside(values, (float(m), y, own[fits]),
+                                                     (after, y_after, m_after, after_slopes), tolerance)
+        worst = np.maximum(error[fits], error_r)
+        k = int(np.argmin(worst))
+        if worst[k] <= tolerance:
+            s = fits[k]
+            return (float(m), (float(slope_prev[s]), (float(h1[s]), float(h2[s]))),
+                    (float(own[s]), (float(h1r[k]), float(h2r[k]))), float(slope_after[k]))
+    return None
+
+
+def _fit_beside(values, left: tuple, right: tuple, tolerance: float):
+    """Per candidate slope of the new key: the best segment between it and its neighbour. One side is
+    ``(time, value, slopes)`` (the new key, candidates (S,)), the other ``(time, value, slope, leaned)`` (the
+    neighbour: its own slope; ``leaned``, the slopes it may lean to, tried for the ``_LEANED`` best candidates
+    that do not fit within ``tolerance`` with its own). Returns per candidate the error, the neighbour's slope
+    and the handle lengths (S,)."""
+    neighbour_left = len(left) == 4
+    (t0, y0, *first), (t1, y1, *second) = left, right
+
+    def fit(key_slopes, neighbour_slopes):
+        if neighbour_left:
+            return _fit_segment(values, t0, y0, neighbour_slopes, t1, y1, key_slopes)
+        return _fit_segment(values, t0, y0, key_slopes, t1, y1, neighbour_slopes)
+
+    key_slopes, (own, leaned) = (second[0], first) if neighbour_left else (first[0], second)
+    h1, h2, error, _ = fit(key_slopes, own)
+    chosen = np.full(len(key_slopes), own)
+    leaned = np.atleast_1d(leaned)
+    if len(leaned) > 1 and (error > tolerance).any():
+        off = np.flatnonzero(error > tolerance)  # a candidate that fits already needs no lean
+        few = off[np.argsort(error[off], kind="stable")[:_LEANED]]
+        lh1, lh2, lerror, _ = fit(np.repeat(key_slopes[few], len(leaned)), np.tile(leaned, len(few)))
+        lerror = lerror.reshape(len(few), len(leaned))
+        j = np.argmin(lerror, axis=1)
+        flat = np.arange(len(few)) * len(leaned) + j
+        better = lerror[np.arange(len(few)), j] < error[few]
+        better_few = few[better]
+        error[better_few], chosen[better_few] = lerror.ravel()[flat[better]], leaned[j[better]]
+        h1[better_few], h2[better_few] = lh1[flat[better]], lh2[flat[better]]
+    return error, chosen, h1, h2
 
 
 def sparse_keys(frame_start: int, values: np.ndarray, tolerance: float,

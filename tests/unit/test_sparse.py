@@ -51,13 +51,18 @@ def test_keys_have_aligned_handles_inside_their_segments_and_play_as_fitted():
     assert np.abs(evaluate(keys, 1.0 + np.arange(len(values))) - fitted).max() < 1e-9
 
 
-def test_a_bouncy_spring_keeps_about_one_key_per_half_swing():
-    """Hair on a whip-like 6-bone chain, tolerance 1e-3: at most 1.5x the dense curve's extrema and end points."""
+BOUNCY = sorted(p for p in PAPER_MSD if SpringParams(**PAPER_MSD[p], solver="time").resolved().damping_ratio < 0.5)
+
+
+@pytest.mark.parametrize("preset", BOUNCY)
+def test_a_bouncy_spring_keeps_about_one_key_per_half_swing(preset):
+    """A bouncy preset on a whip-like 6-bone chain, tolerance 1e-3: at most 1.5x the dense curve's extrema and
+    end points. (tail needs ``_merge_added``: the greedy cover alone keeps 48 keys for 30.)"""
     weights = np.linspace(0.3, 1.8, 6)[:, None]  # the motion grows down the chain
     targets = scenario_targets("Impact", 24.0)[:1] * weights
-    params = SpringParams(**PAPER_MSD["hair"], keys="sparse", tolerance=1e-3)
+    params = SpringParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
     out, stats, _ = spring_chain(chain_curves(6), targets, 1, params)
-    dense = simulate(targets, *(PAPER_MSD["hair"][x] for x in "kmd"))
+    dense = simulate(targets, *(PAPER_MSD[preset][x] for x in "kmd"))
     turns = sum(len(extrema(row)) for row in dense)
     keys = sum(c.key_count for c in out)
     assert keys <= 1.5 * turns, f"{keys} keys for {turns} extrema and end points"
