@@ -260,14 +260,15 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     chain_channels = [c for c in keyed_channels if c[2][1] in chain_bones]  # only the chains' channels are read
     positions = read_field_of_all([c[1] for c in chain_channels], "co", [c[3] for c in chain_channels])
     by_id = {}
+    counts = {}  # channel id -> its key count as read
     fcurve_of = {}
     loops_itself = {}  # channel id -> its F-Curve loops by its own Cycles modifier (``is_cyclic``)
     layered = {}  # channel id -> the modifiers acting on top of its keys
-    for (fc, twin, bone_path, _count), co in zip(chain_channels, positions):
+    for (fc, twin, bone_path, count), co in zip(chain_channels, positions):
         own, layers = loop_and_layers(fc)
         curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or own, known={"co": co})
         cid = curve.channel_id
-        by_id[cid], fcurve_of[cid], loops_itself[cid], layered[cid] = curve, fc, own, layers
+        by_id[cid], counts[cid], fcurve_of[cid], loops_itself[cid], layered[cid] = curve, count, fc, own, layers
     _check_curves(config, pipeline, action, chains, by_id)
     keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
@@ -318,8 +319,9 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     timings["write_back"] = time.perf_counter() - started
 
     bone_of = {cid: curve.bone for cid, curve in new_state.items()}
-    before = _by_bone({cid: curve.key_count for cid, curve in by_id.items()}, bone_of)
-    after = _by_bone({cid: curve.key_count for cid, curve in new_state.items()}, bone_of)  # what write_keys wrote
+    before = _by_bone(counts, bone_of)
+    after = _by_bone({cid: counts[cid] if curve is by_id.get(cid) else curve.key_count  # what write_keys wrote
+                      for cid, curve in new_state.items()}, bone_of)
     summary = chain_summary(chains, before, after)
     report["chains"].update(summary)
     report["warnings"] += [w for r in results for w in r.warnings]

@@ -58,16 +58,20 @@ def run_pipeline(
         started = time.perf_counter()
         result = PassResult(spec)
         selected = _select(state, chains, spec)
-        before = {cid: state[cid].key_count for bone_ids in selected.values() for ids in bone_ids for cid in ids}
+        old = {cid: state[cid] for bone_ids in selected.values() for ids in bone_ids for cid in ids}
+        before = {cid: curve.key_count for cid, curve in old.items()}
+        channels = len(state)
         ctx = PassContext(state, chains, selected, frame_range, fps, sample, rig, collider_groups or {}, cyclic)
         extra = PASSES[spec.name].run(spec, ctx)
         result.warnings += ctx.warnings
         result.timings = ctx.timings
         result.seconds = time.perf_counter() - started
-        for chain, bone_ids in _select(state, chains, spec).items():
+        # the selection again only if the pass created channels (a bone's first keys); a curve the pass left as it
+        # was has the keys counted before
+        for chain, bone_ids in (selected if len(state) == channels else _select(state, chains, spec)).items():
             bones = {
                 bone: {"channels": len(ids), "keys_before": sum(before.get(c, 0) for c in ids),
-                       "keys_after": sum(state[c].key_count for c in ids)}
+                       "keys_after": sum(before[c] if state[c] is old.get(c) else state[c].key_count for c in ids)}
                 for bone, ids in zip(chains[chain], bone_ids)
             }
             if not any(ids for ids in bone_ids):

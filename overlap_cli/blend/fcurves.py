@@ -70,10 +70,27 @@ def read_keys(fcurve) -> dict[str, np.ndarray]:
     return {name: read_field(fcurve, name) for name in KEY_FIELDS}
 
 
+class FieldReader:
+    """A LazyKeys loader: reads key attributes of one F-Curve (``read_field``), or one attribute of many
+    (``read_together``, for ``LazyKeys.read_together``)."""
+
+    __slots__ = ("fcurve",)
+
+    def __init__(self, fcurve):
+        self.fcurve = fcurve
+
+    def __call__(self, name: str) -> np.ndarray:
+        return read_field(self.fcurve, name)
+
+    @staticmethod
+    def read_together(readers: list[FieldReader], name: str, counts: list[int]) -> list[np.ndarray]:
+        return read_field_of_all([r.fcurve for r in readers], name, counts)
+
+
 def lazy_keys(fcurve, known: dict[str, np.ndarray] | None = None) -> LazyKeys:
     """The keys of ``fcurve``, each attribute read when first asked for (``known``: attributes already read):
     ``fcurve`` must not change meanwhile (jobs reads them from its copy of the originals)."""
-    return LazyKeys(functools.partial(read_field, fcurve), dict(known) if known else None)
+    return LazyKeys(FieldReader(fcurve), dict(known) if known else None)
 
 
 DISCARDED = "overlap_discarded"  # ID property of an action overlap no longer needs (``discard_action``)

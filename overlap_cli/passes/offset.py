@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import TRANSFORM_PROPS, Curve, concat_keys, replace_keys, select_keys, split_segment
+from ..curves import TRANSFORM_PROPS, Curve, LazyKeys, concat_keys, replace_keys, select_keys, split_segment
 from .registry import PassInfo, param
 
 FALLOFFS = ("linear", "ease_in", "ease_out")
@@ -50,6 +50,34 @@ def shift_curve(curve: Curve, delay: float) -> Curve:
     if delay == 0.0:
         return curve
     return curve.with_keys(_shifted(curve.keys, delay))
+
+
+_MOVED = ("co", "handle_left", "handle_right")
+
+
+def shift_curves(curves: list[Curve], delays: list[float]) -> list[Curve]:
+    """Each curve ``delays[i]`` frames later: ``shift_cyclic_curve`` for a loop, else ``shift_curve``, the plain
+    shifts all at once (one array per attribute for all their keys, each curve's rows a view of it, and the
+    handles of curves read from a file read together: a rig's hundreds of curves cost a few array operations)."""
+    out = list(curves)
+    plain = [i for i, (c, d) in enumerate(zip(curves, delays)) if d != 0.0 and not c.cyclic]
+    for i, (curve, delay) in enumerate(zip(curves, delays)):
+        if curve.cyclic:
+            out[i] = shift_cyclic_curve(curve, delay)
+    if not plain:
+        return out
+    LazyKeys.read_together([curves[i].keys for i in plain], _MOVED)
+    counts = [curves[i].key_count for i in plain]
+    ends = np.cumsum(counts).tolist()
+    later = np.repeat([delays[i] for i in plain], counts)
+    moved = []
+    for name in _MOVED:
+        flat = np.concatenate([curves[i].keys[name] for i in plain])  # the copy
+        flat[:, 0] += later
+        moved.append([flat[a:b] for a, b in zip([0, *ends[:-1]], ends)])
+    for i, co, left, right in zip(plain, *moved):
+        out[i] = curves[i].with_keys(replace_keys(curves[i].keys, co=co, handle_left=left, handle_right=right))
+    return out
 
 
 def is_seamless(curve: Curve, tolerance: float = 1e-6) -> bool:
@@ -104,23 +132,28 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
     """
     n = len(bone_curves)
     delays = [delay_frames(i, n, params.base_delay, params.falloff) for i in range(n)]
-    shifted = [[(shift_cyclic_curve if c.cyclic else shift_curve)(c, d) for c in curves]
-               for curves, d in zip(bone_curves, delays)]
-    return shifted, delays
+    flat = shift_curves([c for curves in bone_curves for c in curves],
+                        [d for curves, d in zip(bone_curves, delays) for _ in curves])
+    ends = np.cumsum([len(curves) for curves in bone_curves]).tolist()
+    return [flat[a:b] for a, b in zip([0, *ends[:-1]], ends)], delays
 
 
 def run_pass(spec, ctx) -> dict[str, dict]:
-    """Shift each chain's bones later by their delays; stats: the delay of each bone in frames."""
-    out = {}
+    """Shift each chain's bones later by their delays (every chain's curves in one ``shift_curves``: a bone is in
+    one chain of a pass); stats: the delay of each bone in frames."""
+    out, ids, delays = {}, [], []
+    params = spec.params
     for chain, bone_ids in ctx.selected.items():
-        jumps = [cid for ids in bone_ids for cid in ids if ctx.state[cid].cyclic and not is_seamless(ctx.state[cid])]
+        jumps = [cid for bone in bone_ids for cid in bone if ctx.state[cid].cyclic and not is_seamless(ctx.state[cid])]
         if jumps:
             ctx.warnings.append(f"pipeline[{spec.index}] (offset): chain {chain!r}: looping channels whose "
                                 f"first and last keys differ were shifted without wrapping: {', '.join(jumps)}")
-        shifted, delays = offset_chain([[ctx.state[c] for c in ids] for ids in bone_ids], spec.params)
-        for ids, new in zip(bone_ids, shifted):
-            ctx.state.update(zip(ids, new))
-        out[chain] = {"delay_frames": dict(zip(ctx.chains[chain], delays))}
+        bone_delays = [delay_frames(i, len(bone_ids), params.base_delay, params.falloff) for i in range(len(bone_ids))]
+        for bone, delay in zip(bone_ids, bone_delays):
+            ids += bone
+            delays += [delay] * len(bone)
+        out[chain] = {"delay_frames": dict(zip(ctx.chains[chain], bone_delays))}
+    ctx.state.update(zip(ids, shift_curves([ctx.state[c] for c in ids], delays)))
     return out
 
 
