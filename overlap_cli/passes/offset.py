@@ -36,6 +36,11 @@ def delay_frames(index: int, chain_length: int, base_delay: float, falloff: str)
     raise ValueError(f"unknown falloff {falloff!r}")
 
 
+def chain_delays(count: int, params: OffsetParams) -> list[float]:
+    """The delay in frames of each bone of a chain of ``count`` bones, root first."""
+    return [delay_frames(i, count, params.base_delay, params.falloff) for i in range(count)]
+
+
 def _shifted(keys, delay: float):
     """``keys`` ``delay`` frames later: new ``co`` and handle arrays, every other attribute as it was."""
     moved = {}
@@ -130,8 +135,7 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
 
     Returns the new curves (same nesting) and the delay in frames per bone.
     """
-    n = len(bone_curves)
-    delays = [delay_frames(i, n, params.base_delay, params.falloff) for i in range(n)]
+    delays = chain_delays(len(bone_curves), params)
     flat = shift_curves([c for curves in bone_curves for c in curves],
                         [d for curves, d in zip(bone_curves, delays) for _ in curves])
     ends = np.cumsum([len(curves) for curves in bone_curves]).tolist()
@@ -142,13 +146,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     """Shift each chain's bones later by their delays (every chain's curves in one ``shift_curves``: a bone is in
     one chain of a pass); stats: the delay of each bone in frames."""
     out, ids, delays = {}, [], []
-    params = spec.params
     for chain, bone_ids in ctx.selected.items():
         jumps = [cid for bone in bone_ids for cid in bone if ctx.state[cid].cyclic and not is_seamless(ctx.state[cid])]
         if jumps:
             ctx.warnings.append(f"pipeline[{spec.index}] (offset): chain {chain!r}: looping channels whose "
                                 f"first and last keys differ were shifted without wrapping: {', '.join(jumps)}")
-        bone_delays = [delay_frames(i, len(bone_ids), params.base_delay, params.falloff) for i in range(len(bone_ids))]
+        bone_delays = chain_delays(len(bone_ids), spec.params)
         for bone, delay in zip(bone_ids, bone_delays):
             ids += bone
             delays += [delay] * len(bone)

@@ -147,3 +147,23 @@ def test_a_schema_1_file_still_resets_exactly_and_reapplies(work):
     fresh = _apply(work)
     assert report["reapplied"] and report["totals"] == fresh["totals"]
     assert file_curves(work / "again.blend").keys() == file_curves(work / "out.blend").keys()
+
+
+def test_keys_read_together_are_the_keys_read_one_by_one(work):
+    """``LazyKeys.read_together`` (an offset reads a rig's handles so) gives each curve its own arrays: what
+    reading it alone gives, for curves with different key counts, some attributes already read."""
+    from overlap_cli.blend.fcurves import lazy_keys, read_field
+    from overlap_cli.curves import LazyKeys
+
+    bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)
+    fcurves = [fc for action in bpy.data.actions for fc in _fcurves(action) if len(fc.keyframe_points)]
+    assert len({len(fc.keyframe_points) for fc in fcurves}) > 1
+    keys = [lazy_keys(fc, {"co": read_field(fc, "co")}) for fc in fcurves]
+    keys[0]["handle_left"]  # read already: kept as it is
+    first = keys[0]["handle_left"]
+    LazyKeys.read_together(keys + [{"co": np.zeros((1, 2))}], ("co", "handle_left", "handle_right", "easing"))
+    assert keys[0]["handle_left"] is first
+    for fc, k in zip(fcurves, keys):
+        for name in ("co", "handle_left", "handle_right", "easing"):
+            assert k.has_read(name)
+            assert np.array_equal(k[name], read_field(fc, name)) and k[name].dtype == read_field(fc, name).dtype
