@@ -7,8 +7,10 @@ Wall time here swings up to 2x within minutes; instruction counts repeat to 4 di
 (with ``PYTHONHASHSEED=0``, which this sets). Each count is the main thread's, in the
 second of two runs on a freshly opened file (the first one warms caches and imports).
 ``--function module:name`` counts each call of that function instead (a stage called
-once per run: nested ones split the outer one's count). Needs ``valgrind`` on PATH and
-the scene and configs ``bench/run.py`` leaves in ``bench/out/``.
+once per run: nested ones split the outer one's count). ``PYTHONPATH=DIR`` counts the
+overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout is
+not first on its path). Needs ``valgrind`` on PATH and the scene and configs
+``bench/run.py`` leaves in ``bench/out/``.
 
 How: the child process calls ``os.getppid()`` right before what is counted and
 ``os.getpgrp()`` right after; callgrind zeroes its counters at the first
@@ -78,7 +80,7 @@ def count(python: str, config: Path, blend: Path, functions: list[str]) -> list[
         subprocess.run(["valgrind", "--tool=callgrind", "--collect-systime=no", "--separate-threads=yes",
                         "--zero-before=getppid", "--dump-before=getpgrp", f"--callgrind-out-file={prefix}",
                         python, "-c", CHILD, str(config), str(blend), str(Path(tmp) / "out.blend"), *functions],
-                       env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                       env=env, cwd=tmp, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         parts = sorted(Path(tmp).glob("cg.*-01"), key=lambda p: int(p.name.split(".")[1].split("-")[0]))
         return [int(re.search(r"^summary: (\d+)", p.read_text(), re.M).group(1)) for p in parts]
 
