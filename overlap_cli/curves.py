@@ -182,6 +182,13 @@ class LazyKeys(Mapping):
         return frozenset(KEY_FIELDS).difference(self._own, source._own)
 
 
+def split_flat(flat: np.ndarray, counts, width: int) -> list[np.ndarray]:
+    """Views of ``flat`` (one curve's keys after another's) per curve: ``counts`` keys of ``width`` values each
+    (``width`` 1 on an array of rows, or a list: its rows per curve). Plain slices: ``np.split`` costs ~4x as much for a rig's hundreds of pieces."""
+    ends = np.cumsum(counts, dtype=np.int64) * width
+    return [flat[begin:end] for begin, end in zip([0, *ends[:-1].tolist()], ends.tolist())]
+
+
 def replace_keys(keys: Mapping[str, np.ndarray], **arrays: np.ndarray) -> Mapping[str, np.ndarray]:
     """``keys`` with the given attribute arrays replaced, the same count of keys (the others are not read)."""
     return keys.replace(**arrays) if isinstance(keys, LazyKeys) else {**keys, **arrays}

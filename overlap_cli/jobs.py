@@ -20,13 +20,12 @@ from .blend.fcurves import (
     read_curve,
     read_field_of_all,
     sample_curves,
-    split_flat,
     write_keys,
 )
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config, Reference
-from .curves import parse_bone_path
+from .curves import parse_bone_path, split_flat
 from .errors import InputError, OverlapError
 from .files import sha256
 from .metrics import msdeval

@@ -17,6 +17,7 @@ from ..curves import (
     LazyKeys,
     is_shared,
     parse_bone_path,
+    split_flat,
 )
 from . import compat
 
@@ -56,13 +57,6 @@ def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.nd
         fcurve.keyframe_points.foreach_get(name, part)
     parts = split_flat(flat.astype(dtype, copy=False), counts, width)
     return [part.reshape(-1, width) for part in parts] if width > 1 else parts
-
-
-def split_flat(flat: np.ndarray, counts, width: int) -> list[np.ndarray]:
-    """Views of ``flat`` (one curve's keys after another's) per curve: ``counts`` keys of ``width`` values each.
-    Plain slices: ``np.split`` costs ~4x as much for a rig's hundreds of pieces."""
-    ends = np.cumsum(counts, dtype=np.int64) * width
-    return [flat[begin:end] for begin, end in zip([0, *ends[:-1].tolist()], ends.tolist())]
 
 
 def read_keys(fcurve) -> dict[str, np.ndarray]:

@@ -10,7 +10,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import TRANSFORM_PROPS, Curve, LazyKeys, concat_keys, replace_keys, select_keys, split_segment
+from ..curves import (
+    TRANSFORM_PROPS,
+    Curve,
+    LazyKeys,
+    concat_keys,
+    replace_keys,
+    select_keys,
+    split_flat,
+    split_segment,
+)
 from .registry import PassInfo, param
 
 FALLOFFS = ("linear", "ease_in", "ease_out")
@@ -73,13 +82,12 @@ def shift_curves(curves: list[Curve], delays: list[float]) -> list[Curve]:
         return out
     LazyKeys.read_together([curves[i].keys for i in plain], _MOVED)
     counts = [curves[i].key_count for i in plain]
-    ends = np.cumsum(counts).tolist()
     later = np.repeat([delays[i] for i in plain], counts)
     moved = []
     for name in _MOVED:
         flat = np.concatenate([curves[i].keys[name] for i in plain])  # the copy
         flat[:, 0] += later
-        moved.append([flat[a:b] for a, b in zip([0, *ends[:-1]], ends)])
+        moved.append(split_flat(flat, counts, 1))
     for i, co, left, right in zip(plain, *moved):
         out[i] = curves[i].with_keys(replace_keys(curves[i].keys, co=co, handle_left=left, handle_right=right))
     return out
@@ -138,8 +146,7 @@ def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[
     delays = chain_delays(len(bone_curves), params)
     flat = shift_curves([c for curves in bone_curves for c in curves],
                         [d for curves, d in zip(bone_curves, delays) for _ in curves])
-    ends = np.cumsum([len(curves) for curves in bone_curves]).tolist()
-    return [flat[a:b] for a, b in zip([0, *ends[:-1]], ends)], delays
+    return split_flat(flat, [len(curves) for curves in bone_curves], 1), delays
 
 
 def run_pass(spec, ctx) -> dict[str, dict]:

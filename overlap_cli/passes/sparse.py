@@ -220,12 +220,13 @@ def _one_for_two(values, slopes, keys, prev: float, a: float, b: float, after: f
     after_slopes = m_after + (_END_LEANS * chord if after in ends else 0.0)
     for m in range(max(math.floor(prev) + 1, int(a) - 3), int(b) + 1):
         y, own = values[m], slopes[m] * _KEY_SLOPES
-        error, slope_prev, h1, h2 = _fit_beside(values, (prev, y_prev, m_prev, prev_slopes), (float(m), y, own), tolerance)
+        error, slope_prev, h1, h2 = _fit_beside(values, (float(m), y, own), (prev, y_prev, m_prev, prev_slopes),
+                                                True, tolerance)
         fits = np.flatnonzero(error <= tolerance)
         if not len(fits):
             return None
         error_r, slope_after, h1r, h2r = _fit_beside(values, (float(m), y, own[fits]),
-                                                     (after, y_after, m_after, after_slopes), tolerance)
+                                                     (after, y_after, m_after, after_slopes), False, tolerance)
         worst = np.maximum(error[fits], error_r)
         k = int(np.argmin(worst))
         if worst[k] <= tolerance:
@@ -235,21 +236,19 @@ def _one_for_two(values, slopes, keys, prev: float, a: float, b: float, after: f
     return None
 
 
-def _fit_beside(values, left: tuple, right: tuple, tolerance: float):
-    """Per candidate slope of the new key: the best segment between it and its neighbour. One side is
-    ``(time, value, slopes)`` (the new key, candidates (S,)), the other ``(time, value, slope, leaned)`` (the
-    neighbour: its own slope; ``leaned``, the slopes it may lean to, tried for the ``_LEANED`` best candidates
-    that do not fit within ``tolerance`` with its own). Returns per candidate the error, the neighbour's slope
-    and the handle lengths (S,)."""
-    neighbour_left = len(left) == 4
-    (t0, y0, *first), (t1, y1, *second) = left, right
+def _fit_beside(values, key: tuple, neighbour: tuple, neighbour_first: bool, tolerance: float):
+    """Per candidate slope of a new key: the best segment between it and its neighbour. ``key`` is
+    ``(time, value, slopes)`` (candidates (S,)), ``neighbour`` ``(time, value, slope, leaned)``: its own slope,
+    and the slopes it may lean to (tried for the ``_LEANED`` best candidates that do not fit within
+    ``tolerance`` with its own); ``neighbour_first``: the segment runs from the neighbour to the key. Returns per
+    candidate the error, the neighbour's slope and the handle lengths (S,)."""
+    (t_key, y_key, key_slopes), (t_next, y_next, own, leaned) = key, neighbour
 
-    def fit(key_slopes, neighbour_slopes):
-        if neighbour_left:
-            return _fit_segment(values, t0, y0, neighbour_slopes, t1, y1, key_slopes)
-        return _fit_segment(values, t0, y0, key_slopes, t1, y1, neighbour_slopes)
+    def fit(slopes_at_key, slopes_at_neighbour):
+        if neighbour_first:
+            return _fit_segment(values, t_next, y_next, slopes_at_neighbour, t_key, y_key, slopes_at_key)
+        return _fit_segment(values, t_key, y_key, slopes_at_key, t_next, y_next, slopes_at_neighbour)
 
-    key_slopes, (own, leaned) = (second[0], first) if neighbour_left else (first[0], second)
     h1, h2, error, _ = fit(key_slopes, own)
     chosen = np.full(len(key_slopes), own)
     leaned = np.atleast_1d(leaned)
