@@ -1,13 +1,15 @@
 """Instructions one ``process_open_file`` takes, counted by callgrind: a measure this shared machine cannot blur.
 
-    python bench/instructions.py msd offset          # the whole-rig runs of the last `bench/run.py`
+    python bench/instructions.py msd offset fast     # the whole-rig runs of the last `bench/run.py`
     python bench/instructions.py msd --function overlap_cli.jobs:_write_back   # one stage of it
 
 Wall time here swings up to 2x within minutes; instruction counts repeat to 4 digits
 (with ``PYTHONHASHSEED=0``, which this sets). Each count is the main thread's, in the
 second of two runs on a freshly opened file (the first one warms caches and imports).
-``--function module:name`` counts each call of that function instead (a stage called
-once per run: nested ones split the outer one's count). ``PYTHONPATH=DIR`` counts the
+``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of the
+msd run. ``--function module:name`` counts that function's calls instead, summed (the
+name where the caller looks it up, e.g. ``overlap_cli.jobs:read_curve``; functions that
+call each other cannot both be counted: the inner call restarts the count). ``PYTHONPATH=DIR`` counts the
 overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout is
 not first on its path). Needs ``valgrind`` on PATH and the scene and configs
 ``bench/run.py`` leaves in ``bench/out/``.
@@ -40,15 +42,16 @@ from overlap_cli.report import new_report
 from overlap_cli.stdio import captured_blender_output
 import bpy
 
-config, blend, out, *functions = sys.argv[1:]
-allocator.keep_freed_memory()  # as every overlap command runs
+kind, config, blend, out, *functions = sys.argv[1:]
+allocator.keep_freed_memory()  # as every overlap command runs (and the bench worker, for the baselines too)
 counting = False
+returned = []  # the counted functions in the order their calls returned: one callgrind part each
 for spec in functions:
     module, name = spec.split(":")
     owner = importlib.import_module(module)
     original = getattr(owner, name)
 
-    def counted(*args, _original=original, **kwargs):
+    def counted(*args, _original=original, _spec=spec, **kwargs):
         if counting:
             os.getppid()
         try:
@@ -56,40 +59,65 @@ for spec in functions:
         finally:
             if counting:
                 os.getpgrp()
+                returned.append(_spec)
 
     setattr(owner, name, functools.wraps(original)(counted))
 cfg = load_config(Path(config))
+chains = None
 for run in range(2):
     with captured_blender_output():
         bpy.ops.wm.open_mainfile(filepath=blend)
+    if kind == "fast":  # the FAST-insert add-on loop on the chains overlap resolved (bench/baselines.py)
+        import baselines, worker
+        if chains is None:
+            report = new_report("apply", "instructions")
+            jobs.process_open_file(cfg, Paths(Path(blend), Path(out), None), report)
+            chains = {name: list(c["bones"]) for name, c in report["chains"].items()}
+            frame_range = worker.frame_range_of(cfg, report)
+            continue
+        fcurves = worker.target_fcurves(cfg)[3]
     counting = run == 1
     if counting and not functions:
         os.getppid()
-    jobs.process_open_file(cfg, Paths(Path(blend), Path(out), None), new_report("apply", "instructions"))
+    if kind == "fast":
+        baselines.run_naive(fcurves, chains, cfg.pipeline, frame_range, msd=baselines.msd_fast_insert)
+    else:
+        jobs.process_open_file(cfg, Paths(Path(blend), Path(out), None), new_report("apply", "instructions"))
     if counting and not functions:
         os.getpgrp()
+Path("returned.txt").write_text("\n".join(returned))
 os._exit(0)  # Blender may crash or hang at interpreter exit
 '''
 
 
-def count(python: str, config: Path, blend: Path, functions: list[str]) -> list[int]:
-    """Main-thread instructions of each counted part, in order."""
+def count(python: str, kind: str, config: Path, blend: Path, functions: list[str]) -> dict[str, tuple[int, int]]:
+    """Main-thread instructions of the counted run, or of each function in ``functions``:
+    ``{name: (instructions, calls)}``."""
     with tempfile.TemporaryDirectory() as tmp:
         prefix = Path(tmp) / "cg"
-        env = {**os.environ, "PYTHONHASHSEED": "0"}
+        env = {**os.environ, "PYTHONHASHSEED": "0",
+               "PYTHONPATH": os.pathsep.join(filter(None, [os.environ.get("PYTHONPATH"), str(HERE)]))}
         subprocess.run(["valgrind", "--tool=callgrind", "--collect-systime=no", "--separate-threads=yes",
                         "--zero-before=getppid", "--dump-before=getpgrp", f"--callgrind-out-file={prefix}",
-                        python, "-c", CHILD, str(config), str(blend), str(Path(tmp) / "out.blend"), *functions],
+                        python, "-c", CHILD, kind, str(config), str(blend), str(Path(tmp) / "out.blend"), *functions],
                        env=env, cwd=tmp, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         parts = sorted(Path(tmp).glob("cg.*-01"), key=lambda p: int(p.name.split(".")[1].split("-")[0]))
-        return [int(re.search(r"^summary: (\d+)", p.read_text(), re.M).group(1)) for p in parts]
+        counts = [int(re.search(r"^summary: (\d+)", p.read_text(), re.M).group(1)) for p in parts]
+        names = (Path(tmp) / "returned.txt").read_text().split("\n") if functions else ["process_open_file"]
+    out: dict[str, tuple[int, int]] = {}
+    for name, instructions in zip(names, counts, strict=True):
+        total, calls = out.get(name, (0, 0))
+        out[name] = (total + instructions, calls + 1)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("kinds", nargs="+", choices=("msd", "offset"), help="whole-rig runs to count")
+    parser.add_argument("kinds", nargs="+", choices=("msd", "offset", "fast"),
+                        help="whole-rig runs to count (fast: the FAST-insert add-on loop on the msd run's chains)")
     parser.add_argument("--function", action="append", default=[], metavar="MODULE:NAME",
-                        help="count each call of this function instead of the whole run (repeatable)")
+                        help="count this function's calls instead of the whole run, summed (repeatable; "
+                             "the functions must not call each other)")
     parser.add_argument("--work", type=Path, default=HERE / "out", help="bench/run.py's work folder")
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
@@ -99,16 +127,13 @@ def main(argv: list[str] | None = None) -> int:
     tag = BLENDER_VERSION.split()[0]
     blend = args.work / f"data-{tag}" / "rigify.blend"
     for kind in args.kinds:
-        config = args.work / f"configs-{tag}" / f"whole_rig_{kind}.yaml"
+        config = args.work / f"configs-{tag}" / f"whole_rig_{'msd' if kind == 'fast' else kind}.yaml"
         if not (blend.exists() and config.exists()):
             parser.error(f"{config} or {blend} is missing: run bench/run.py first")
-        parts = count(sys.executable, config, blend, args.function)
+        counted = count(sys.executable, kind, config, blend, args.function)
         print(f"whole_rig_{kind} (Blender {tag}), main-thread instructions:")
-        if len(parts) == 1:
-            print(f"  {args.function[0] if args.function else 'process_open_file'}: {parts[0] / 1e6:.1f} M")
-        else:  # several functions or calls: each part ends where a counted call returns
-            for i, instructions in enumerate(parts, 1):
-                print(f"  part {i} (in the order the counted calls return): {instructions / 1e6:.1f} M")
+        for name, (instructions, calls) in counted.items():
+            print(f"  {name}: {instructions / 1e6:.1f} M" + (f" in {calls} calls" if calls > 1 else ""))
     return 0
 
 

@@ -18,7 +18,7 @@ from .blend.fcurves import (
     fcurve_index,
     loop_and_layers,
     read_curve,
-    read_field_of_all,
+    read_field_flat,
     sample_curves,
     write_keys,
 )
@@ -257,19 +257,23 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     report["warnings"] += scene.playing_warnings(armature, action, target.label)
     chain_bones = {b for bones in chains.values() for b in bones}
     chain_channels = [c for c in keyed_channels if c[2][1] in chain_bones]  # only the chains' channels are read
-    positions = read_field_of_all([c[1] for c in chain_channels], "co", [c[3] for c in chain_channels])
+    counts_read = [c[3] for c in chain_channels]
+    every_co = read_field_flat([c[1] for c in chain_channels], "co", counts_read)  # one array: checked at once
     by_id = {}
     counts = {}  # channel id -> its key count as read
     fcurve_of = {}
+    twin_of = {}  # channel id -> its F-Curve in the copy of the originals (its keys are read from there)
     loops_itself = {}  # channel id -> its F-Curve loops by its own Cycles modifier (``is_cyclic``)
     layered = {}  # channel id -> the modifiers acting on top of its keys
-    for (fc, twin, bone_path, count), co in zip(chain_channels, positions):
+    for (fc, twin, bone_path, count), co in zip(chain_channels, split_flat(every_co, counts_read, 1)):
         own, layers = loop_and_layers(fc)
         curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or own, known={"co": co})
         cid = curve.channel_id
-        by_id[cid], counts[cid], fcurve_of[cid], loops_itself[cid], layered[cid] = curve, count, fc, own, layers
-    _check_curves(config, pipeline, action, chains, by_id)
-    keys_before = nla.key_range(action, slot) if (nla.strips_of(armature, action) or config.frame_range) else None
+        by_id[cid], counts[cid], fcurve_of[cid], twin_of[cid], loops_itself[cid], layered[cid] = (
+            curve, count, fc, twin, own, layers)
+    _check_curves(config, pipeline, action, chains, by_id, every_co)
+    keys_before = nla.key_range(action, slot, frozenset(c[0] for c in chain_channels), every_co[:, 0]) if (
+        nla.strips_of(armature, action) or config.frame_range) else None
     if config.frame_range and keys_before and (frame_range[0] < keys_before[0] - 1e-6
                                                or frame_range[1] > keys_before[1] + 1e-6):
         report["warnings"].append(f"frame_range [{frame_range[0]}, {frame_range[1]}] reaches beyond the keys of "
@@ -347,7 +351,8 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
         timings["plots"] = time.perf_counter() - started
     if backup.has_backup(action):
         started = time.perf_counter()
-        backup.trim_originals(action)  # last: the curves read lazily (by_id) may read their originals until here
+        # last: the curves read lazily (by_id) may read their originals until here
+        backup.trim_originals(action, {twin_of[cid] for cid in changed})
         timings["write_back"] += time.perf_counter() - started
     return outcome
 
@@ -371,18 +376,26 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
                        created_groups=new_groups)
     ids = changed + created
     keys = [new_state[c].keys for c in ids]
-    positions = backup.stored_positions(keys)  # one conversion: written, and recorded as written
-    stored = split_flat(positions, [len(k["co"]) for k in keys], 2)
+    counts = [len(k["co"]) for k in keys]
+    # One conversion per attribute for all curves, written and recorded as written: the positions, and the
+    # handles of the curves whose handles are written as given (Blender computes the others').
+    positions = backup.stored_flat([k["co"] for k in keys])
+    stored = [{"co": co} for co in split_flat(positions, counts, 2)]
+    given = [i for i, cid in enumerate(ids) if not new_state[cid].recalc_handles]
+    for name in backup.HANDLE_FIELDS:
+        flat = backup.stored_flat([keys[i][name] for i in given])
+        for i, part in zip(given, split_flat(flat, [counts[i] for i in given], 2)):
+            stored[i][name] = part
     written = []
-    for cid, co in zip(changed, stored):
+    for cid, arrays in zip(changed, stored):
         written.append(write_keys(fcurve_of[cid], new_state[cid].keys, new_state[cid].recalc_handles,
-                                  previous=by_id[cid].keys, stored={"co": co}))
-    for cid, co in zip(created, stored[len(changed):]):
+                                  previous=by_id[cid].keys, stored=arrays))
+    for cid, arrays in zip(created, stored[len(changed):]):
         curve = new_state[cid]
         fcurve_of[cid] = compat.new_fcurve(action, slot, curve.data_path, curve.array_index, curve.bone)
-        written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles, stored={"co": co}))
+        written.append(write_keys(fcurve_of[cid], curve.keys, curve.recalc_handles, stored=arrays))
     backup.record_written(action, [(new_state[c].data_path, new_state[c].array_index) for c in ids], keys,
-                          [new_state[c].recalc_handles for c in ids], written, positions)
+                          [new_state[c].recalc_handles for c in ids], written, positions, stored)
     strips = []
     if nla.strips_of(armature, action):
         keys_after = nla.key_range(action, slot)
@@ -402,16 +415,18 @@ def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[
     return out
 
 
-def _check_curves(config: Config, pipeline, action, chains: dict[str, list[str]], curves: dict) -> None:
+def _check_curves(config: Config, pipeline, action, chains: dict[str, list[str]], curves: dict,
+                  every_co: np.ndarray) -> None:
     """Every chain a key-based pass uses has keys in the action, and no key holds NaN or infinity (a pass would
-    spread it). A chain dynamics simulates needs no keys: the body's motion drives it."""
+    spread it; ``every_co``: the keys of ``curves``, one array). A chain dynamics simulates needs no keys: the
+    body's motion drives it."""
     keyed = {c.bone for c in curves.values()}
     simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}
     for name, bones in chains.items():
         if name not in simulated and not keyed.intersection(bones):
             raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
                              where=config.chains[name].where)
-    if not curves or np.isfinite(np.concatenate([c.keys["co"] for c in curves.values()])).all():
+    if np.isfinite(every_co).all():
         return  # one check for all: a rig has hundreds of curves
     for cid, curve in curves.items():
         bad = ~np.isfinite(curve.keys["co"]).all(axis=1)

@@ -107,18 +107,15 @@ def save_backup(action, slot, originals, channels: list[tuple[str, int]], create
     }
 
 
-def trim_originals(action) -> None:
-    """Remove from the copy of originals of ``action`` every channel overlap did not change (keeps the file small).
+def trim_originals(action, kept) -> None:
+    """Remove from the copy of originals of ``action`` every F-Curve but ``kept`` (the copy's F-Curves of the
+    channels overlap changed, which the caller read the keys from): keeps the file small.
 
     Call it when nothing reads the originals of unchanged channels any more (end of a run)."""
-    data = action[PROP]
-    keep = set(zip(data["paths"].split("\n"), data["indices"]))
-    copy = data["originals"]
+    copy = action[PROP]["originals"]
     for slot_id in compat.action_slots(copy) or [None]:
         slot = compat.find_slot(copy, slot_id)
-        compat.remove_fcurves(copy, slot, [fc for fc in compat.action_fcurves(copy, slot) if
-                                           slot_id != (data.get("slot") or None)
-                                           or (fc.data_path, fc.array_index) not in keep])
+        compat.remove_fcurves(copy, slot, [fc for fc in compat.action_fcurves(copy, slot) if fc not in kept])
 
 
 def restore_backup(action, recreate_missing: bool = False, where: str = "") -> list[str]:
@@ -227,11 +224,11 @@ def _mask(names: frozenset[str]) -> int:
 _CO_BIT = _mask(frozenset(["co"]))  # positions are kept as written (written_co), not fingerprinted
 
 
-def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
+def _digest(arrays, names: tuple[str, ...], per_field: bool = True, stored: dict | None = None) -> str:
     """Fingerprint of attributes ``names`` of ``arrays`` as Blender stores them: a digest of each attribute's
     digest (so the shared default arrays of new keys are hashed once per run, ``_field_digest``; a fingerprint
     made of such arrays only, once); with ``per_field`` False, schema 1's digest of the attributes' bytes one
-    after the other."""
+    after the other. ``stored``: attributes already flat and contiguous as stored (hashed as they are)."""
     parts = [arrays[name] for name in names]
     memo = (per_field, names)
     hit = _digests.get(memo)
@@ -239,7 +236,10 @@ def _digest(arrays, names: tuple[str, ...], per_field: bool = True) -> str:
         return hit[1]
     digest = hashlib.sha1(str(len(arrays["co"])).encode())
     for name, values in zip(names, parts):
-        digest.update(_field_digest(values, name) if per_field else _stored_bytes(values, name))
+        if stored and name in stored and per_field:
+            digest.update(hashlib.sha1(stored[name]).digest())
+        else:
+            digest.update(_field_digest(values, name) if per_field else _stored_bytes(values, name))
     if parts and all(map(is_shared, parts)):  # a shared array has one length: the key count is the same too
         _digests[memo] = (parts, digest.hexdigest())
     return digest.hexdigest()
@@ -278,27 +278,29 @@ def record_nla(action, changes: list[dict]) -> None:
     action[PROP]["nla"] = json.dumps(changes)
 
 
-def stored_positions(keys: list) -> np.ndarray:
-    """The key positions of each of ``keys`` one after the other, flat, as Blender stores them (float32)."""
-    if not keys:
+def stored_flat(arrays: list[np.ndarray]) -> np.ndarray:
+    """Float attribute arrays (e.g. each curve's positions) one after the other, flat, as Blender stores them
+    (float32)."""
+    if not arrays:
         return np.empty(0, dtype=np.float32)
-    return np.concatenate([k["co"].ravel() for k in keys]).astype(np.float32)
+    return np.concatenate([a.ravel() for a in arrays]).astype(np.float32)
 
 
 def record_written(action, channels: list[tuple[str, int]], keys: list, computed_handles: list[bool],
-                   written: list[frozenset[str]], positions: np.ndarray) -> None:
+                   written: list[frozenset[str]], positions: np.ndarray, stored: list[dict]) -> None:
     """Remember what overlap wrote on the ``channels`` (data_path, index), so a later run can tell a hand edit:
     their F-Curves hold ``keys`` as written; ``computed_handles``: written with Blender recomputing handles, so
     their positions are Blender's; ``written``: the attributes each now holds from ``keys`` (``write_keys``'s
-    answer; the others are the originals'); ``positions``: ``stored_positions(keys)``, as written.
+    answer; the others are the originals'); ``positions``: ``stored_flat`` of their positions, as written;
+    ``stored``: per curve, attributes already flat as stored (``write_keys``'s ``stored``).
     Nothing is read back from Blender."""
     data = action[PROP]
     data["written_paths"] = "\n".join(path for path, _ in channels)
     data["written_indices"] = [index for _, index in channels]
     data["written_handles"] = [int(not c) for c in computed_handles]
     data["written_fields"] = [_mask(w) for w in written]
-    data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_CO_BIT))
-                                        for k, c, w in zip(keys, computed_handles, written))
+    data["written_digests"] = "\n".join(_digest(k, _fingerprinted(not c, _mask(w) & ~_CO_BIT), stored=s)
+                                        for k, c, w, s in zip(keys, computed_handles, written, stored))
     data["written_counts"] = [len(k["co"]) for k in keys]
     data["written_co"] = positions
 

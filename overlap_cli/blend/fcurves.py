@@ -47,16 +47,22 @@ def read_field(fcurve, name: str) -> np.ndarray:
     return flat.reshape(-1, width) if width > 1 else flat
 
 
-def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.ndarray]:
-    """``read_field(fc, name)`` for each of ``fcurves`` (``counts``: their key counts), through one buffer: a rig's
-    curves cost one bulk read each and one conversion in all."""
+def read_field_flat(fcurves: list, name: str, counts: list[int]) -> np.ndarray:
+    """Key attribute ``name`` of every key of ``fcurves`` (``counts``: their key counts), one curve's keys after
+    another's in one array (rows shaped as in curves.KEY_FIELDS): a rig's curves cost one bulk read each and one
+    conversion in all."""
     width, dtype = KEY_FIELDS[name]
     stored = np.float32 if name in FLOAT32_FIELDS else dtype
     flat = np.empty(sum(counts) * width, dtype=stored)
     for fcurve, part in zip(fcurves, split_flat(flat, counts, width)):
         fcurve.keyframe_points.foreach_get(name, part)
-    parts = split_flat(flat.astype(dtype, copy=False), counts, width)
-    return [part.reshape(-1, width) for part in parts] if width > 1 else parts
+    flat = flat.astype(dtype, copy=False)
+    return flat.reshape(-1, width) if width > 1 else flat
+
+
+def read_field_of_all(fcurves: list, name: str, counts: list[int]) -> list[np.ndarray]:
+    """``read_field(fc, name)`` for each of ``fcurves``: views of one ``read_field_flat``."""
+    return split_flat(read_field_flat(fcurves, name, counts), counts, 1)
 
 
 def read_keys(fcurve) -> dict[str, np.ndarray]:

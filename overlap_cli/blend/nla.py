@@ -9,9 +9,15 @@ from . import compat
 EPS = 1e-4  # frames
 
 
-def key_range(action, slot) -> tuple[float, float] | None:
-    """First and last key frame over the F-Curves of ``slot`` of ``action`` (None without keys)."""
-    ranges = [fc.range() for fc in compat.action_fcurves(action, slot) if len(fc.keyframe_points)]
+def key_range(action, slot, read: frozenset = frozenset(), read_frames=None) -> tuple[float, float] | None:
+    """First and last key frame over the F-Curves of ``slot`` of ``action`` (None without keys).
+
+    ``read``: F-Curves whose keys the caller has read, their frames all in the array ``read_frames``: only the
+    other F-Curves are asked for their range (a whole rig's curves are one min and max).
+    """
+    ranges = [fc.range() for fc in compat.action_fcurves(action, slot) if fc not in read and len(fc.keyframe_points)]
+    if read_frames is not None and len(read_frames):
+        ranges.append((float(read_frames.min()), float(read_frames.max())))
     return (min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges else None
 
 

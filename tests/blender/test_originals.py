@@ -167,3 +167,20 @@ def test_keys_read_together_are_the_keys_read_one_by_one(work):
         for name in ("co", "handle_left", "handle_right", "easing"):
             assert k.has_read(name)
             assert np.array_equal(k[name], read_field(fc, name)) and k[name].dtype == read_field(fc, name).dtype
+
+
+def test_the_key_range_from_frames_already_read_is_blenders(work):
+    """``nla.key_range`` with some F-Curves' key frames given (a run has read its chains' keys) is Blender's own
+    range over all of them: the earliest key on a curve not read, the latest on one read."""
+    from overlap_cli.blend import nla
+    from overlap_cli.blend.fcurves import read_field_flat
+
+    bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)
+    action = bpy.data.actions[0]
+    slot = action.slots[0] if compat.LAYERED else None
+    fcurves = [fc for fc in _fcurves(action) if len(fc.keyframe_points)]
+    read, others = fcurves[: len(fcurves) // 2], fcurves[len(fcurves) // 2:]
+    read[-1].keyframe_points.insert(400.0, 0.0)
+    others[0].keyframe_points.insert(-30.0, 0.0)
+    frames = read_field_flat(read, "co", [len(fc.keyframe_points) for fc in read])[:, 0]
+    assert nla.key_range(action, slot, frozenset(read), frames) == nla.key_range(action, slot) == (-30.0, 400.0)
