@@ -8,7 +8,8 @@ Wall time here swings up to 2x within minutes; instruction counts repeat to 4 di
 second of two runs on a freshly opened file (the first one warms caches and imports).
 ``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of the
 msd run. ``--function module:name`` counts that function's calls instead, summed (the
-name where the caller looks it up, e.g. ``overlap_cli.jobs:read_curve``; functions that
+name where the caller looks it up, e.g. ``overlap_cli.jobs:read_curve``, or a method:
+``overlap_cli.curves:Curve.with_keys``; functions that
 call each other cannot both be counted: the inner call restarts the count). ``PYTHONPATH=DIR`` counts the
 overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout is
 not first on its path). Needs ``valgrind`` on PATH and the scene and configs
@@ -47,9 +48,13 @@ allocator.keep_freed_memory()  # as every overlap command runs (and the bench wo
 counting = False
 returned = []  # the counted functions in the order their calls returned: one callgrind part each
 for spec in functions:
-    module, name = spec.split(":")
+    module, path = spec.split(":")
     owner = importlib.import_module(module)
+    *outer, name = path.split(".")  # a method: Class.name
+    for attribute in outer:
+        owner = getattr(owner, attribute)
     original = getattr(owner, name)
+    static = isinstance(vars(owner).get(name), staticmethod)
 
     def counted(*args, _original=original, _spec=spec, **kwargs):
         if counting:
@@ -61,7 +66,8 @@ for spec in functions:
                 os.getpgrp()
                 returned.append(_spec)
 
-    setattr(owner, name, functools.wraps(original)(counted))
+    counted = functools.wraps(original)(counted)
+    setattr(owner, name, staticmethod(counted) if static else counted)
 cfg = load_config(Path(config))
 chains = None
 for run in range(2):
