@@ -283,7 +283,7 @@ def stored_flat(arrays: list[np.ndarray]) -> np.ndarray:
     (float32)."""
     if not arrays:
         return np.empty(0, dtype=np.float32)
-    return np.concatenate([a.ravel() for a in arrays]).astype(np.float32)
+    return np.concatenate([a.ravel() for a in arrays], dtype=np.float32, casting="same_kind")  # one pass
 
 
 def record_written(action, channels: list[tuple[str, int]], keys: list, computed_handles: list[bool],

@@ -293,15 +293,13 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
     rigify rig), copying an action does not. Curves it lacks, or a second curve on
     one channel, get F-Curves of a scratch action. Both are discarded afterwards.
     """
-    frames = end - start + 1
-    out = np.empty((len(curves), frames), dtype=np.float64)
+    points = np.empty((len(curves), (end - start + 1) * 2), dtype=np.float32)  # each row one curve's samples
     if not curves:
-        return out
+        return points[:, 1::2].astype(np.float64)
     copy = source.copy() if source is not None else None
     twins = fcurve_index(compat.all_fcurves(copy)) if copy is not None else {}
     scratch = None
     try:
-        flat = np.empty(frames * 2, dtype=np.float32)  # sampled points are float32 (see FLOAT32_FIELDS)
         for i, curve in enumerate(curves):
             fc = twins.pop((curve.data_path, curve.array_index), None)  # each twin once: sampling destroys it
             if fc is None:
@@ -313,15 +311,14 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
             if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
                 fc.modifiers.new("CYCLES")
             write_keys(fc, curve.keys, curve.recalc_handles, PLAYBACK_FIELDS)
-            sample_fcurve(fc, start, end, flat)
-            out[i] = flat[1::2]
+            sample_fcurve(fc, start, end, points[i])
             if scratch is not None and fc.id_data == scratch[0]:
                 scratch[1].remove(fc)  # two curves may share a data path
     finally:
         for action in (copy, scratch and scratch[0]):
             if action is not None:
                 discard_action(action)
-    return out
+    return points[:, 1::2].astype(np.float64)  # sampled points are float32 (see FLOAT32_FIELDS): one conversion
 
 
 def sample_fcurve(fcurve, start: int, end: int, flat: np.ndarray) -> None:
@@ -337,8 +334,7 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
     copies are sampled in place — modifiers included, exactly as Blender plays
     them — then discarded (``discard_action``).
     """
-    out = np.empty((len(fcurves), end - start + 1), dtype=np.float64)
-    flat = np.empty(out.shape[1] * 2, dtype=np.float32)
+    points = np.empty((len(fcurves), (end - start + 1) * 2), dtype=np.float32)  # each row one curve's samples
     by_action: dict[object, list[int]] = {}  # Blender structs hash and compare by what they point to
     for i, fc in enumerate(fcurves):
         by_action.setdefault(fc.id_data, []).append(i)
@@ -348,8 +344,7 @@ def evaluate_fcurves(fcurves: list, start: int, end: int) -> np.ndarray:
         try:
             twins = compat.all_fcurves(copy)
             for i in rows:
-                sample_fcurve(twins[position[fcurves[i]]], start, end, flat)
-                out[i] = flat[1::2]
+                sample_fcurve(twins[position[fcurves[i]]], start, end, points[i])
         finally:
             discard_action(copy)
-    return out
+    return points[:, 1::2].astype(np.float64)  # one conversion for all curves
