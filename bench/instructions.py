@@ -6,13 +6,13 @@
 Wall time here swings up to 2x within minutes; instruction counts repeat to 4 digits
 (with ``PYTHONHASHSEED=0``, which this sets). Each count is the main thread's, in the
 second of two runs on a freshly opened file (the first one warms caches and imports).
-``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of the
-msd run. ``--function module:name`` counts that function's calls instead, summed (the
-name where the caller looks it up, e.g. ``overlap_cli.jobs:read_curve``, or a method:
-``overlap_cli.curves:Curve.with_keys``; functions that
-call each other cannot both be counted: the inner call restarts the count). ``PYTHONPATH=DIR`` counts the
-overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout is
-not first on its path). Needs ``valgrind`` on PATH and the scene and configs
+``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of
+the msd run. ``--function module:name`` counts that function's calls instead, summed:
+the name where the caller looks it up (``overlap_cli.jobs:read_curve``), or a method
+(``overlap_cli.curves:Curve.with_keys``); two functions where one calls the other
+cannot both be counted (the inner call restarts the count). ``PYTHONPATH=DIR`` counts
+the overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout
+is not first on its path). Needs ``valgrind`` on PATH and the scene and configs
 ``bench/run.py`` leaves in ``bench/out/``.
 
 How: the child process calls ``os.getppid()`` right before what is counted and
@@ -109,7 +109,8 @@ def count(python: str, kind: str, config: Path, blend: Path, functions: list[str
                        env=env, cwd=tmp, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         parts = sorted(Path(tmp).glob("cg.*-01"), key=lambda p: int(p.name.split(".")[1].split("-")[0]))
         counts = [int(re.search(r"^summary: (\d+)", p.read_text(), re.M).group(1)) for p in parts]
-        names = (Path(tmp) / "returned.txt").read_text().split("\n") if functions else ["process_open_file"]
+        whole = "baselines.run_naive (msd_fast_insert)" if kind == "fast" else "process_open_file"
+        names = (Path(tmp) / "returned.txt").read_text().split("\n") if functions else [whole]
     out: dict[str, tuple[int, int]] = {}
     for name, instructions in zip(names, counts, strict=True):
         total, calls = out.get(name, (0, 0))
