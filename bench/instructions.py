@@ -7,7 +7,7 @@ Wall time here swings up to 2x within minutes; instruction counts repeat to 4 di
 (with ``PYTHONHASHSEED=0``, which this sets). Each count is the main thread's, in the
 second of two runs on a freshly opened file (the first one warms caches and imports).
 ``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of
-the msd run. ``--function module:name`` counts that function's calls instead, summed:
+the msd run (its first run is overlap's msd, which finds those chains). ``--function module:name`` counts that function's calls instead, summed:
 the name where the caller looks it up (``overlap_cli.jobs:read_curve``), or a method
 (``overlap_cli.curves:Curve.with_keys``); two functions where one calls the other
 cannot both be counted (the inner call restarts the count). ``PYTHONPATH=DIR`` counts
