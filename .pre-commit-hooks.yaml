@@ -9,7 +9,7 @@
 #       - id: overlap-check                     # pre-commit installs overlap; bpy needs naming (and Python 3.11)
 #         args: [anim/overlap.yaml]
 #         language_version: python3.11
-#         additional_dependencies: ["bpy==4.2.23"]
+#         additional_dependencies: ["bpy==4.5.15"]
 #       # or, where overlap is installed already (a studio image): - id: overlap-check-system
 - id: overlap-check
   name: overlap check

@@ -1,6 +1,7 @@
 # The front door. `make demo` sets everything up and runs the bundled example;
 # `make test` runs the tests. BLENDER picks the bpy version (one venv per version).
-BLENDER ?= 4.2
+# 4.5 LTS by default: 4.2 LTS left Blender's support in July 2026 (still installable: BLENDER=4.2).
+BLENDER ?= 4.5
 BPY_4.2 := bpy==4.2.23
 BPY_4.5 := bpy==4.5.15
 BPY_5.0 := bpy==5.0.1
@@ -42,7 +43,7 @@ test: install
 	$(BIN)/python -m pytest -q
 
 test-all:
-	for v in 4.2 5.2; do $(MAKE) test BLENDER=$$v || exit 1; done
+	for v in 4.5 5.2 4.2; do $(MAKE) test BLENDER=$$v || exit 1; done
 
 lint: install
 	$(BIN)/ruff check overlap_cli tests examples extension farm bench/dynamics.py
