@@ -46,8 +46,7 @@ from ..rotations import (
     swing,
 )
 from .registry import PassInfo, param
-from .solvers import frame_slopes
-from .sparse import hermite, keys_at
+from .sparse import fit_chain
 
 KEY_MODES = ("dense", "sparse")
 EVALUATIONS = ("steps", "frames")
@@ -109,7 +108,7 @@ class DynamicsParams:
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
     tolerance: float = param(0.5, unit="degrees", low=0.0, low_open=True, option=True,
-                             help="keys: sparse, most a bone's direction may be off")
+                             help="keys: sparse, most a chain bone's world direction may be off")
 
 
 def along_chain(value, count: int) -> np.ndarray:
@@ -423,38 +422,6 @@ def bone_data_path(bone: str, prop: str) -> str:
     return f'pose.bones["{escaped}"].{prop}'
 
 
-def fit_bone(frame_start: int, values: np.ndarray, mode: str, tolerance_deg: float,
-             cyclic: bool = False) -> tuple[list[dict], np.ndarray, float]:
-    """Sparse keys for one bone's rotation channels ``values (F, width)``, all at the same frames.
-
-    Greedy, like ``sparse.fit_frames`` but on what matters here: the key frames
-    grow (at the frame of largest error) until the bone's direction as the keys
-    play it (each channel a Hermite through its keys with the dense curve's
-    slopes, the quaternion normalised as Blender does) is within
-    ``tolerance_deg`` of the dense result at every frame. Returns the keys per
-    channel, the played values and the largest direction error (degrees).
-    """
-    count = len(values)
-    slopes = np.column_stack([frame_slopes(values[:, c], cyclic) for c in range(values.shape[1])])
-    index = np.array(sorted({0, count - 1}))
-    exact = _directions(mode, values)
-    while True:
-        played = np.column_stack([hermite(index, values[:, c], slopes[:, c]) for c in range(values.shape[1])])
-        error = np.degrees(np.arccos(np.clip(np.sum(exact * _directions(mode, played), axis=-1), -1.0, 1.0)))
-        worst = int(np.argmax(error))
-        if error[worst] <= tolerance_deg or len(index) >= count:
-            break
-        index = np.insert(index, np.searchsorted(index, worst), worst)
-    keys = [keys_at(frame_start, values[:, c], index, slopes[:, c], cyclic) for c in range(values.shape[1])]
-    return keys, played, float(error.max(initial=0.0))
-
-
-def _directions(mode: str, values: np.ndarray) -> np.ndarray:
-    """The bone's +Y after its rotation channel values ``(F, width)``: unit vectors (F, 3)."""
-    padded = values if values.shape[1] == 4 else np.column_stack([values, np.zeros(len(values))])
-    return quat_to_matrix(animated_quaternions(mode, padded))[:, :, 1]
-
-
 # --------------------------------------------------------------------------- the pass
 def run_pass(spec, ctx) -> dict[str, dict]:
     """Simulate every chain of the pass together and replace its bones' rotation keys over the frame range."""
@@ -547,7 +514,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         bones = ctx.chains[chain]
         stats: dict = {"steps": len(frames_step) - 1, "step_s": dt, "deviation_deg": {}, "contacts": {}}
         deviation = np.degrees(angle_of(swing_f[:, c, :counts[c]]))  # (F, n)
-        worst_fit = 0.0
+        chain_values = []
         for i, bone in enumerate(bones):
             mode = rests[c].modes[i]
             anim_raw = animated[bone]
@@ -556,12 +523,16 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             values = rotation_values(mode, q_new, anim_raw)
             if cyclic:
                 values[-1] = values[0]
-            prop, width = mode_channels(mode)
+            chain_values.append(values)
+        if params.keys == "sparse":  # every bone's world direction as played, within the tolerance (sparse.fit_chain)
+            sparse_keys, fit_error = fit_chain(start, chain_values, rests[c].modes[:counts[c]], rests[c].rest[:counts[c]],
+                                               params.tolerance, cyclic)
+        for i, bone in enumerate(bones):
+            prop, width = mode_channels(rests[c].modes[i])
             if params.keys == "sparse":
-                keys_list, _played, error = fit_bone(start, values, mode, params.tolerance, cyclic)
-                worst_fit = max(worst_fit, error)
+                keys_list = sparse_keys[i]
             else:
-                keys_list = [new_keys(whole, values[:, j]) for j in range(width)]
+                keys_list = [new_keys(whole, chain_values[i][:, j]) for j in range(width)]
             for j in range(width):
                 _put(ctx, bone, prop, j, keys_list[j], start, end)
             stats["deviation_deg"][bone] = {"max": float(deviation[:, i].max()), "mean": float(deviation[:, i].mean())}
@@ -569,7 +540,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
         if params.keys == "sparse":
-            stats["sparse_max_direction_error_deg"] = worst_fit
+            stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
         if cyclic:
             tails = result.tail[:, c, :counts[c]]
             stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max()) / units

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from ..curves import HANDLE_ALIGNED, bezier_at, new_keys
+from ..rotations import axis_angle_to_quat, euler_to_matrix, quat_to_matrix
 from .solvers import frame_slopes
 
 
@@ -322,3 +323,86 @@ def _free_keys(frame_start: int, values: np.ndarray, tolerance: float) -> tuple[
         if t == int(t):
             played[int(t)] = y[k]
     return keys, played
+
+
+# --------------------------------------------------------------------------- a chain's rotations (dynamics)
+def local_rotations(mode: str, values: np.ndarray) -> np.ndarray:
+    """A bone's rotation channel values ``(F, width)`` in rotation ``mode`` -> the rotation matrices Blender
+    composes from them ``(F, 3, 3)``: every channel at once, in the mode's own order (the quaternion and the
+    axis normalised, as Blender does when it plays them)."""
+    values = np.asarray(values, dtype=np.float64)
+    if mode == "QUATERNION":
+        return quat_to_matrix(values[:, :4])
+    if mode == "AXIS_ANGLE":
+        return quat_to_matrix(axis_angle_to_quat(values[:, :4]))
+    return euler_to_matrix(values[:, :3], mode)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Degrees between the unit vectors ``a`` and ``b`` along their last axis (atan2: exact near 0 too)."""
+    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))
+
+
+def fit_chain(frame_start: int, values: list[np.ndarray], modes: list[str], rest: np.ndarray, tolerance_deg: float,
+              cyclic: bool = False) -> tuple[list[list[dict]], np.ndarray]:
+    """Sparse keys for a parent-child chain's rotation channels, each bone's channels keyed at the same frames,
+    such that every bone's *direction in the world* as the keys play stays within ``tolerance_deg`` of the dense
+    result at every whole frame.
+
+    ``values[i] (F, width)`` are bone i's dense channel values in its rotation mode ``modes[i]``; ``rest (N, 3+,
+    3+)`` each bone's rest matrix relative to its parent (the chain's first: to the bone above the chain, which
+    the dense and the sparse result share, so it cancels out). What plays is measured as Blender composes it:
+    each channel the Hermite its keys play (``keys_at``: handles at the thirds along the dense curve's slopes),
+    all of a bone's channels composed in its rotation mode, and the rotations multiplied down the chain, so a
+    parent's twist error that swings its children counts where it shows — in the children's directions.
+
+    Greedy: while the worst (bone, frame) is off by more than the tolerance, a key is added at that frame to the
+    bone, among it and the bones above it that have no key there, whose exact rotation there helps that bone's
+    direction most. It ends: with a key at a frame on the bone and all above it, that bone plays exactly there.
+    Returns per bone its keys per channel, and the error of every bone at every frame ``(F, N)`` (degrees).
+    """
+    count, bones = len(values[0]), len(values)
+    rest = np.asarray(rest, dtype=np.float64)[:, :3, :3]
+    slopes = [np.column_stack([frame_slopes(v[:, c], cyclic) for c in range(v.shape[1])]) for v in values]
+    index = [np.array(sorted({0, count - 1})) for _ in range(bones)]
+    exact_local = np.stack([rest[i] @ local_rotations(modes[i], values[i]) for i in range(bones)], axis=1)
+
+    def played_local(i: int) -> np.ndarray:
+        played = np.column_stack([hermite(index[i], values[i][:, c], slopes[i][:, c])
+                                  for c in range(values[i].shape[1])])
+        return rest[i] @ local_rotations(modes[i], played)
+
+    def down_chain(local: np.ndarray) -> np.ndarray:  # (F, N, 3, 3) local -> world (relative to the chain's parent)
+        world = np.empty_like(local)
+        world[:, 0] = local[:, 0]
+        for i in range(1, bones):
+            world[:, i] = world[:, i - 1] @ local[:, i]
+        return world
+
+    exact_world = down_chain(exact_local)
+    exact_dir = exact_world[..., :, 1]
+    local = np.stack([played_local(i) for i in range(bones)], axis=1)
+    while True:
+        error = _angle_deg(exact_dir, down_chain(local)[..., :, 1])
+        frame, bone = np.unravel_index(int(np.argmax(error)), error.shape)
+        if error[frame, bone] <= tolerance_deg:
+            break
+        best, best_error = None, np.inf
+        for i in range(bone + 1):
+            if frame in index[i]:
+                continue
+            trial = local[frame, :bone + 1].copy()
+            trial[i] = exact_local[frame, i]
+            world = np.eye(3)
+            for m in trial:
+                world = world @ m
+            trial_error = float(_angle_deg(exact_dir[frame, bone], world[:, 1]))
+            if trial_error < best_error:
+                best, best_error = i, trial_error
+        if best is None:  # every bone down to it is keyed here: it plays exactly (cannot happen but in rounding)
+            break
+        index[best] = np.insert(index[best], np.searchsorted(index[best], frame), frame)
+        local[:, best] = played_local(best)
+    keys = [[keys_at(frame_start, values[i][:, c], index[i], slopes[i][:, c], cyclic) for c in range(values[i].shape[1])]
+            for i in range(bones)]
+    return keys, error
