@@ -19,10 +19,12 @@ _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE",
 @dataclass
 class RigSamples:
     """``world[e, w]``: world matrix (4x4) of ``world_bones[w]`` at eval frame ``e`` (None: the armature object);
-    ``basis[e, b]``: the animated local matrix of chain bone ``b``."""
+    ``basis[e, b]``: the animated local matrix of chain bone ``b``; ``obj[e]``: the armature object's world
+    matrix."""
 
     world: np.ndarray
     basis: np.ndarray
+    obj: np.ndarray | None = None
 
 
 class BlenderRig:
@@ -124,7 +126,7 @@ class BlenderRig:
             else:
                 compat.assign_action(self.obj, *playing)
             scene.frame_set(kept[0], subframe=kept[1])
-        return RigSamples(object_world[:, None] @ local, basis)
+        return RigSamples(object_world[:, None] @ local, basis, object_world)
 
 
 def _rotation_getter(pb):

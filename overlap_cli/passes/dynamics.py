@@ -11,9 +11,20 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
 
 Every length of the config (stiffness and gravity are lengths per second, the
-wind too, hit_radius and the colliders' offsets and radii) is in metres, as in
-VRM; the scene's unit scale (metres per Blender unit) converts them, so a rig
-modelled in centimetres with Unit Scale 0.01 takes the same settings.
+wind too, hit_radius and the colliders' offsets, tails and radii) is in metres, as
+in VRM, of the armature's own space: the scene's unit scale (metres per Blender
+unit) converts them, so a rig modelled in centimetres with Unit Scale 0.01 takes
+the same settings, and the armature object's world scale (taken at the first
+frame; it must be uniform) scales them all, so a rig scaled in the scene moves as
+the same rig unscaled, scaled. A collider's radius follows its bone's scale as its
+offset does.
+
+What plays is measured too: the written keys at each whole frame, posed by forward
+kinematics on Blender's evaluation of the rig at that frame, against the colliders
+there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
+gets its blended pose pushed out of the colliders, joint by joint as a step does,
+so its key is the collision-resolved pose at that frame (what lies between frames
+is not swept: a collider can still pass between two frames).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -53,6 +64,9 @@ EVALUATIONS = ("steps", "frames")
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
+PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
+CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
+UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
 # The channels each rotation mode keys: property and its number of components.
 MODE_CHANNELS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
 
@@ -197,7 +211,7 @@ class SimResult:
     swing: np.ndarray  # (S, C, N, 4) correction of each bone in its animated frame
     tail: np.ndarray  # (S, C, N, 3) world tails
     contacts: np.ndarray  # (C, G) steps with a push by a collider of group g
-    penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (m)
+    penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (world units)
     state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
 
 
@@ -223,28 +237,33 @@ def _point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def _collider_geometry(colliders: list[Collider], world: np.ndarray) -> list[tuple]:
-    """Per collider, world-space shape per step: (kind, a (S,3), b (S,3) or normal, radius)."""
+    """Per collider, world-space shape per step: (kind, a (S,3), b (S,3) or normal, radius (S,)). The radius is
+    in the collider bone's space like the offset: scaled by the bone's world scale (the cube root of the volume
+    scale: the scale itself when uniform)."""
     out = []
     for k, c in enumerate(colliders):
         w = world[:, k]
         a = _point(w, np.asarray(c.offset, float))
+        radius = c.radius * np.cbrt(np.abs(np.linalg.det(w[:, :3, :3])))
         if c.kind == "capsule":
-            out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), c.radius))
+            out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), radius))
         elif c.kind == "plane":
-            out.append(("plane", a, normalize((w[:, :3, :3] @ np.asarray(c.normal, float)[:, None])[..., 0]), 0.0))
+            out.append(("plane", a, normalize((w[:, :3, :3] @ np.asarray(c.normal, float)[:, None])[..., 0]),
+                        np.zeros(len(w))))
         else:
-            out.append(("sphere", a, None, c.radius))
+            out.append(("sphere", a, None, radius))
     return out
 
 
 def _signed_distance(kind, a, b, radius, p, hit):
-    """Distance of points ``p`` (C,3) outside the collider (negative inside) and the push direction."""
+    """Distance of points ``p`` (C,3) outside the collider (negative inside) and the push direction (``a``, ``b``
+    (3,) and a number ``radius`` at one step, or (F,1,3) and (F,1) against points (F,C,3) at several)."""
     if kind == "plane":
         return np.sum((p - a) * b, axis=-1) - hit, np.broadcast_to(b, p.shape)
     centre = a
     if kind == "capsule":
         seg = b - a
-        t = np.clip(np.sum((p - a) * seg, axis=-1) / max(float(seg @ seg), 1e-300), 0.0, 1.0)
+        t = np.clip(np.sum((p - a) * seg, axis=-1) / np.maximum(np.sum(seg * seg, axis=-1), 1e-300), 0.0, 1.0)
         centre = a + t[..., None] * seg
     d = p - centre
     return np.linalg.norm(d, axis=-1) - (radius + hit), normalize(d)
@@ -332,7 +351,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 nxt = before + (before - prev[:, i]) * keep[i] + _unit_rows(f_r[:, :, 1]) * stiff_dt[i] + external[s, :, i]
             offset = _unit_rows(nxt - head) * world_length[i]
             for k, (kind, a, b, radius) in enumerate(geometry):
-                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius, head + offset,
+                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius[s], head + offset,
                                                    hit_radius[:, i])
                 hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
@@ -341,7 +360,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     pushed[:, collider_group[k]] |= hit
             nxt = head + offset
             for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
-                dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius, nxt, hit_radius[:, i])
+                dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius[s], nxt, hit_radius[:, i])
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
@@ -368,11 +387,13 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()))
 
 
-def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES) -> tuple[SimResult, int, float]:
+def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES, tolerance: float = WARMUP_TOLERANCE
+                  ) -> tuple[SimResult, int, float]:
     """Warm a looping simulation up: run a cycle, start the next from its end state, until the start state repeats.
 
     ``run(state)`` simulates one cycle from ``state`` (None: the animated pose at rest).
-    Returns the last cycle, the cycles run and the last change of the start state (m).
+    ``tolerance`` is in the simulation's (world) units. Returns the last cycle, the cycles run and the last
+    change of the start state (world units).
     """
     result = run(None)
     change = np.inf
@@ -380,7 +401,7 @@ def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES) -> tuple[SimResult, int,
         start = result.state
         result = run(start)
         change = float(max(np.abs(result.state[0] - start[0]).max(), np.abs(result.state[1] - start[1]).max()))
-        if change <= WARMUP_TOLERANCE:
+        if change <= tolerance:
             return result, count, change
     return result, cycles, change
 
@@ -434,12 +455,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     counts = [len(ctx.chains[c]) for c in names]
     joints, chains = max(counts), len(names)
 
-    units = 1.0 / ctx.rig.metres_per_unit  # config lengths are metres; the scene's unit scale says how many BU
+    # config lengths are metres of the armature's space: the scene's unit scale says how many of its units
     groups = list(params.colliders)
     colliders, collider_group = [], []
     for g, group in enumerate(groups):
-        for shape in ctx.collider_groups[group]:
-            colliders.append(_scaled(shape, units))
+        for shape in ctx.collider_groups[group]:  # in their bones' space: the world matrices scale them
+            colliders.append(_scaled(shape, 1.0 / ctx.rig.metres_per_unit))
             collider_group.append(g)
     chain_bones = {b for c in names for b in ctx.chains[c]}
     for shape in colliders:
@@ -459,29 +480,44 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     if params.evaluate == "frames":  # Blender at whole frames around the steps; the steps in between interpolated
         at = np.arange(np.floor(frames_step[0]) - 1, np.ceil(frames_step[-1] - 1e-9) + 2)
         sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
+        rows = np.searchsorted(at, whole)  # the whole frames, where what plays is measured
+        frame_world, frame_basis = sampled.world[rows], sampled.basis[rows]
         sampled.world = interpolate_matrices(sampled.world, at, frames_step)
         sampled.basis = interpolate_matrices(sampled.basis, at, frames_step)
-    else:
-        sampled = ctx.rig.evaluate(frames_step, world_bones, flat_bones, still)
+    else:  # Blender at every step and at every whole frame (what plays is measured there)
+        snapped = np.where(np.abs(frames_step - np.round(frames_step)) < 1e-9, np.round(frames_step), frames_step)
+        at = np.union1d(snapped, whole)
+        sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
+        rows = np.searchsorted(at, whole)
+        frame_world, frame_basis = sampled.world[rows], sampled.basis[rows]
+        sampled.world, sampled.basis = sampled.world[np.searchsorted(at, snapped)], sampled.basis[np.searchsorted(at, snapped)]
+    object_world = sampled.obj[rows] if sampled.obj is not None else np.tile(np.eye(4), (len(whole), 1, 1))
     ctx.timings["evaluate"] = time.perf_counter() - began
-    ctx.timings["evaluated_frames"] = len(at) if params.evaluate == "frames" else len(frames_step)
+    ctx.timings["evaluated_frames"] = len(at)
     began = time.perf_counter()
+    size = _object_scale(object_world, whole, where, ctx.warnings)
+    units = size / ctx.rig.metres_per_unit  # world units per config metre: the unit scale and the object's scale
 
     # padded per-chain arrays
     rest = np.tile(np.eye(4), (chains, joints, 1, 1))
     length = np.zeros((chains, joints))
     basis = np.tile(np.eye(4), (len(frames_step), chains, joints, 1, 1))
+    basis_f = np.tile(np.eye(4), (len(whole), chains, joints, 1, 1))  # at the whole frames
     per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius")}
     offset = 0
     for c, (r, n) in enumerate(zip(rests, counts)):
         rest[c, :n], length[c, :n] = r.rest, r.length
         basis[:, c, :n] = sampled.basis[:, offset:offset + n]
+        basis_f[:, c, :n] = frame_basis[:, offset:offset + n]
         for name, table in per_joint.items():  # each a length (per second) but drag
             table[c, :n] = along_chain(getattr(params, name), n) * (1.0 if name == "drag" else units)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
         np.zeros((len(frames_step), 0, 4, 4))
+    parent_f = frame_world[:, [world_bones.index(p) for p in parents]]
+    geometry_f = _collider_geometry(colliders, frame_world[:, [world_bones.index(s.bone) for s in colliders]]
+                                    if colliders else np.zeros((len(whole), 0, 4, 4)))
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
@@ -493,10 +529,11 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                         state)
 
     _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
-                  ctx.warnings)
+                  ctx.warnings, size)
     stats_loop = None
     if cyclic:
-        result, cycles, change = simulate_loop(cycle)
+        result, cycles, change = simulate_loop(cycle, tolerance=WARMUP_TOLERANCE * units)
+        change /= units
         stats_loop = {"warmup_cycles": cycles, "start_state_change_m": change}
         if change > WARMUP_TOLERANCE:
             ctx.warnings.append(f"{where}: the loop did not settle in {cycles} cycles (its start state still moves "
@@ -509,6 +546,11 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     lower, frac = frame_blend((whole - start) / ctx.fps / dt)
     upper = np.minimum(lower + 1, len(frames_step) - 1)
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
+    acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
+    between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
+    if colliders and between.any():
+        swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
+                                  acting, between)
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -539,6 +581,15 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         for g, group in enumerate(groups):
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
+        n = counts[c]
+        played = chain_values if params.keys == "dense" else _played_values(ctx, bones, rests[c].modes, start, end)
+        rotation = np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
+                                                                 np.column_stack([v, np.zeros(len(v))])))
+                             for m, v in zip(rests[c].modes, played)], axis=1)[:, None]  # (F, 1, n, 3, 3)
+        tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_f[:, c:c + 1, :n], length[c:c + 1, :n],
+                            rotation)[:, 0]
+        _measure_played(stats, tails, geometry_f, collider_group, groups, per_joint["hit_radius"][c, :n], units,
+                        whole, bones, f"{where}: chain {chain!r}", ctx.warnings)
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
         if cyclic:
@@ -550,12 +601,14 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     return out
 
 
-def _check_scales(basis, parent_world, frames, names, chains, parents, where: str, warnings: list[str]) -> None:
+def _check_scales(basis, parent_world, frames, names, chains, parents, where: str, warnings: list[str],
+                  size: float = 1.0) -> None:
     """A bone scaled to nothing cannot be turned (an error); a scaled chain bone keeps its length from the first
-    step, rigid, as the spec does (a warning). ``basis (S,C,N,4,4)``, ``parent_world (S,C,4,4)`` at the steps."""
+    step, rigid, as the spec does (a warning). ``basis (S,C,N,4,4)``, ``parent_world (S,C,4,4)`` at the steps;
+    ``size`` the armature object's scale."""
     scale = np.linalg.norm(basis[..., :3, :3], axis=-2)  # (S, C, N, 3)
     for c, chain in enumerate(names):
-        flat = np.abs(np.linalg.det(parent_world[:, c, :3, :3])) <= 1e-12
+        flat = np.abs(np.linalg.det(parent_world[:, c, :3, :3])) <= 1e-12 * size ** 3
         if flat.any():
             raise InputError(f"bone {parents[c] or 'the armature'!r} above chain {chain!r} is scaled to nothing at "
                              f"frame {frames[flat.argmax()]:g}: dynamics cannot follow it", where=where)
@@ -570,8 +623,111 @@ def _check_scales(basis, parent_world, frames, names, chains, parents, where: st
                                 "at the first frame and kept rigid; the scale itself is kept on its own channels")
 
 
+def _object_scale(obj_world: np.ndarray, frames: np.ndarray, where: str, warnings: list[str]) -> float:
+    """The armature object's world scale at the first frame ``obj_world (F,4,4)``: one number (a rotation or a
+    mirror times it), or an error; a warning when it changes over the range."""
+    m = obj_world[:, :3, :3]
+    gram = np.swapaxes(m, -1, -2) @ m  # scale**2 times the identity when uniform
+    square = np.trace(gram, axis1=-2, axis2=-1) / 3.0
+    if not square[0] > 1e-24:
+        raise InputError(f"the armature object is scaled to nothing at frame {frames[0]:g}: dynamics cannot follow it",
+                         where=where)
+    uneven = np.abs(gram - square[:, None, None] * np.eye(3)).max(axis=(-2, -1)) > UNIFORM_TOLERANCE * square
+    if uneven.any():
+        e = int(uneven.argmax())
+        axes = ", ".join(f"{x:.4g}" for x in np.linalg.norm(m[e], axis=0))
+        raise InputError(f"the armature object is scaled unevenly ({axes}) at frame {frames[e]:g}: dynamics takes its "
+                         "lengths in the armature's space and needs one scale for them; apply the scale (Object > "
+                         "Apply > Scale) or scale the object the same on every axis", where=where)
+    size = np.sqrt(square)
+    if size.max() - size.min() > UNIFORM_TOLERANCE * size[0]:
+        warnings.append(f"{where}: the armature object's scale changes over the range ({size.min():.4g} to "
+                        f"{size.max():.4g}): dynamics takes its lengths at the first frame's ({size[0]:.4g})")
+    return float(size[0])
+
+
+def _pose_tails(parent_world, rest, basis, length, rotation) -> np.ndarray:
+    """World tails ``(F,C,N,3)`` of chains whose local rotations are ``rotation (F,C,N,3,3)`` in place of the
+    animated ones (location and scale as animated in ``basis``), under ``parent_world (F,C,4,4)``: Blender's
+    forward kinematics, pose matrix = parent's . rest . basis."""
+    moving, scale_m = _split_basis(basis)
+    local = moving.copy()
+    local[..., :3, :3] = rotation
+    local = rest[None] @ local @ scale_m
+    tails = np.empty(basis.shape[:3] + (3,))
+    world = parent_world
+    for i in range(basis.shape[2]):
+        world = world @ local[:, :, i]
+        tails[:, :, i] = world[..., :3, 1] * length[:, i, None] + world[..., :3, 3]
+    return tails
+
+
+def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between) -> np.ndarray:
+    """The swings at whole frames ``swing_f (F,C,N,4)`` with, at the frames ``between`` two steps, each joint's
+    tail pushed out of the colliders there as a step does (push, then back to the bone's length), root first,
+    so each joint sees its parent's new pose: the key at such a frame is the collision-resolved pose there.
+    ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
+    moving, scale_m = _split_basis(basis)
+    rigid = rest[None] @ moving
+    length = np.where(length > 0, length, 1.0)  # padding joints: harmless, never pushed
+    out = swing_f.copy()
+    world = parent_world
+    for i in range(basis.shape[2]):
+        frame = world @ rigid[:, :, i]  # the joint's animated frame, before its swing and own scale
+        world = frame @ _rot4(out[:, :, i]) @ scale_m[:, :, i]
+        head = world[..., :3, 3]
+        tail = world[..., :3, 1] * length[:, i, None] + head
+        reach = np.linalg.norm(tail - head, axis=-1, keepdims=True)
+        pushed = np.zeros(tail.shape[:2], dtype=bool)
+        for k, (kind, a, b, radius) in enumerate(geometry):
+            dist, direction = _signed_distance(kind, a[:, None], None if b is None else b[:, None], radius[:, None],
+                                               tail, hit_radius[:, i])
+            hit = (dist < 0.0) & acting[i, :, k] & between[:, None]
+            if hit.any():
+                tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
+                pushed |= hit
+        if pushed.any():
+            local = normalize(np.linalg.solve(frame[..., :3, :3], (tail - head)[..., None])[..., 0])
+            out[:, :, i] = np.where(pushed[..., None], swing(Y_AXIS, local), out[:, :, i])
+            world = frame @ _rot4(out[:, :, i]) @ scale_m[:, :, i]
+    return out
+
+
+def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[np.ndarray]:
+    """Each bone's rotation channels as Blender plays the keys just written, at whole frames ``(F, width)``."""
+    out = []
+    for bone, mode in zip(bones, modes):
+        prop, width = mode_channels(mode)
+        out.append(ctx.sample([ctx.state[f"{bone_data_path(bone, prop)}[{j}]"] for j in range(width)], start, end).T)
+    return out
+
+
+def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_radius, units: float, frames,
+                    bones, label: str, warnings: list[str]) -> None:
+    """Contacts and penetration of a chain as it plays, ``tails (F,n,3)`` at the whole ``frames``, into ``stats``
+    (``contacts_played.<group>``: frames with a joint on or inside a collider of the group;
+    ``max_penetration_played_m``), and a warning when it plays inside a collider."""
+    deepest, where_deepest = 0.0, None
+    touching = {group: np.zeros(len(frames), dtype=bool) for group in groups}
+    for k, (kind, a, b, radius) in enumerate(geometry):
+        dist, _ = _signed_distance(kind, a[:, None], None if b is None else b[:, None], radius[:, None], tails,
+                                   hit_radius)
+        group = groups[collider_group[k]]
+        touching[group] |= (dist < CONTACT_TOLERANCE_M * units).any(axis=1)
+        worst = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        if -dist[worst] / units > deepest:
+            deepest, where_deepest = float(-dist[worst]) / units, (frames[worst[0]], bones[worst[1]], group)
+    stats["contacts_played"] = {group: int(hits.sum()) for group, hits in touching.items()}
+    stats["max_penetration_played_m"] = deepest
+    if deepest > PLAYED_TOLERANCE_M:
+        frame, bone, group = where_deepest
+        warnings.append(f"{label} plays inside collider group {group!r}: bone {bone!r}'s tail {deepest:.3g} m deep "
+                        f"at frame {frame:g} (max_penetration_played_m; the steps leave it where a push and the bone's length "
+                        "disagree, and between frames nothing is swept)")
+
+
 def _scaled(shape: Collider, factor: float) -> Collider:
-    """A collider with its lengths multiplied by ``factor`` (metres -> Blender units)."""
+    """A collider with its lengths multiplied by ``factor`` (metres -> the armature's units)."""
     def times(v):
         return None if v is None else tuple(factor * x for x in v)
     return replace(shape, offset=times(shape.offset), radius=shape.radius * factor, tail=times(shape.tail))

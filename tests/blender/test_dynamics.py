@@ -243,7 +243,9 @@ def test_evaluating_at_whole_frames_stays_close_to_evaluating_every_step(tail_bl
         report = _apply(_config(make_config, tail_blends[24], out, evaluate=mode))
         tails[mode] = _played_tails(out, range(report["frame_range"][0], report["frame_range"][1] + 1))
         evaluated = report["passes"][0]["timings_s"]["evaluated_frames"]
-        assert evaluated == (121 if mode == "steps" else 51)  # 2 s: 120 steps + 1, or 49 frames and one either side
+        # 2 s: 120 steps + 1 and the 24 whole frames between steps (what plays is measured there), or 49 frames and
+        # one either side
+        assert evaluated == (121 + 24 if mode == "steps" else 51)
     rms = np.sqrt(np.mean(np.sum((tails["frames"] - tails["steps"]) ** 2, axis=-1)))
     assert 0 < rms <= 1e-3, f"RMS {rms:.3g} m"
 
