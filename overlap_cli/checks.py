@@ -13,6 +13,7 @@ from pathlib import Path
 
 from . import __version__
 from .blend import backup, compat, scene
+from .blend.rig import BlenderRig
 from .config import Config
 from .errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
 
@@ -69,7 +70,10 @@ def _action_state(config: Config, digest: str, target) -> dict:
             entry["status"] = status
 
     if info is None:
-        state(NOT_PROCESSED, "not processed by overlap")
+        source = backup.copied_from(action)
+        state(NOT_PROCESSED, "not processed by overlap" + (
+            f" (a copy of action {source!r}, which it processed: the copy's overlap data came with it)"
+            if source else ""))
         return entry
     why = incompatibility(info["tool_version"], info["schema"])
     if why is not None:
@@ -90,6 +94,73 @@ def _action_state(config: Config, digest: str, target) -> dict:
     return entry
 
 
+def _inputs_states(config: Config, targets: list, entries: list[dict]) -> None:
+    """Add to each up-to-date action's entry whether what its run read besides the keys overlap keeps is still
+    the same (``jobs.run_inputs``): the frame rate, the frame range, and what a dynamics pass read of the rig as
+    Blender plays it (``jobs.RecordedRig``: the body it follows, its colliders, whatever moves them).
+
+    Re-applying starts from the originals, so the rig is asked as a re-apply would ask it: the actions put back
+    to their originals in memory first (the file is never written), the last armature first, so an armature sees
+    the ones before it processed and those after it original, as the apply did. Only a dynamics pass needs that:
+    the others' frame range is reckoned from the originals without putting them back (``frame_range_before``).
+    """
+    dynamics = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}
+    records = [backup.recorded_inputs(t.action) if backup.is_processed(t.action) else None for t in targets]
+    first = next((i for i, r in enumerate(records) if r and r.get("rig_calls")), len(targets))
+    for i in reversed(range(len(targets))):
+        target, entry, recorded = targets[i], entries[i], records[i]
+        action = target.action
+        if not backup.is_processed(action):
+            continue
+        restored = i >= first
+        if restored:
+            try:
+                backup.restore_backup(action, recreate_missing=True)  # in memory: a re-apply's starting point
+            except OverlapError:
+                continue  # its originals are gone: nothing to compare (apply says so)
+        if entry["status"] != UP_TO_DATE:
+            continue
+        why = _changed_inputs(config, target, recorded, restored, sorted(dynamics.intersection(target.chains)))
+        if why:
+            entry["reasons"] += [f"action {action.name!r}: {reason}: re-apply" for reason in why]
+            entry["status"] = EDITED
+
+
+def _changed_inputs(config: Config, target, recorded: dict | None, restored: bool, simulated: list[str]) -> list[str]:
+    """Why re-applying would read something else than the apply did (``_inputs_states``); ``restored``: the action
+    is back to its originals in memory; ``simulated``: its chains a dynamics pass simulates."""
+    from .jobs import RecordedRig
+
+    action, why = target.action, []
+    if recorded is None:
+        if simulated:
+            why.append(f"processed before overlap recorded the motion its dynamics chain(s) {', '.join(simulated)} "
+                       "follow, so it cannot tell whether they are still right")
+        return why
+    fps = scene.fps()
+    if abs(fps - recorded["fps"]) > 1e-9:
+        why.append(f"the scene's frame rate is {fps:g} fps, it was {recorded['fps']:g} when overlap processed it")
+    frame_range = config.frame_range or (None if restored else backup.frame_range_before(action))
+    if frame_range is None:
+        if not restored:
+            backup.restore_backup(action, recreate_missing=True)
+        frame_range = scene.action_frame_range(action)
+    if list(frame_range) != recorded["frame_range"]:
+        why.append(f"its frame range is {frame_range[0]}-{frame_range[1]} now, it was "
+                   f"{recorded['frame_range'][0]}-{recorded['frame_range'][1]} when overlap processed it")
+    if recorded.get("rig_calls"):
+        try:
+            same = RecordedRig.replay(BlenderRig(target.armature, action, target.slot),
+                                      recorded["rig_calls"]) == recorded["rig_digest"]
+        except OverlapError:
+            same = False
+        if not same:
+            why.append(f"the body its dynamics chain(s) {', '.join(simulated) or '?'} follow moves differently "
+                       "since overlap simulated them (keys, a constraint, a driver or a parent of the bones they "
+                       "hang from or collide with changed)")
+    return why
+
+
 def check_file(config: Config, path: Path) -> dict:
     """The check record of one file (README "overlap check"); a file that cannot be read is a ``failed`` record."""
     from .jobs import _targets  # the same armatures and actions apply would process (and the same errors)
@@ -106,6 +177,7 @@ def check_file(config: Config, path: Path) -> dict:
                 raise
             raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
         record["actions"] = [_action_state(config, record["config_digest"], t) for t in targets]
+        _inputs_states(config, targets, record["actions"])
     except OverlapError as exc:
         message = str(exc)
         if message.startswith(f"{path}: "):

@@ -303,6 +303,8 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
     from . import jobs
 
     result = jobs.reset(src, dst, action_name, discard_edits)
+    for warning in result["warnings"]:  # the hand edits --discard-edits threw away, as apply says its warnings
+        _say(f"overlap: warning: {warning}")
     if as_json:
         _print_json(result)
     elif not quiet:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
+import hashlib
+import json
 import resource
 import time
 from dataclasses import dataclass
@@ -58,17 +60,19 @@ class Target:
 def _targets(config: Config) -> list[Target]:
     """The armatures the config names (per chain, or the top-level ``armature:``), in order of first use.
 
-    Two armatures may not process one action: its backup, keys and reset are one.
+    Two armatures may not process one action: its backup, keys and reset are one. Chains are grouped by the
+    armature and action their names resolve to, not by the names as written: a chain naming the active action
+    (or the only armature) and one taking the default are one run on it (two would restore each other's keys).
     """
-    groups: dict[tuple, list[str]] = {}
+    groups: dict[tuple, list] = {}
     for name, spec in config.chains.items():
-        key = (spec.armature or config.armature, spec.action or config.action)
-        groups.setdefault(key, []).append(name)
+        where = spec.where if spec.armature else f"{config.path} armature"
+        armature = scene.find_armature(spec.armature or config.armature, where)
+        action, slot = scene.find_action(armature, spec.action or config.action, f"{config.path} action")
+        key = (armature.as_pointer(), action.as_pointer(), compat.slot_identifier(slot))
+        groups.setdefault(key, [armature, action, slot, []])[3].append(name)
     targets, owner = [], {}
-    for (armature_name, action_name), names in groups.items():
-        where = config.chains[names[0]].where if config.chains[names[0]].armature else f"{config.path} armature"
-        armature = scene.find_armature(armature_name, where)
-        action, slot = scene.find_action(armature, action_name, f"{config.path} action")
+    for armature, action, slot, names in groups.values():
         label = scene.label(armature)
         if action.library is not None:
             raise InputError(f"action {action.name!r} is linked from library {action.library.filepath!r} (read-only): "
@@ -79,6 +83,77 @@ def _targets(config: Config) -> list[Target]:
         owner[action.name] = label
         targets.append(Target(armature, action, slot, names, label))
     return targets
+
+
+class RecordedRig:
+    """The rig (``BlenderRig``) the pipeline asks, keeping what it was asked and a digest of every answer: what a
+    dynamics pass read of the rig as Blender plays it (the bones it follows and collides with, at each step, its
+    chains' rest and own pose). ``overlap check`` asks the same again (``replay``): the same answers, the same
+    simulation. Checked this way, whatever moves the body counts (its keys, a constraint, a driver, a parent),
+    without overlap having to know what a rig depends on; it costs a check as many evaluations of the rig as the
+    apply made (``timings_s.evaluate``)."""
+
+    def __init__(self, rig):
+        self._rig = rig
+        self.calls: list[list] = []
+        self._digest = hashlib.sha1()
+
+    def __getattr__(self, name):  # the questions that do not feed the simulation (warnings, check_bones)
+        return getattr(self._rig, name)
+
+    def _answer(self, call: list, *parts) -> None:
+        self.calls.append(call)
+        self._digest.update(json.dumps(call).encode())
+        for part in parts:
+            self._digest.update(part if isinstance(part, bytes) else np.ascontiguousarray(part).tobytes())
+
+    @property
+    def metres_per_unit(self) -> float:
+        value = self._rig.metres_per_unit
+        self._answer(["metres_per_unit"], repr(value).encode())
+        return value
+
+    def chain_rest(self, bones: list[str], where: str):
+        rest = self._rig.chain_rest(bones, where)
+        self._answer(["chain_rest", list(bones)], repr((rest.parent, rest.modes)).encode(), rest.rest, rest.length)
+        return rest
+
+    def rotation_value(self, bone: str):
+        value = self._rig.rotation_value(bone)
+        self._answer(["rotation_value", bone], np.asarray(value, dtype=np.float64))
+        return value
+
+    def evaluate(self, frames, world_bones, chain_bones, still=frozenset()):
+        sampled = self._rig.evaluate(frames, world_bones, chain_bones, still)
+        self._answer(["evaluate", [float(f) for f in frames], list(world_bones), list(chain_bones), sorted(still)],
+                     sampled.world, sampled.basis)
+        return sampled
+
+    def digest(self) -> str:
+        return self._digest.hexdigest()
+
+    @classmethod
+    def replay(cls, rig, calls: list[list]) -> str:
+        """The digest ``rig`` answers ``calls`` (a ``RecordedRig``'s) with now."""
+        again = cls(rig)
+        for name, *args in calls:
+            if name == "metres_per_unit":
+                _ = again.metres_per_unit
+            elif name == "evaluate":
+                again.evaluate(np.asarray(args[0], dtype=np.float64), args[1], args[2], frozenset(args[3]))
+            else:
+                getattr(again, name)(*args, *([""] if name == "chain_rest" else []))
+        return again.digest()
+
+
+def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None) -> dict:
+    """What a run read besides the keys overlap keeps (recorded by apply, compared by
+    ``overlap check``): the frame rate, the frame range (and whether the action's keys gave it), and the rig's
+    answers to a dynamics pass (``RecordedRig``)."""
+    out = {"fps": float(fps), "frame_range": [int(f) for f in frame_range]}
+    if rig is not None and rig.calls:
+        out.update(rig_calls=rig.calls, rig_digest=rig.digest())
+    return out
 
 
 def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_edits: bool = False) -> dict:
@@ -125,6 +200,9 @@ def process_open_file(config: Config, paths: Paths, report: dict, plot_dir: Path
     changed, outcomes = False, []
     try:
         targets = _targets(config)
+        # every action's hand edits named at once, before any is changed
+        _check_edits([t.action for t in targets if backup.is_processed(t.action)], discard_edits, report,
+                     str(paths.input), "re-applying")
         for target in targets:
             changed = changed or backup.has_backup(target.action)  # re-applying starts by restoring the originals
             with _collector_paused():
@@ -210,12 +288,16 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
     timings: dict[str, float] = {}
     action, slot = target.action, target.slot
     started = time.perf_counter()
+    source = backup.copied_from(action)
+    if source is not None:  # a copy the animator made: a new animation, whose keys are the input as they are
+        backup.forget_copied(action)
+        report["warnings"].append(f"action {action.name!r} is a copy of action {source!r}, which overlap processed: "
+                                  f"processed as it is, as a new animation (not from {source!r}'s originals)")
     if backup.has_backup(action):
         stored_slot = backup.backup_info(action)["slot"]
         if stored_slot != compat.slot_identifier(slot):
             raise InputError(f"action {action.name!r} was processed on slot {stored_slot!r}, not "
                              f"{compat.slot_identifier(slot)!r}: reset it first", where=str(paths.input))
-        _check_edits(action, slot, discard_edits, report, str(paths.input), "re-applying")
         backup.restore_backup(action, recreate_missing=discard_edits, where=str(paths.input))
         report["reapplied"] = True
         report["warnings"].append(f"action {action.name!r} was already processed by overlap: started again from "
@@ -252,7 +334,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
               for name in target.chains}
     _check_disjoint(pipeline, chains)
     _check_world_inputs(config, pipeline, chains, skeleton)
-    rig = BlenderRig(armature, action, slot)
+    rig = RecordedRig(BlenderRig(armature, action, slot))
     report["warnings"] += rig.warnings(list(chains), chains, target.label)
     report["warnings"] += scene.playing_warnings(armature, action, target.label)
     chain_bones = {b for bones in chains.values() for b in bones}
@@ -319,6 +401,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
                                            keys_before, report)
     if changed or created:
         backup.record_config(action, config.digest(), str(config.path.resolve()))
+        backup.record_inputs(action, run_inputs(frame_range, fps, rig))
     timings["write_back"] = time.perf_counter() - started
 
     bone_of = {cid: curve.bone for cid, curve in new_state.items()}
@@ -448,18 +531,25 @@ def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
                 owner[bone] = chain
 
 
-def _check_edits(action, slot, discard: bool, report: dict, where: str, doing: str) -> None:
-    """Refuse to drop hand edits: channels overlap wrote that changed since (unless ``discard``: then a warning)."""
-    edited = backup.edited_channels(action, slot, where)
+def _check_edits(actions: list, discard: bool, report: dict, where: str, doing: str) -> None:
+    """Refuse to drop hand edits: channels overlap wrote on ``actions`` (each processed by overlap) that changed
+    since, every action's named in one error (unless ``discard``: then a warning per action)."""
+    edited = [(a, e) for a in actions if (e := backup.edited_channels(a, backup.backup_slot(a), where))]
     if not edited:
         return
-    listing = "; ".join(edited[:8]) + (f"; and {len(edited) - 8} more" if len(edited) > 8 else "")
+
+    def listing(channels: list[str]) -> str:
+        return "; ".join(channels[:8]) + (f"; and {len(channels) - 8} more" if len(channels) > 8 else "")
+
     if not discard:
-        raise InputError(f"action {action.name!r}: {len(edited)} processed channel(s) edited since overlap wrote "
-                         f"them: {listing}. {doing} would discard the edits: keep them (e.g. copy the action) "
+        found = "; ".join(f"action {a.name!r}: {len(e)} processed channel(s) edited since overlap wrote them: "
+                          f"{listing(e)}" for a, e in edited)
+        raise InputError(f"{found}. {doing} would discard the edits: keep them (e.g. copy the action) "
                          "or pass --discard-edits", where=where)
-    report["warnings"].append(f"action {action.name!r}: discarded hand edits (--discard-edits): {listing}")
-    report["discarded_edits"] = report.get("discarded_edits", []) + edited
+    for action, channels in edited:
+        report["warnings"].append(f"action {action.name!r}: discarded hand edits (--discard-edits): "
+                                  f"{listing(channels)}")
+        report["discarded_edits"] = report.get("discarded_edits", []) + channels
 
 
 def _check_world_inputs(config: Config, pipeline, chains: dict[str, list[str]], skeleton) -> None:
@@ -579,12 +669,15 @@ def evaluate_open_file(report: dict, armature, action, slot, reference: Referenc
 def actions_to_reset(action_name: str | None, discard_edits: bool, report: dict, where: str) -> list:
     """The actions overlap processed in the open file (or only ``action_name``), their hand edits checked
     (``_check_edits``); none is an InputError."""
-    actions = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    named = [a for a in scene.actions() if backup.has_backup(a) and (action_name is None or a.name == action_name)]
+    actions = [a for a in named if backup.is_processed(a)]  # never a copy the animator made of one
     if not actions:
+        copied = [(a.name, backup.copied_from(a)) for a in named]
         what = f"action {action_name!r}" if action_name else "any action in it"
-        raise InputError(f"nothing to reset: overlap has not processed {what}", where=where)
-    for action in actions:
-        _check_edits(action, backup.backup_slot(action), discard_edits, report, where, "resetting")
+        why = (f" ({copied[0][0]!r} is a copy of action {copied[0][1]!r}: its overlap data came with the copy)"
+               if action_name and copied else "")
+        raise InputError(f"nothing to reset: overlap has not processed {what}{why}", where=where)
+    _check_edits(actions, discard_edits, report, where, "resetting")
     return actions
 
 

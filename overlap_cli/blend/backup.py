@@ -5,6 +5,17 @@ big the rig), named ``.overlap.<action>`` (a leading dot hides it from Blender's
 and trimmed to the changed channels once the run is done. The action's ID property ``overlap`` points at it and
 says what was changed, created and written. Schema 1 (``overlap.backup/1``, written before overlap kept an action
 copy) held the key arrays themselves in that property, concatenated per attribute; it is still restored.
+
+Copies. Blender's ``action.copy()`` (the action editor's duplicate, Shift+D with actions duplicated) copies the ID
+property too, so a copy the animator made of a processed action holds overlap's data about another action. Only
+the action overlap wrote is ever reset or restored (``is_processed``); a copy is a new animation, its keys the
+input as they are. What tells them apart is the copy of originals' ``ORIGINALS_OF``: an ID pointer back to the
+action it was made for. A copy of the action duplicates the action's pointer to the originals but not that
+pointer back (which is not the copy's own: Blender remaps an ID's pointers to itself in a copy, not those of
+another ID), and the pointer follows renames and survives saving and loading; the originals stay in the file as
+long as a copy points at them, even after the action's reset (``copied_from``). Not told apart: a schema 1
+backup, and a copy whose originals were removed from a session (the panel's ``purge_discarded``): both count as
+the action's own, as before.
 """
 
 from __future__ import annotations
@@ -26,17 +37,60 @@ PROP = "overlap"
 SCHEMA = "overlap.backup/2"
 SCHEMA_ARRAYS = "overlap.backup/1"
 SCHEMAS = (SCHEMA, SCHEMA_ARRAYS)  # what this overlap restores
-ORIGINALS_OF = "overlap_originals_of"  # ID property of a copy of originals: the name of its action
+ORIGINALS_OF = "overlap_originals_of"  # ID property of a copy of originals: its action (before: its name)
 STRING_SETTINGS = ("extrapolation", "auto_smoothing", "color_mode")
 BOOL_SETTINGS = ("lock", "mute", "hide", "select")
 
 
 def has_backup(action) -> bool:
+    """``action`` holds overlap's data: its own, or a copy's (``is_processed`` tells them apart)."""
     return PROP in action.keys()
 
 
-def backup_info(action) -> dict | None:
+def copied_from(action) -> str | None:
+    """The name of the action overlap processed whose overlap data ``action`` holds as a copy of it (Blender's
+    ``action.copy()``, "duplicate" in its menus: ID properties are duplicated), or None when it holds none or its own.
+
+    How a copy is told (the module's docstring, "Copies"): the hidden copy of originals points back at the
+    action it was made for (an ID pointer, ``ORIGINALS_OF``): a copy of the action duplicates the action's data,
+    pointer to the originals included, but not the originals' pointer back, which survives renaming, saving and
+    loading. A backup from before that pointer (its name in ``ORIGINALS_OF``) is a copy's when another action of
+    that name points at the same originals; a schema 1 backup (no originals) and one whose originals were deleted
+    cannot tell a copy and count as the action's own.
+    """
     if not has_backup(action):
+        return None
+    data = action[PROP]
+    originals = data.get("originals") if data.get("schema") != SCHEMA_ARRAYS else None
+    if originals is None or ORIGINALS_OF not in originals.keys():
+        return None
+    owner = originals[ORIGINALS_OF]
+    if isinstance(owner, str):  # written before the pointer: the owner's name then
+        if owner == action.name:
+            return None
+        import bpy
+
+        named = bpy.data.actions.get(owner)
+        same = named is not None and PROP in named.keys() and named[PROP].get("originals") == originals
+        return owner if same else None
+    if owner is None:  # the action overlap processed was deleted: this is a copy of it
+        return originals.name.removeprefix(".overlap.")
+    return None if owner == action else owner.name
+
+
+def is_processed(action) -> bool:
+    """``action`` holds overlap's data about itself: overlap processed it (not a copy of an action it processed)."""
+    return has_backup(action) and copied_from(action) is None
+
+
+def forget_copied(action) -> None:
+    """Remove the overlap data a copy of a processed action came with (``copied_from``): it is not the copy's."""
+    del action[PROP]
+
+
+def backup_info(action) -> dict | None:
+    """What overlap recorded about ``action`` (None when it did not process it: no data, or a copy's)."""
+    if not is_processed(action):
         return None
     data = action[PROP]
     return {"schema": data.get("schema"), "tool_version": data.get("tool_version"), "slot": data.get("slot") or None,
@@ -51,8 +105,9 @@ def backup_slot(action):
 
 
 def stored_channels(action) -> set[tuple[str, int]] | None:
-    """(data_path, array_index) of every channel overlap changed or created; None when there is no backup."""
-    if not has_backup(action):
+    """(data_path, array_index) of every channel overlap changed or created; None when it did not process
+    ``action`` (no backup, or a copy's)."""
+    if not is_processed(action):
         return None
     data = action[PROP]
     return set(zip(data["paths"].split("\n"), data["indices"])) | set(_created(data))
@@ -69,9 +124,9 @@ def copy_originals(action):
     copy = action.copy()
     copy.name = f".overlap.{action.name}"
     copy.use_fake_user = True  # nothing plays it: kept in the file all the same
-    copy[ORIGINALS_OF] = action.name
     if PROP in copy.keys():
         del copy[PROP]
+    copy[ORIGINALS_OF] = action  # a pointer: follows renames, and a copy of the action does not change it
     return copy
 
 
@@ -271,6 +326,51 @@ def record_config(action, digest: str, path: str) -> None:
     """Remember which config processed ``action`` (``Config.digest``, and its path as given), for ``overlap check``."""
     action[PROP]["config_digest"] = digest
     action[PROP]["config_path"] = path
+
+
+def record_inputs(action, inputs: dict) -> None:
+    """Remember what the run read besides the keys it keeps (``jobs.run_inputs``), for ``overlap check``."""
+    action[PROP]["inputs"] = json.dumps(inputs)
+
+
+def recorded_inputs(action) -> dict | None:
+    """``record_inputs``' record of ``action`` (None before overlap recorded it)."""
+    text = action[PROP].get("inputs") if has_backup(action) else None
+    return json.loads(text) if text else None
+
+
+def frame_range_before(action) -> tuple[int, int] | None:
+    """``action``'s frame range as it was before overlap changed it (``scene.action_frame_range`` of the action
+    reset), without resetting it: its first and last key over every F-Curve, the originals' for the channels
+    overlap changed, none for those it created. None when that cannot be told so (a schema 1 backup, or an action
+    whose range Blender does not give that way now: the same reckoning on the action as it is is checked against
+    Blender's own ``frame_range`` first)."""
+    data = action[PROP]
+    if action.use_frame_range:  # set by hand: keys do not move it
+        return tuple(int(round(f)) for f in action.frame_range)
+    if data.get("schema") == SCHEMA_ARRAYS or data.get("originals") is None:
+        return None
+    changed = set(zip(data["paths"].split("\n") if data["paths"] else [], data["indices"]))
+    created = set(_created(data))
+    own_slot = data.get("slot") or None
+    twins = _copy_fcurves(data, data["originals"])
+    now, before = [np.inf, -np.inf], [np.inf, -np.inf]
+    for slot_id in compat.action_slots(action) or [None]:
+        ours = slot_id == own_slot or not compat.LAYERED
+        for fc in compat.action_fcurves(action, compat.find_slot(action, slot_id)):
+            key = (fc.data_path, fc.array_index)
+            was = twins.get(key) if ours and key in changed else None if ours and key in created else fc
+            for span, curve in ((now, fc), (before, was)):
+                points = curve.keyframe_points if curve is not None else ()
+                if len(points):
+                    span[0], span[1] = min(span[0], points[0].co[0]), max(span[1], points[-1].co[0])
+    if not now[0] <= now[1] or not before[0] <= before[1]:
+        return None
+    now[1] = now[1] if now[1] > now[0] else now[0] + 1.0  # Blender makes an action at least a frame long
+    if not np.allclose(now, tuple(action.frame_range), rtol=0.0, atol=1e-4):
+        return None
+    before[1] = before[1] if before[1] > before[0] else before[0] + 1.0
+    return int(round(before[0])), int(round(before[1]))
 
 
 def record_nla(action, changes: list[dict]) -> None:
