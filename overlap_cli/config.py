@@ -10,6 +10,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
 from .passes import PASSES
 from .passes.dynamics import Collider, Wind
+from .passes.registry import COLLIDER_RANGES, FRAME_MAX, FRAME_MIN, WIND_RANGES, range_problem
 from .passes.registry import params_dict as _params_dict
 from .passes.registry import plain as _plain
 
@@ -37,7 +39,47 @@ COLLIDER_KEYS = ("bone", "offset", "radius", "tail", "normal")
 WIND_KEYS = ("dir", "strength", "turbulence", "seed")
 
 
-# --------------------------------------------------------------------------- YAML with line numbers
+# --------------------------------------------------------------------------- YAML 1.2 with line numbers
+class Yaml12Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with the YAML 1.2 core schema's plain scalars instead of YAML 1.1's.
+
+    ``1e-6``, ``1E+3``, ``.5``, ``5.`` are floats (1.1 wants a dot and a signed exponent); only
+    ``true``/``false`` (any case style) are booleans, so ``yes``, ``no``, ``on``, ``off`` are strings;
+    ``012`` is twelve (no octal by a leading zero: ``0o12``), ``0x1F`` hexadecimal; no sexagesimal
+    ``1:30``, no ``1_000``, no timestamps. ``<<`` merge keys still work.
+    """
+
+
+Yaml12Loader.yaml_implicit_resolvers = {}
+for _tag, _pattern, _first in (
+    ("tag:yaml.org,2002:null", r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+    ("tag:yaml.org,2002:bool", r"^(?:true|True|TRUE|false|False|FALSE)$", list("tTfF")),
+    ("tag:yaml.org,2002:int", r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", list("-+0123456789")),
+    ("tag:yaml.org,2002:float", r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+                                r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$", list("-+0123456789.")),
+    ("tag:yaml.org,2002:merge", r"^(?:<<)$", ["<"]),
+):
+    Yaml12Loader.add_implicit_resolver(_tag, re.compile(_pattern), _first)
+
+
+def _yaml12_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    text = loader.construct_scalar(node)
+    if text.startswith(("0o", "0x")):
+        return int(text[2:], 8 if text[1] == "o" else 16)
+    return int(text, 10)
+
+
+def _yaml12_float(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> float:
+    text = loader.construct_scalar(node).lower()
+    if text.endswith(".inf"):
+        return -math.inf if text.startswith("-") else math.inf
+    return math.nan if text == ".nan" else float(text)
+
+
+Yaml12Loader.add_constructor("tag:yaml.org,2002:int", _yaml12_int)
+Yaml12Loader.add_constructor("tag:yaml.org,2002:float", _yaml12_float)
+
+
 class _Doc:
     """A parsed YAML document plus the line of every node, addressed by its path tuple."""
 
@@ -45,9 +87,11 @@ class _Doc:
         self.path = path
         self.lines: dict[tuple, int] = {}
         try:
-            loader = yaml.SafeLoader(text)
+            loader = Yaml12Loader(text)
             try:
                 node = loader.get_single_node()
+                if node is not None:
+                    self._check_unique(node, (), set())  # before construction, which merges ``<<`` keys in
                 self.data = loader.construct_document(node) if node is not None else None
             finally:
                 loader.dispose()
@@ -59,6 +103,26 @@ class _Doc:
             raise ConfigError(f"YAML error: {exc}", where=str(path)) from None
         if node is not None:
             self._index(node, ())
+
+    def _check_unique(self, node: yaml.Node, path: tuple, seen: set) -> None:
+        """A key given twice in one mapping is an error (YAML says keys are unique; PyYAML keeps the last)."""
+        if id(node) in seen:  # an alias: checked where its anchor is
+            return
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            first: dict = {}
+            for key_node, value_node in node.value:
+                if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                    line = key_node.start_mark.line + 1
+                    ident = (key_node.tag, key_node.value)
+                    if ident in first:
+                        raise ConfigError(f"duplicate key {key_node.value!r} (first on line {first[ident]})",
+                                          where=f"{self.path}:{line} {format_path(path + (key_node.value,))}")
+                    first[ident] = line
+                self._check_unique(value_node, path + (getattr(key_node, "value", None),), seen)
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                self._check_unique(item, path + (i,), seen)
 
     def _index(self, node: yaml.Node, path: tuple) -> None:
         self.lines[path] = node.start_mark.line + 1
@@ -128,14 +192,20 @@ def _string_list(doc: _Doc, path: tuple, value: Any) -> tuple[str, ...]:
 def _number(doc: _Doc, path: tuple, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise doc.error(path, f"expected a number, got {_describe(value)}")
-    if not math.isfinite(value):
-        raise doc.error(path, f"expected a finite number, got {value}")
-    return float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # a whole number of hundreds of digits
+        number = math.inf
+    if not math.isfinite(number):
+        raise doc.error(path, f"expected a finite number, got {value if isinstance(value, float) else 'a huge one'}")
+    return number
 
 
 def _boolean(doc: _Doc, path: tuple, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise doc.error(path, f"expected true or false, got {_describe(value)}")
+        hint = (" (YAML 1.2: only true and false are booleans)"
+                if isinstance(value, str) and value.lower() in ("yes", "no", "on", "off", "y", "n") else "")
+        raise doc.error(path, f"expected true or false, got {_describe(value)}{hint}")
     return value
 
 
@@ -235,7 +305,7 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
     if kind == "names":
         return _string_list(doc, path, value) if value != [] else ()
     if kind == "vector":
-        return _vector(doc, path, value)
+        return _direction(doc, path, value)
     if kind == "mapping":
         return _wind(doc, path, value)
     if kind == "pair" and isinstance(value, (list, tuple)):
@@ -246,20 +316,27 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
 
 
 def _in_range(doc: _Doc, path: tuple, meta: dict, value: float) -> float:
-    low, high, unit = meta["low"], meta["high"], (" " + meta["unit"]) if meta["unit"] else ""
-    if low is not None and high is not None and not low <= value <= high:
-        raise doc.error(path, f"must be between {low:g} and {high:g}{unit} (got {value})")
-    if low is not None and meta["low_open"] and not value > low:
-        raise doc.error(path, f"must be > {low:g}{unit} (got {value})")
-    if low is not None and not value >= low:
-        raise doc.error(path, f"must be >= {low:g}{unit} (got {value})")
+    """``value`` within ``meta``'s range (``low``, ``high``, ``low_open``, ``unit``: registry.param's)."""
+    problem = range_problem(value, meta["low"], meta["high"], meta["low_open"], meta["unit"])
+    if problem:
+        raise doc.error(path, problem)
     return value
 
 
-def _vector(doc: _Doc, path: tuple, value: Any) -> tuple[float, float, float]:
+def _vector(doc: _Doc, path: tuple, value: Any, meta: dict | None = None) -> tuple[float, float, float]:
+    """Three numbers, each within ``meta``'s range when given."""
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise doc.error(path, f"expected [x, y, z], got {_describe(value)}")
-    return tuple(_number(doc, path + (i,), v) for i, v in enumerate(value))
+    numbers = tuple(_number(doc, path + (i,), v) for i, v in enumerate(value))
+    return numbers if meta is None else tuple(_in_range(doc, path + (i,), meta, v) for i, v in enumerate(numbers))
+
+
+def _direction(doc: _Doc, path: tuple, value: Any) -> tuple[float, float, float]:
+    """A direction: any three finite numbers but the zero vector (the passes normalise it)."""
+    vector = _vector(doc, path, value)
+    if not any(vector):
+        raise doc.error(path, "must not be the zero vector")
+    return vector
 
 
 def _wind(doc: _Doc, path: tuple, value: Any) -> Wind:
@@ -267,16 +344,16 @@ def _wind(doc: _Doc, path: tuple, value: Any) -> Wind:
     _check_keys(doc, path, data, WIND_KEYS)
     kwargs: dict[str, Any] = {}
     if "dir" in data:
-        kwargs["dir"] = _vector(doc, path + ("dir",), data["dir"])
+        kwargs["dir"] = _direction(doc, path + ("dir",), data["dir"])
     for key in ("strength", "turbulence"):
         if key in data:
-            kwargs[key] = _in_range(doc, path + (key,), {"low": 0.0, "high": None, "low_open": False, "unit": ""},
-                                    _number(doc, path + (key,), data[key]))
+            kwargs[key] = _in_range(doc, path + (key,), WIND_RANGES[key], _number(doc, path + (key,), data[key]))
     if "seed" in data:
-        seed = data["seed"]
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise doc.error(path + ("seed",), f"expected a whole number >= 0, got {_describe(seed)}")
-        kwargs["seed"] = seed
+        seed, bounds = data["seed"], WIND_RANGES["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise doc.error(path + ("seed",), f"expected a whole number {bounds['low']}..{bounds['high']}, "
+                            f"got {_describe(seed)}")
+        kwargs["seed"] = _in_range(doc, path + ("seed",), bounds, seed)
     return Wind(**kwargs)
 
 
@@ -300,22 +377,18 @@ def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
                 raise doc.error(where, "give 'tail' (a capsule) or 'normal' (a plane), not both")
             kwargs: dict[str, Any] = {"bone": _string(doc, where + ("bone",), shape["bone"])}
             if "offset" in shape:
-                kwargs["offset"] = _vector(doc, where + ("offset",), shape["offset"])
+                kwargs["offset"] = _vector(doc, where + ("offset",), shape["offset"], COLLIDER_RANGES["offset"])
             if "normal" in shape:
-                normal = _vector(doc, where + ("normal",), shape["normal"])
-                if not math.hypot(*normal) > 0:
-                    raise doc.error(where + ("normal",), "must not be the zero vector")
-                kwargs["normal"] = normal
+                kwargs["normal"] = _direction(doc, where + ("normal",), shape["normal"])
                 if "radius" in shape:
                     raise doc.error(where + ("radius",), "a plane has no radius (the joints' hit_radius still counts)")
             else:
                 if "radius" not in shape:
                     raise doc.error(where, "missing 'radius' (m)")
-                kwargs["radius"] = _in_range(doc, where + ("radius",), {"low": 0.0, "high": None, "low_open": False,
-                                                                         "unit": "m"},
+                kwargs["radius"] = _in_range(doc, where + ("radius",), COLLIDER_RANGES["radius"],
                                              _number(doc, where + ("radius",), shape["radius"]))
                 if "tail" in shape:
-                    kwargs["tail"] = _vector(doc, where + ("tail",), shape["tail"])
+                    kwargs["tail"] = _vector(doc, where + ("tail",), shape["tail"], COLLIDER_RANGES["tail"])
             built.append(Collider(**kwargs))
         groups[str(name)] = tuple(built)
     return groups
@@ -475,6 +548,10 @@ def _frame_range(doc: _Doc, value: Any) -> tuple[int, int] | None:
     start, end = (_number(doc, path + (i,), v) for i, v in enumerate(value))
     if start != int(start) or end != int(end):
         raise doc.error(path, f"frames must be whole numbers, got [{start}, {end}]")
+    for i, frame in enumerate((start, end)):
+        if not FRAME_MIN <= frame <= FRAME_MAX:
+            raise doc.error(path + (i,), f"must be between {FRAME_MIN} and {FRAME_MAX} (Blender's frame limits), "
+                            f"got {int(frame)}")
     if end <= start:
         raise doc.error(path, f"empty or reversed frame range [{int(start)}, {int(end)}]: end must be after start")
     return int(start), int(end)

@@ -42,6 +42,8 @@ def resolve_paths(config: Config, input_: Path | None, output: Path | None, repo
 def plan_batch(inputs: list[Path], output_dir: Path | None, template: str, in_place: bool) -> list[Paths]:
     """Many files: output from ``template`` ({stem}, {name}) in ``output_dir`` or beside each input."""
     plans, seen = [], {}
+    if not in_place:
+        _check_template(template)
     for src in inputs:
         src = src.resolve()
         try:
@@ -57,6 +59,22 @@ def plan_batch(inputs: list[Path], output_dir: Path | None, template: str, in_pl
         _check_output(src, dst, in_place)
         plans.append(Paths(src, dst, report_for(dst)))
     return plans
+
+
+def _check_template(template: str) -> None:
+    """A template names a file, in --output-dir or beside its input: no folder in it (``../``, ``a/``, an absolute
+    path), and a ``.blend`` (Blender saves any name, but nothing would open it as one)."""
+    try:
+        name = template.format(stem="x", name="x.blend")
+    except (KeyError, IndexError, ValueError) as exc:
+        raise UsageError(f"bad output template {template!r}: use {{stem}} or {{name}} ({exc})",
+                         where="--output-template") from None
+    if "/" in name or "\\" in name or name in (".", "..") or Path(name).name != name:
+        raise UsageError(f"output template {template!r} is not a file name: it may not name a folder (outputs go "
+                         "in --output-dir, or beside each input)", where="--output-template")
+    if not name.endswith(".blend") or name == ".blend":
+        raise UsageError(f"output template {template!r} does not give a name ending in .blend "
+                         "(e.g. '{stem}.overlap.blend')", where="--output-template")
 
 
 def _check_output(src: Path, dst: Path, in_place: bool) -> None:

@@ -8,6 +8,7 @@ evaluated exactly as Blender will play them back.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -15,8 +16,9 @@ import numpy as np
 
 from .config import PassSpec
 from .curves import Curve
+from .errors import InputError
 from .passes import PASSES
-from .passes.registry import PassContext
+from .passes.registry import MAX_VALUES, PassContext
 
 # sample(curves, start, end) -> array (len(curves), end - start + 1): values at whole frames start..end.
 Sampler = Callable[[list[Curve], int, int], np.ndarray]
@@ -62,8 +64,15 @@ def run_pipeline(
         before = {cid: curve.key_count for cid, curve in old.items()}
         channels = len(state)
         ctx = PassContext(state, chains, selected, frame_range, fps, sample, rig, collider_groups or {}, cyclic)
-        extra = PASSES[spec.name].run(spec, ctx)
+        _check_size(spec, frame_range, fps, len(old), sum(len(chains[c]) for c in selected))
+        existing = dict(state)
+        extra, trouble = _run_guarded(spec, ctx)
+        _check_finite(spec, state, existing)
         result.warnings += ctx.warnings
+        if trouble:
+            result.warnings.append(f"{spec.where} ({spec.name}): the computation overflowed or divided by zero "
+                                   f"({', '.join(sorted(trouble))}), though every value it wrote is finite: "
+                                   "the parameters may be too extreme for this shot")
         result.timings = ctx.timings
         result.seconds = time.perf_counter() - started
         # the selection again only if the pass created channels (a bone's first keys); a curve the pass left as it
@@ -85,6 +94,46 @@ def run_pipeline(
             }
         results.append(result)
     return state, results
+
+
+def _check_size(spec: PassSpec, frame_range: tuple[int, int], fps: float, channels: int, bones: int) -> None:
+    """Refuse, before the pass allocates anything, a frame range (or dynamics step count) too big to hold."""
+    frames = frame_range[1] - frame_range[0] + 1
+    size = PASSES[spec.name].size(spec.params, frames, (frames - 1) / fps, channels, bones)
+    if size > MAX_VALUES:
+        raise InputError(f"frame range [{frame_range[0]}, {frame_range[1]}] ({frames} frames) on {bones} bones is "
+                         f"too much for {spec.name} ({size:.3g} values to hold, at most {MAX_VALUES:.3g}): give a "
+                         "shorter frame_range" + (" or a lower step_hz" if hasattr(spec.params, "step_hz") else ""),
+                         where=spec.where)
+
+
+def _run_guarded(spec: PassSpec, ctx: PassContext) -> tuple[dict, set[str]]:
+    """Run the pass with numpy's floating-point warnings caught instead of printed: what went wrong, as words."""
+    trouble: set[str] = set()
+    with warnings.catch_warnings(record=True) as caught, \
+            np.errstate(all="call", under="ignore", call=lambda kind, _flag: trouble.add(kind)):
+        warnings.simplefilter("always", RuntimeWarning)
+        extra = PASSES[spec.name].run(spec, ctx)
+    for w in caught:
+        if issubclass(w.category, RuntimeWarning):
+            trouble.add(str(w.message))
+        else:  # not ours to swallow
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return extra, trouble
+
+
+def _check_finite(spec: PassSpec, state: dict[str, Curve], existing: dict[str, Curve]) -> None:
+    """The curves a pass changed or created hold only finite numbers (positions; the handles it gives): a
+    non-finite result is an error, never written."""
+    for cid, curve in state.items():
+        if existing.get(cid) is curve:
+            continue
+        for name in ("co",) if curve.recalc_handles else ("co", "handle_left", "handle_right"):
+            values = np.asarray(curve.keys[name])
+            if not np.isfinite(values).all():
+                raise InputError(f"{spec.name} gave {cid} of bone {curve.bone!r} a value that is not finite "
+                                 f"({name}): the parameters are too extreme for this shot; nothing was written",
+                                 where=spec.where)
 
 
 def _select(state: dict[str, Curve], chains: dict[str, list[str]], spec: PassSpec) -> dict[str, list[list[str]]]:

@@ -16,7 +16,7 @@ import yaml
 from bpy.props import BoolProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..config import Reference, load_config
+from ..config import Reference, Yaml12Loader, load_config
 from ..errors import InputError, OverlapError, UsageError
 from ..report import write_report
 from . import configs, live, props
@@ -45,7 +45,7 @@ def _path(text: str) -> Path:
 
 def _read_yaml(path: Path) -> dict:
     load_config(path)  # the CLI's checks and messages for a bad file
-    return yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    return yaml.load(path.read_text(encoding="utf-8"), Loader=Yaml12Loader) or {}  # as load_config reads it
 
 
 def panel_config(context) -> dict:

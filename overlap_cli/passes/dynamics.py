@@ -64,6 +64,8 @@ EVALUATIONS = ("steps", "frames")
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
+STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
+KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
@@ -108,12 +110,12 @@ class DynamicsParams:
     """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
     ``[root, tip]``, linear over bone index / (n - 1)), the step rate, colliders, wind, loop and key output."""
 
-    stiffness: float | tuple = param(1.0, kind="pair", unit="m/s", low=0.0, help="pull back to the animated direction (spec stiffnessForce)")
+    stiffness: float | tuple = param(1.0, kind="pair", unit="m/s", low=0.0, high=1000.0, help="pull back to the animated direction (spec stiffnessForce)")
     drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
-    gravity: float | tuple = param(0.0, kind="pair", unit="m/s", low=0.0, help="spec gravityPower, along gravity_dir")
-    gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down)")
-    hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, help="joint radius against colliders")
-    step_hz: float = param(60.0, unit="Hz", option=True, low=0.0, low_open=True, help="internal steps per second")
+    gravity: float | tuple = param(0.0, kind="pair", unit="m/s", low=0.0, high=1000.0, help="spec gravityPower, along gravity_dir")
+    gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down), normalised")
+    hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, high=100.0, help="joint radius against colliders")
+    step_hz: float = param(60.0, unit="Hz", option=True, low=1.0, high=10000.0, help="internal steps per second")
     evaluate: str = param("steps", kind="choice", choices=EVALUATIONS, option=True,
                           help="steps: Blender evaluates the rig at every step; frames: at whole frames, "
                                "steps between them interpolated (faster when step_hz > fps)")
@@ -121,8 +123,18 @@ class DynamicsParams:
     wind: Wind | None = param(None, kind="mapping", option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
-    tolerance: float = param(0.5, unit="degrees", low=0.0, low_open=True, option=True,
+    tolerance: float = param(0.5, unit="degrees", low=0.0, high=180.0, low_open=True, option=True,
                              help="keys: sparse, most a chain bone's world direction may be off")
+
+
+def unit_direction(vector) -> np.ndarray:
+    """A config's direction (gravity_dir, wind dir: any non-zero vector) at unit length, as VRMC_springBone
+    normalises gravityDir; huge or tiny components are scaled first, so the length cannot overflow."""
+    v = np.asarray(vector, dtype=np.float64)
+    biggest = float(np.abs(v).max())
+    if not 1e-100 < biggest < 1e100:
+        v = v / biggest
+    return v / np.sqrt(v @ v)
 
 
 def along_chain(value, count: int) -> np.ndarray:
@@ -158,7 +170,7 @@ def wind_force(wind: Wind | None, seconds: np.ndarray) -> np.ndarray:
     """
     if wind is None or wind.strength == 0.0:
         return np.zeros((len(seconds), 3))
-    direction = normalize(np.asarray(wind.dir, dtype=np.float64))
+    direction = unit_direction(wind.dir)
     rng = np.random.RandomState(wind.seed)
     freqs = rng.uniform(0.1, 1.5, size=(3, 4))  # Hz: slow gusts
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, 4))
@@ -248,7 +260,7 @@ def _collider_geometry(colliders: list[Collider], world: np.ndarray) -> list[tup
         if c.kind == "capsule":
             out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), radius))
         elif c.kind == "plane":
-            out.append(("plane", a, normalize((w[:, :3, :3] @ np.asarray(c.normal, float)[:, None])[..., 0]),
+            out.append(("plane", a, normalize((w[:, :3, :3] @ unit_direction(c.normal)[:, None])[..., 0]),
                         np.zeros(len(w))))
         else:
             out.append(("sphere", a, None, radius))
@@ -521,10 +533,11 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
+    gravity_dir = unit_direction(params.gravity_dir)
 
     def cycle(state):
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
-                        per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], params.gravity_dir, wind, dt,
+                        per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], gravity_dir, wind, dt,
                         colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
                         state)
 
@@ -782,4 +795,7 @@ PASS = PassInfo(
     run=run_pass,
     summary="world-space spring chains driven by the body's motion (VRMC_springBone 1.0), colliders, wind",
     check=check,
+    # the steps' matrices (S, bones, 4, 4) several times over, and a key per frame per channel
+    size=lambda params, frames, seconds, channels, bones: (
+        (int(seconds * params.step_hz) + 2) * bones * STEP_VALUES + frames * max(channels, 4 * bones) * KEY_VALUES),
 )

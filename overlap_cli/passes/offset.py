@@ -29,7 +29,7 @@ FALLOFFS = ("linear", "ease_in", "ease_out")
 class OffsetParams:
     """``base_delay`` in frames (may be fractional or negative); ``falloff`` one of FALLOFFS."""
 
-    base_delay: float = param(2.0, unit="frames", help="delay of bone i is base_delay * i (shaped by falloff)")
+    base_delay: float = param(2.0, unit="frames", low=-1000.0, high=1000.0, help="delay of bone i is base_delay * i (shaped by falloff)")
     falloff: str = param("linear", kind="choice", choices=FALLOFFS, help="how the delay grows down the chain")
 
 

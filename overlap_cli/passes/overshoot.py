@@ -17,10 +17,10 @@ SAME_FRAME = 0.01
 class OvershootParams:
     """``strength`` fraction of the transition; ``frames`` spacing in frames; ``decay`` amplitude lost per half-swing."""
 
-    strength: float = param(0.15, help="overshoot as a fraction of the transition")
-    frames: float = param(3.0, unit="frames", low=0.0, low_open=True, help="spacing of the overshoot and rebound keys")
+    strength: float = param(0.15, low=0.0, high=10.0, help="overshoot as a fraction of the transition")
+    frames: float = param(3.0, unit="frames", low=0.0, high=1000.0, low_open=True, help="spacing of the overshoot and rebound keys")
     decay: float = param(0.5, low=0.0, high=1.0, help="fraction of amplitude lost per half-swing")
-    threshold: float = param(1e-6, low=0.0, help="smallest transition that gets an overshoot (channel units)")
+    threshold: float = param(1e-6, low=0.0, high=1e6, help="smallest transition that gets an overshoot (channel units)")
 
 
 @dataclass

@@ -17,12 +17,62 @@ import numpy as np
 # Parameter kinds the config loader knows (config._value).
 KINDS = ("number", "choice", "bool", "pair", "vector", "names", "mapping")
 
+# Blender's frame limits (MINAFRAME, MAXFRAME): a config's frame_range lies within them.
+FRAME_MIN, FRAME_MAX = -1048574, 1048574
+# The most float64 values a pass may hold for its frame range (``PassInfo.size``: frames x channels, dynamics'
+# steps x bones, times what each holds), checked before anything is allocated: 2 GB at the peak.
+MAX_VALUES = 250_000_000
+
+# The numbers that are not pass parameters, with their ranges (as ``param``'s): a wind's and a collider's.
+WIND_RANGES = {
+    "strength": {"unit": "m/s", "low": 0.0, "high": 1000.0, "low_open": False},
+    "turbulence": {"unit": "", "low": 0.0, "high": 10.0, "low_open": False},
+    "seed": {"unit": "", "low": 0, "high": 2**32 - 1, "low_open": False},  # numpy's RandomState takes 32 bits
+}
+COLLIDER_RANGES = {
+    "radius": {"unit": "m", "low": 0.0, "high": 1000.0, "low_open": False},
+    "offset": {"unit": "m", "low": -1000.0, "high": 1000.0, "low_open": False},  # each component
+    "tail": {"unit": "m", "low": -1000.0, "high": 1000.0, "low_open": False},
+}
+
+
+def number_text(x: float) -> str:
+    """A bound as text: whole numbers in full (``4294967295``), others short (``1e-06``)."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
+
+
+def range_text(low: float | None, high: float | None, low_open: bool = False) -> str:
+    """``0..1``, ``> 0, <= 1000``, ``> 0``, ``>= 0``, ``<= 1`` or nothing."""
+    if low is not None and high is not None:
+        return f"> {number_text(low)}, <= {number_text(high)}" if low_open else f"{number_text(low)}..{number_text(high)}"
+    if low is not None:
+        return f"{'>' if low_open else '>='} {number_text(low)}"
+    return f"<= {number_text(high)}" if high is not None else ""
+
+
+def range_problem(value: float, low: float | None, high: float | None, low_open: bool = False,
+                  unit: str = "") -> str | None:
+    """Why ``value`` is outside the range (one phrase with the value and the range), or None."""
+    unit = " " + unit if unit else ""
+    if low is not None and high is not None and not low_open:
+        if not low <= value <= high:
+            return f"must be between {number_text(low)} and {number_text(high)}{unit} (got {value})"
+        return None
+    whole = f"; range {range_text(low, high, low_open)}{unit}" if low is not None and high is not None else ""
+    if low is not None and not (value > low if low_open else value >= low):
+        return f"must be {'>' if low_open else '>='} {number_text(low)}{unit} (got {value}){whole}"
+    if high is not None and not value <= high:
+        return f"must be <= {number_text(high)}{unit} (got {value}){whole}"
+    return None
+
 
 def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,
           low_open: bool = False, choices: tuple = (), option: bool = False, help: str = ""):
-    """A pass parameter. ``low``/``high`` bound it (``low_open``: strictly above ``low``); ``option``: beyond
-    the paper (presets list it only when they set it); ``kind`` one of KINDS (``pair``: a number or
-    ``[root, tip]``, linear over the chain; ``vector``: three numbers; ``names``: a list of names)."""
+    """A pass parameter. ``low``/``high`` bound it (``low_open``: strictly above ``low``; a pair's two numbers each);
+    every number has both, so no value a config gives can overflow a pass. ``option``: beyond the paper (presets
+    list it only when they set it); ``kind`` one of KINDS (``pair``: a number or ``[root, tip]``, linear over the
+    chain; ``vector``: three numbers, a direction: any but the zero vector, normalised by the pass;
+    ``names``: a list of names)."""
     assert kind in KINDS, kind
     meta = {"kind": kind, "unit": unit, "low": low, "high": high, "low_open": low_open, "choices": choices,
             "option": option, "help": help}
@@ -57,7 +107,8 @@ class PassContext:
 @dataclass(frozen=True)
 class PassInfo:
     """One pass. ``run(spec, ctx) -> {chain: stats}``; ``check(params) -> [(param or None, message)]`` for rules
-    across parameters; ``resolve(params)`` derives values (may raise ValueError); ``warn(params) -> [message]``."""
+    across parameters; ``resolve(params)`` derives values (may raise ValueError); ``warn(params) -> [message]``;
+    ``size``: see below."""
 
     name: str
     params: type
@@ -67,6 +118,10 @@ class PassInfo:
     check: Callable = lambda params: []
     resolve: Callable = lambda params: params
     warn: Callable = lambda params: []
+    # size(params, frames, seconds, channels, bones) -> how many values the pass holds for a frame range of
+    # ``frames`` whole frames (``seconds`` long) on ``channels`` channels of ``bones`` bones (0: it does not grow
+    # with the range); the pipeline refuses more than MAX_VALUES before the pass runs.
+    size: Callable = lambda params, frames, seconds, channels, bones: 0
 
 
 def params_dict(params: Any, brief: bool = False) -> dict:
@@ -102,12 +157,8 @@ class ParamInfo:
 
     @property
     def bounds(self) -> str:
-        """Its range as text: ``0..1``, ``> 0``, ``>= 0`` or nothing."""
-        if self.low is not None and self.high is not None:
-            return f"{self.low:g}..{self.high:g}"
-        if self.low is not None:
-            return f"{'>' if self.low_open else '>='} {self.low:g}"
-        return ""
+        """Its range as text: ``0..1``, ``> 0, <= 1000``, ``> 0``, ``>= 0`` or nothing (``range_text``)."""
+        return range_text(self.low, self.high, self.low_open)
 
 
 def describe(params_cls: type) -> list[ParamInfo]:

@@ -53,6 +53,7 @@ from .sparse import sparse_keys
 SOLVERS = ("per_frame", "time")
 MODES = ("independent", "cascade")
 KEY_MODES = ("dense", "sparse")
+KEY_VALUES = 25  # float64s held per frame and channel, samples to written keys (measured: ~200 bytes; PassInfo.size)
 
 
 @dataclass(frozen=True)
@@ -67,19 +68,19 @@ class SpringParams:
     ``tolerance``, channel units: radians, Blender units, ...).
     """
 
-    k: float = param(0.15, help="stiffness (per frame)")
-    m: float = param(1.0, help="mass")
-    d: float = param(0.25, help="damping: fraction of velocity lost per frame")
+    k: float = param(0.15, low=0.0, high=1000.0, help="stiffness (per frame)")
+    m: float = param(1.0, low=0.0, high=1000.0, low_open=True, help="mass")
+    d: float = param(0.25, low=0.0, high=2.0, help="damping: fraction of velocity lost per frame")
     solver: str = param("per_frame", kind="choice", choices=SOLVERS, option=True,
                         help="per_frame: the paper's recurrence; time: a spring in seconds")
-    frequency_hz: float | None = param(None, unit="Hz", low=0.0, low_open=True, option=True,
+    frequency_hz: float | None = param(None, unit="Hz", low=0.0, high=1000.0, low_open=True, option=True,
                                        help="solver: time natural frequency (default from k, m, d)")
-    damping_ratio: float | None = param(None, low=0.0, option=True, help="solver: time, 1 = critical")
+    damping_ratio: float | None = param(None, low=0.0, high=100.0, option=True, help="solver: time, 1 = critical")
     mode: str = param("independent", kind="choice", choices=MODES, option=True,
                       help="independent: each channel its own target; cascade: each bone driven by its parent's lag")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True,
                       help="dense: a key per frame; sparse: fitted keys within tolerance")
-    tolerance: float = param(1e-3, unit="channel units", low=0.0, low_open=True, option=True,
+    tolerance: float = param(1e-3, unit="channel units", low=0.0, high=1000.0, low_open=True, option=True,
                              help="keys: sparse, largest error")
 
     def resolved(self) -> SpringParams:
@@ -452,4 +453,5 @@ PASS = PassInfo(
     check=_check,
     resolve=SpringParams.resolved,
     warn=_warn,
+    size=lambda params, frames, seconds, channels, bones: frames * channels * KEY_VALUES,
 )

@@ -53,12 +53,12 @@ def run(work, config: dict):
 @pytest.mark.parametrize("changes, expected", [
     ({"pass_changes": {"colliders": ["hip"]}}, "pipeline[0].colliders[0]: no collider group 'hip' (did you mean 'hips'?)"),
     ({"pass_changes": {"drag": 1.5}}, "pipeline[0].drag: must be between 0 and 1 (got 1.5)"),
-    ({"pass_changes": {"stiffness": [-1, 0.5]}}, "pipeline[0].stiffness[0]: must be >= 0 m/s (got -1.0)"),
-    ({"pass_changes": {"step_hz": 0}}, "pipeline[0].step_hz: must be > 0 Hz (got 0.0)"),
-    ({"pass_changes": {"hit_radius": -0.01}}, "pipeline[0].hit_radius: must be >= 0 m (got -0.01)"),
+    ({"pass_changes": {"stiffness": [-1, 0.5]}}, "pipeline[0].stiffness[0]: must be between 0 and 1000 m/s (got -1.0)"),
+    ({"pass_changes": {"step_hz": 0}}, "pipeline[0].step_hz: must be between 1 and 10000 Hz (got 0.0)"),
+    ({"pass_changes": {"hit_radius": -0.01}}, "pipeline[0].hit_radius: must be between 0 and 100 m (got -0.01)"),
     ({"pass_changes": {"gravity_dir": [0, 0, 0]}}, "pipeline[0].gravity_dir: must not be the zero vector"),
     ({"pass_changes": {"wind": {"strength": 1, "gust": 2}}}, "pipeline[0].wind.gust: unknown key 'gust'"),
-    ({"colliders": {"hips": [{"bone": "body", "radius": -0.1}]}}, "colliders.hips[0].radius: must be >= 0 m (got -0.1)"),
+    ({"colliders": {"hips": [{"bone": "body", "radius": -0.1}]}}, "colliders.hips[0].radius: must be between 0 and 1000 m (got -0.1)"),
     ({"colliders": {"hips": [{"bone": "body", "offset": [0, 0, 0]}]}}, "colliders.hips[0]: missing 'radius' (m)"),
     ({"colliders": {"hips": [{"bone": "body", "normal": [0, 0, 0]}]}}, "colliders.hips[0].normal: must not be the zero vector"),
 ])

@@ -60,7 +60,7 @@ def test_all_options_together(make_config):
     ("keys: spares", "shot.yaml:8 pipeline[0].keys: 'spares' is not one of dense, sparse (did you mean 'sparse'?)"),
     ("frequency_hz: 2", "shot.yaml:8 pipeline[0].frequency_hz: is only used by solver: time (this pass uses solver: per_frame)"),
     ("solver: time\nfrequency_hz: 0", "shot.yaml:9 pipeline[0].frequency_hz: must be > 0 Hz (got 0.0)"),
-    ("solver: time\ndamping_ratio: -1", "shot.yaml:9 pipeline[0].damping_ratio: must be >= 0 (got -1.0)"),
+    ("solver: time\ndamping_ratio: -1", "shot.yaml:9 pipeline[0].damping_ratio: must be between 0 and 100 (got -1.0)"),
     ("keys: sparse\ntolerance: 0", "shot.yaml:9 pipeline[0].tolerance: must be > 0 channel units (got 0.0)"),
     ("solver: time\nfrequncy_hz: 2", "shot.yaml:9 pipeline[0].frequncy_hz: unknown key 'frequncy_hz' (did you mean 'frequency_hz'?)"),
     ("solver: time\nd: 1.0", "shot.yaml:6 pipeline[0]: k=0.2, m=0.5, d=1.0 have no time-domain equivalent"),
