@@ -85,7 +85,7 @@ def is_processed(action) -> bool:
 
 def forget_copied(action) -> None:
     """Remove the overlap data a copy of a processed action came with (``copied_from``): it is not the copy's."""
-    del action[PROP]
+    compat.delete_id_property(action, PROP)
 
 
 def backup_info(action) -> dict | None:
@@ -124,9 +124,8 @@ def copy_originals(action):
     copy = action.copy()
     copy.name = f".overlap.{action.name}"
     copy.use_fake_user = True  # nothing plays it: kept in the file all the same
-    if PROP in copy.keys():
-        del copy[PROP]
     copy[ORIGINALS_OF] = action  # a pointer: follows renames, and a copy of the action does not change it
+    compat.delete_id_property(copy, PROP)
     return copy
 
 
@@ -203,7 +202,7 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
                           frozenset(filter(None, data.get("created_groups", "").split("\n"))))
     restored += [cid for cid, _fc in created]
     nla.restore(json.loads(data.get("nla", "[]")))
-    del action[PROP]
+    compat.delete_id_property(action, PROP)
     if copy is not None:
         drop_originals(copy)
     return restored
@@ -339,6 +338,20 @@ def recorded_inputs(action) -> dict | None:
     return json.loads(text) if text else None
 
 
+def keys_digest(fcurves) -> str:
+    """A digest of the key positions of ``fcurves`` as Blender stores them, one curve after another: the
+    channels a run read and left as they were (``jobs.run_inputs``), for ``overlap check``."""
+    digest = hashlib.sha1()
+    for fc in fcurves:
+        digest.update(_stored_bytes(read_field(fc, "co"), "co"))
+    return digest.hexdigest()
+
+
+def created_ids(action) -> set[str]:
+    """``<data_path>[<index>]`` of the channels overlap created on ``action`` (none without a backup)."""
+    return {f"{path}[{index}]" for path, index in _created(action[PROP])} if has_backup(action) else set()
+
+
 def frame_range_before(action) -> tuple[int, int] | None:
     """``action``'s frame range as it was before overlap changed it (``scene.action_frame_range`` of the action
     reset), without resetting it: its first and last key over every F-Curve, the originals' for the channels
@@ -356,7 +369,7 @@ def frame_range_before(action) -> tuple[int, int] | None:
     twins = _copy_fcurves(data, data["originals"])
     now, before = [np.inf, -np.inf], [np.inf, -np.inf]
     for slot_id in compat.action_slots(action) or [None]:
-        ours = slot_id == own_slot or not compat.LAYERED
+        ours = not compat.LAYERED or compat.same_slot(action, own_slot, compat.find_slot(action, slot_id))
         for fc in compat.action_fcurves(action, compat.find_slot(action, slot_id)):
             key = (fc.data_path, fc.array_index)
             was = twins.get(key) if ours and key in changed else None if ours and key in created else fc

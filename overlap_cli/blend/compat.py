@@ -27,9 +27,38 @@ def action_slots(action) -> list[str]:
 
 
 def find_slot(action, identifier: str | None):
-    if not LAYERED or identifier is None:
+    """The slot of ``action`` named ``identifier`` (None on Blender without slots).
+
+    ``identifier`` None is a record made on Blender without slots (<= 4.3: overlap stored no slot), read on
+    Blender >= 4.4, which gave the action a slot when it loaded the file: that slot (``legacy_slot``).
+    """
+    if not LAYERED:
         return None
+    if identifier is None:
+        return legacy_slot(action)
     return next((s for s in action.slots if s.identifier == identifier), None)
+
+
+def legacy_slot(action):
+    """The slot that stands for an action of Blender <= 4.3 (one set of F-Curves, no slots) on Blender >= 4.4:
+    its only slot (what loading a legacy action makes), else the one every object playing it is assigned; None
+    when that is not one slot."""
+    if not LAYERED:
+        return None
+    if len(action.slots) == 1:
+        return action.slots[0]
+    played = {id(anim.action_slot): anim.action_slot for obj in bpy.data.objects
+              if (anim := obj.animation_data) is not None and anim.action == action and anim.action_slot is not None}
+    return next(iter(played.values())) if len(played) == 1 else None
+
+
+def same_slot(action, recorded: str | None, slot) -> bool:
+    """Whether the slot identifier ``recorded`` (as a backup stored it, by any Blender version: None before
+    slots) names ``slot`` of ``action`` here."""
+    if not LAYERED:
+        return recorded is None
+    found = find_slot(action, recorded)
+    return found is not None and slot is not None and found.identifier == slot.identifier
 
 
 def _channelbag(action, slot, create: bool):
@@ -85,6 +114,28 @@ def remove_fcurves(action, slot, fcurves: list, drop_groups: frozenset[str] = fr
         group = owner.groups.get(name)
         if group is not None and not len(group.channels):  # newer Blender drops an emptied group by itself
             owner.groups.remove(group)
+
+
+def delete_id_property(owner, name: str) -> None:
+    """Delete the ID property ``name`` of ``owner`` (an ID), and the copy of it Blender >= 5.0 may hold apart.
+
+    Blender 5.0 keeps the data of ``bpy.props`` properties apart from custom properties (the "system
+    properties"), and when it loads a file saved by an earlier version it puts a copy of every custom property
+    there too. That copy is not reached by ``owner[name]``, but an ID it points at (overlap's originals) keeps a
+    user through it and stays in the file: so it goes too (``bl_system_properties_get``: the only access there
+    is; a Blender that refuses the deletion keeps the copy, harmless but for the file size).
+    """
+    if name in owner.keys():
+        del owner[name]
+    system = getattr(owner, "bl_system_properties_get", None)  # Blender >= 5.0
+    if system is None:
+        return
+    try:
+        props = system()
+        if props is not None and name in props.keys():
+            del props[name]
+    except (TypeError, KeyError, AttributeError, RuntimeError):
+        pass
 
 
 def new_scratch_fcurves(name: str):
