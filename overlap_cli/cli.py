@@ -364,6 +364,11 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
     if frame_range and frame_range[1] <= frame_range[0]:
         raise UsageError(f"empty or reversed frame range {list(frame_range)}: end must be after start",
                          where="--frame-range")
+    from .passes.registry import FRAME_MAX, FRAME_MIN
+
+    if frame_range and not (FRAME_MIN <= frame_range[0] and frame_range[1] <= FRAME_MAX):
+        raise UsageError(f"frame range {list(frame_range)} reaches beyond Blender's frame limits, {FRAME_MIN} to "
+                         f"{FRAME_MAX}", where="--frame-range")
     from . import jobs
 
     reference = Reference(reference_action, reference_file.resolve() if reference_file else None)

@@ -32,7 +32,7 @@ from .errors import InputError, OverlapError
 from .files import sha256
 from .metrics import msdeval
 from .paths import Paths
-from .pipeline import run_pipeline
+from .pipeline import check_sampling_size, run_pipeline
 from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
 
 
@@ -590,6 +590,7 @@ def _msdeval(ref: Reference, where: str, slot, processed: dict, bone_of: dict[st
         ids = sorted(processed)
         present = [c for c in ids if _key(processed[c]) in ref_curves]
         missing = [c for c in ids if c not in present]
+        check_sampling_size(len(present) * 2, frame_range, where)
         if present:
             sim = dict(zip(present, evaluate_fcurves([processed[c] for c in present], start, end)))
             refv = dict(zip(present, evaluate_fcurves([ref_curves[_key(processed[c])] for c in present], start, end)))

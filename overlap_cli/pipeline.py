@@ -107,6 +107,18 @@ def _check_size(spec: PassSpec, frame_range: tuple[int, int], fps: float, channe
                          where=spec.where)
 
 
+SAMPLE_VALUES = 4  # float64s per frame and curve an evaluation holds (Blender's float32 pairs, values, MSDeval)
+
+
+def check_sampling_size(curves: int, frame_range: tuple[int, int], where: str) -> None:
+    """Refuse, before anything is sampled, evaluating ``curves`` curves at every frame of a range too long to hold."""
+    frames = frame_range[1] - frame_range[0] + 1
+    if curves * frames * SAMPLE_VALUES > MAX_VALUES:
+        raise InputError(f"frame range [{frame_range[0]}, {frame_range[1]}] ({frames} frames) on {curves} curves is "
+                         f"too much to evaluate ({curves * frames * SAMPLE_VALUES:.3g} values to hold, at most "
+                         f"{MAX_VALUES:.3g}): give a shorter frame range", where=where)
+
+
 def _run_guarded(spec: PassSpec, ctx: PassContext) -> tuple[dict, set[str]]:
     """Run the pass with numpy's floating-point warnings caught instead of printed: what went wrong, as words."""
     trouble: set[str] = set()

@@ -142,3 +142,12 @@ def test_output_template_stays_in_the_output_dir(shots, tmp_path, template, expe
     (line,) = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert line.startswith("overlap: error: --output-template:") and expected in line, line
     assert sorted(p.name for p in tmp_path.rglob("*")) == listing and not out.exists()
+
+
+def test_eval_frame_range_beyond_blenders_limits_is_a_usage_error(work):
+    result = CliRunner().invoke(cli, ["eval", str(work / "shot.blend"), "--reference-action", "HeadTurn_ref",
+                                      "--action", "HeadTurn", "--frame-range", "1", "100000000"],
+                                catch_exceptions=False)
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert result.exit_code == EXIT_USAGE and len(lines) == 1, result.output
+    assert "--frame-range: frame range [1, 100000000] reaches beyond Blender's frame limits" in lines[0]

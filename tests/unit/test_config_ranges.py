@@ -17,9 +17,9 @@ from overlap_cli.curves import Curve, new_keys
 from overlap_cli.errors import EXIT_USAGE, ConfigError, InputError, UsageError
 from overlap_cli.passes import PASSES
 from overlap_cli.passes.dynamics import unit_direction
-from overlap_cli.passes.registry import MAX_VALUES, PassInfo, describe, param
+from overlap_cli.passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassInfo, describe, param
 from overlap_cli.paths import plan_batch
-from overlap_cli.pipeline import run_pipeline
+from overlap_cli.pipeline import check_sampling_size, run_pipeline
 
 HEAD = """\
 version: 1
@@ -231,3 +231,10 @@ def test_dynamics_and_msd_sizes_grow_with_the_range():
     assert dyn.size(dyn.params(), 1_000_000, 41666.0, 16, 4) > MAX_VALUES  # 2.5 million steps
     assert 0 < msd.size(msd.params(), 250, 10.0, 500, 100) < MAX_VALUES  # a whole rig
     assert PASSES["offset"].size(PASSES["offset"].params(), 10**6, 1.0, 5, 5) == 0
+
+
+def test_evaluating_a_rig_over_blenders_whole_frame_range_is_refused():
+    check_sampling_size(10, (1, 250), "shot.yaml reference")  # a shot
+    with pytest.raises(InputError) as info:
+        check_sampling_size(500, (FRAME_MIN, FRAME_MAX), "shot.yaml reference")
+    assert "(2097149 frames) on 500 curves is too much to evaluate" in str(info.value)
