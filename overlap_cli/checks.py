@@ -79,7 +79,7 @@ def _action_state(config: Config, digest: str, target) -> dict:
     if why is not None:
         state(INCOMPATIBLE, why)
         return entry
-    if info["slot"] != compat.slot_identifier(slot):
+    if not compat.same_slot(action, info["slot"], slot):  # a record made before slots names the legacy one
         state(OTHER_CONFIG, f"processed on slot {info['slot']!r}, not {compat.slot_identifier(slot)!r}")
     if info["config_digest"] is None:
         state(OTHER_CONFIG, "processed without a record of its config (before overlap recorded it): re-apply")

@@ -295,7 +295,7 @@ def _apply_target(config: Config, target: Target, paths: Paths, report: dict, pl
                                   f"processed as it is, as a new animation (not from {source!r}'s originals)")
     if backup.has_backup(action):
         stored_slot = backup.backup_info(action)["slot"]
-        if stored_slot != compat.slot_identifier(slot):
+        if not compat.same_slot(action, stored_slot, slot):  # a record made before slots names the legacy one
             raise InputError(f"action {action.name!r} was processed on slot {stored_slot!r}, not "
                              f"{compat.slot_identifier(slot)!r}: reset it first", where=str(paths.input))
         backup.restore_backup(action, recreate_missing=discard_edits, where=str(paths.input))
@@ -397,6 +397,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     timings["passes"] = time.perf_counter() - started  # includes sample
 
     started = time.perf_counter()
+    _check_written(config, action, new_state, [cid for cid in new_state if new_state[cid] is not by_id.get(cid)])
     changed, created, strips = _write_back(action, slot, armature, originals, by_id, new_state, fcurve_of,
                                            keys_before, report)
     if changed or created:
@@ -500,23 +501,56 @@ def _by_bone(counts: dict[str, int], bone_of: dict[str, str]) -> dict[str, dict[
 
 def _check_curves(config: Config, pipeline, action, chains: dict[str, list[str]], curves: dict,
                   every_co: np.ndarray) -> None:
-    """Every chain a key-based pass uses has keys in the action, and no key holds NaN or infinity (a pass would
-    spread it; ``every_co``: the keys of ``curves``, one array). A chain dynamics simulates needs no keys: the
-    body's motion drives it."""
+    """Every chain a key-based pass uses has keys in the action, and no key or handle holds NaN or infinity, nor
+    +-FLT_MAX, what Blender keeps for an infinite value (a pass would spread it; ``every_co``: the keys of
+    ``curves``, one array). A chain dynamics simulates needs no keys: the body's motion drives it."""
     keyed = {c.bone for c in curves.values()}
     simulated = {c for p in pipeline if p.name == "dynamics" for c in p.chains}
     for name, bones in chains.items():
         if name not in simulated and not keyed.intersection(bones):
             raise InputError(f"chain {name!r} has no keys in action {action.name!r} (bones: {', '.join(bones)})",
                              where=config.chains[name].where)
-    if np.isfinite(every_co).all():
-        return  # one check for all: a rig has hundreds of curves
-    for cid, curve in curves.items():
-        bad = ~np.isfinite(curve.keys["co"]).all(axis=1)
+    for cid, curve in curves.items() if not_stored_finite(every_co).any() else ():  # one check for all first
+        bad = not_stored_finite(curve.keys["co"])
         if bad.any():
             frames = ", ".join(f"{f:g}" for f in curve.times[bad][:5])
             raise InputError(f"bone {curve.bone!r}: channel {cid} has NaN or infinite keys (at frames {frames}): "
                              "fix the curve in Blender first", where=f"action {action.name!r}")
+    handles = [curve.keys[name] for curve in curves.values() for name in ("handle_left", "handle_right")]
+    for cid, curve in curves.items() if handles and not_stored_finite(np.concatenate(handles)).any() else ():
+        # a handle out at infinity makes its segment play infinite values
+        bad = not_stored_finite(curve.keys["handle_left"]) | not_stored_finite(curve.keys["handle_right"])
+        if bad.any():
+            frames = ", ".join(f"{f:g}" for f in curve.times[bad][:5])
+            raise InputError(f"bone {curve.bone!r}: channel {cid} has NaN or infinite handles (of the keys at frames "
+                             f"{frames}): fix the curve in Blender first", where=f"action {action.name!r}")
+
+
+# Blender stores key positions and handles as float32: an infinite value typed in is kept as FLT_MAX
+# (3.4028235e38), and a float64 beyond FLT_MAX is written as infinity. From this magnitude on, a value is infinite.
+STORED_INFINITE = 3.4e38
+
+
+def not_stored_finite(points: np.ndarray) -> np.ndarray:
+    """Per key of ``points`` ``(keys, 2)`` (positions or handles): NaN, infinite, or so large that Blender holds it
+    as infinite (``STORED_INFINITE``)."""
+    return ~(np.abs(np.asarray(points, dtype=np.float64)) < STORED_INFINITE).all(axis=-1)
+
+
+def _check_written(config: Config, action, new_state: dict, ids: list[str]) -> None:
+    """The last guard before anything is written: every key position, and every handle overlap gives, of the
+    curves ``ids`` of ``new_state`` is a number Blender stores as a finite float32. An error otherwise (nothing
+    written), whatever pass made it."""
+    for cid in ids:
+        curve = new_state[cid]
+        for name in ("co",) if curve.recalc_handles else ("co", "handle_left", "handle_right"):
+            bad = not_stored_finite(curve.keys[name])
+            if bad.any():
+                frames = ", ".join(f"{f:g}" for f in np.asarray(curve.keys["co"])[bad, 0][:5])
+                raise InputError(f"the pipeline gave channel {cid} of bone {curve.bone!r} a value Blender cannot store "
+                                 f"as a finite number ({name} of the keys at frames {frames}; |x| >= {STORED_INFINITE:g} is "
+                                 "infinite to it): the parameters are too extreme for this shot; nothing was "
+                                 "written", where=f"{config.path} action {action.name!r}")
 
 
 def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
