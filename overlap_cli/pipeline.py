@@ -18,7 +18,7 @@ from .config import PassSpec
 from .curves import Curve
 from .errors import InputError
 from .passes import PASSES
-from .passes.registry import MAX_VALUES, PassContext
+from .passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassContext
 
 # sample(curves, start, end) -> array (len(curves), end - start + 1): values at whole frames start..end.
 Sampler = Callable[[list[Curve], int, int], np.ndarray]
@@ -100,6 +100,10 @@ def _check_size(spec: PassSpec, frame_range: tuple[int, int], fps: float, channe
     """Refuse, before the pass allocates anything, a frame range (or dynamics step count) too big to hold."""
     frames = frame_range[1] - frame_range[0] + 1
     size = PASSES[spec.name].size(spec.params, frames, (frames - 1) / fps, channels, bones)
+    if size and not all(FRAME_MIN <= f <= FRAME_MAX for f in frame_range):  # Blender samples no further
+        raise InputError(f"frame range [{frame_range[0]}, {frame_range[1]}] reaches beyond Blender's frame limits, "
+                         f"{FRAME_MIN} to {FRAME_MAX}, and {spec.name} evaluates every frame: give a frame_range "
+                         "within them", where=spec.where)
     if size > MAX_VALUES:
         raise InputError(f"frame range [{frame_range[0]}, {frame_range[1]}] ({frames} frames) on {bones} bones is "
                          f"too much for {spec.name} ({size:.3g} values to hold, at most {MAX_VALUES:.3g}): give a "

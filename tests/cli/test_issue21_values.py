@@ -151,3 +151,22 @@ def test_eval_frame_range_beyond_blenders_limits_is_a_usage_error(work):
     lines = [ln for ln in result.output.splitlines() if ln.strip()]
     assert result.exit_code == EXIT_USAGE and len(lines) == 1, result.output
     assert "--frame-range: frame range [1, 100000000] reaches beyond Blender's frame limits" in lines[0]
+
+
+def test_msd_on_keys_past_blenders_last_frame_is_refused(work):
+    """Keys at frame 2,000,001+ (Blender's action range is then clamped to [2000001, 1048574]): msd cannot sample
+    them there, so the run stops with one line instead of a traceback."""
+    import bpy
+
+    from overlap_cli.blend import compat
+
+    bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)
+    action = bpy.data.actions["HeadTurn"]
+    for fc in compat.action_fcurves(action, action.slots[0] if compat.LAYERED else None):
+        for key in fc.keyframe_points:
+            key.co.x += 2e6
+            key.handle_left.x += 2e6
+            key.handle_right.x += 2e6
+    bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
+    line = refused(work, chain5_config(pipeline=[{"pass": "msd", "preset": "hair"}]), code=EXIT_FAILED)
+    assert "pipeline[0]: frame range [2000001, 1048574] reaches beyond Blender's frame limits" in line, line

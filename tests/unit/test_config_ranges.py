@@ -225,6 +225,18 @@ def test_sizes_are_bounded_before_a_pass_runs(monkeypatch):
     assert "frame range [1, 5] (5 frames) on 1 bones is too much for fake" in str(info.value)  # not "not finite"
 
 
+def test_a_range_beyond_blenders_frames_is_refused_for_a_pass_that_evaluates_every_frame(monkeypatch):
+    """The action's own range (no frame_range in the config) may lie past Blender's last frame: Blender's sampling
+    would stop there (a traceback), so such a pass is refused first."""
+    info = PassInfo("fake", _Params, ("location",), _overflowing, "a test pass", size=lambda *args: 1)
+    monkeypatch.setitem(PASSES, "fake", info)
+    curve = Curve('pose.bones["a"].location', 0, "a", "location", new_keys(np.array([1.0, 5.0]), np.array([0.0, 1.0])))
+    spec = PassSpec(0, "fake", _Params(), ("c",), ("location",), where="shot.yaml:6 pipeline[0]")
+    with pytest.raises(InputError) as info:
+        run_pipeline({curve.channel_id: curve}, {"c": ["a"]}, (spec,), (2_000_000, 2_000_100), lambda c, s, e: None)
+    assert "frame range [2000000, 2000100] reaches beyond Blender's frame limits" in str(info.value)
+
+
 def test_dynamics_and_msd_sizes_grow_with_the_range():
     dyn, msd = PASSES["dynamics"], PASSES["msd"]
     assert dyn.size(dyn.params(), 49, 2.0, 16, 4) < dyn.size(dyn.params(step_hz=10000.0), 49, 2.0, 16, 4)
