@@ -61,8 +61,10 @@ class BlenderRig:
         parent = data[0].parent
         rest = []
         for bone in data:
-            local = np.array(bone.matrix_local)
-            rest.append(local if bone.parent is None else np.linalg.inv(np.array(bone.parent.matrix_local)) @ local)
+            # float64 from every Blender: 5.x hands a mathutils matrix to numpy as float32 (4.x as Python floats)
+            local = np.array(bone.matrix_local, dtype=np.float64)
+            rest.append(local if bone.parent is None else
+                        np.linalg.inv(np.array(bone.parent.matrix_local, dtype=np.float64)) @ local)
         pose = self.obj.pose.bones
         return ChainRest(parent.name if parent is not None else None, np.array(rest),
                          np.array([b.length for b in data]), tuple(pose[b].rotation_mode for b in bones))
