@@ -14,7 +14,9 @@ from pathlib import Path
 from . import __version__
 from .blend import backup, compat, scene
 from .blend.rig import BlenderRig
+from .chains import resolve_chain
 from .config import Config
+from .curves import parse_bone_path
 from .errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
 
 SCHEMA = "overlap.check/1"
@@ -148,6 +150,8 @@ def _changed_inputs(config: Config, target, recorded: dict | None, restored: boo
     if list(frame_range) != recorded["frame_range"]:
         why.append(f"its frame range is {frame_range[0]}-{frame_range[1]} now, it was "
                    f"{recorded['frame_range'][0]}-{recorded['frame_range'][1]} when overlap processed it")
+    if "read" in recorded:
+        why += _changed_channels(config, target, recorded, restored, simulated)
     if recorded.get("rig_calls"):
         try:
             same = RecordedRig.replay(BlenderRig(target.armature, action, target.slot),
@@ -158,6 +162,45 @@ def _changed_inputs(config: Config, target, recorded: dict | None, restored: boo
             why.append(f"the body its dynamics chain(s) {', '.join(simulated) or '?'} follow moves differently "
                        "since overlap simulated them (keys, a constraint, a driver or a parent of the bones they "
                        "hang from or collide with changed)")
+    return why
+
+
+def _changed_channels(config: Config, target, recorded: dict, restored: bool, simulated: list[str]) -> list[str]:
+    """What changed of the channels a run read (``jobs.run_inputs``): its chains' bones as a re-apply resolves them,
+    the keyed channels of those bones, the keys of those overlap left as they were."""
+    from .jobs import considered
+
+    action, why = target.action, []
+    created = set() if restored else backup.created_ids(action)  # the action as its run found it: none of these
+    channels = {}
+    for fc in compat.action_fcurves(action, target.slot):
+        cid = f"{fc.data_path}[{fc.array_index}]"
+        parsed = parse_bone_path(fc.data_path)
+        if parsed and len(fc.keyframe_points) and cid not in created:
+            channels[cid] = (fc, parsed[0], parsed[1])
+    skeleton = scene.skeleton_of(target.armature)
+    keyed = {bone for _fc, bone, _prop in channels.values()}
+    for name, bones in recorded["chains"].items():
+        spec = config.chains.get(name)
+        if spec is None:  # another config (said already)
+            continue
+        try:
+            now = resolve_chain(spec, skeleton, set(skeleton.bones) if name in simulated else keyed, target.label)
+        except OverlapError:
+            now = None
+        if now != bones:
+            why.append(f"chain {name!r} {'is bones ' + ', '.join(now) if now else 'cannot be found'} now, it was "
+                       f"{', '.join(bones)} when overlap processed it")
+    pipeline = [p for p in config.pipeline if set(p.chains) & set(recorded["chains"])]
+    read = considered(pipeline, recorded["chains"], [(cid, bone, prop) for cid, (_fc, bone, prop) in channels.items()])
+    if read != recorded["read"]:
+        added, gone = sorted(set(read) - set(recorded["read"])), sorted(set(recorded["read"]) - set(read))
+        why.append("its chains' bones have other keyed channels now (" + "; ".join(
+            filter(None, [f"added {', '.join(added[:5])}" if added else "",
+                          f"without keys {', '.join(gone[:5])}" if gone else ""])) + ")")
+    elif backup.keys_digest([channels[c][0] for c in recorded["kept"]]) != recorded["kept_digest"]:
+        why.append(f"keys of channels its run read and left as they were moved ({', '.join(recorded['kept'][:5])}"
+                   f"{' ...' if len(recorded['kept']) > 5 else ''})")
     return why
 
 

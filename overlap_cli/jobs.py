@@ -146,11 +146,23 @@ class RecordedRig:
         return again.digest()
 
 
-def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None) -> dict:
-    """What a run read besides the keys overlap keeps (recorded by apply, compared by
-    ``overlap check``): the frame rate, the frame range (and whether the action's keys gave it), and the rig's
-    answers to a dynamics pass (``RecordedRig``)."""
-    out = {"fps": float(fps), "frame_range": [int(f) for f in frame_range]}
+def considered(pipeline, chains: dict[str, list[str]], channels) -> list[str]:
+    """The ids of ``channels`` ((id, bone, property) each) some pass of ``pipeline`` works on: a bone of one of its
+    chains, a property of its channel types (``pipeline._select``). A channel none works on has no say in what
+    overlap writes, however it changes."""
+    wanted = {(b, prop) for p in pipeline for c in p.chains if c in chains for b in chains[c] for prop in p.channels}
+    return sorted(cid for cid, bone, prop in channels if (bone, prop) in wanted)
+
+
+def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None, chains: dict | None = None,
+               read: list[str] = (), unchanged: list = ()) -> dict:
+    """What a run read besides the keys overlap keeps (recorded by apply, compared by ``overlap check``): the
+    frame rate, the frame range, each chain's bones as resolved, the channels of their bones its passes work on
+    (``read``, channel ids: ``considered``) and the key positions of those it left as they were (``unchanged``:
+    their F-Curves), and the rig's answers to a dynamics pass (``RecordedRig``)."""
+    out = {"fps": float(fps), "frame_range": [int(f) for f in frame_range], "chains": dict(chains or {}),
+           "read": sorted(read), "kept": [f"{fc.data_path}[{fc.array_index}]" for fc in unchanged],
+           "kept_digest": backup.keys_digest(unchanged)}
     if rig is not None and rig.calls:
         out.update(rig_calls=rig.calls, rig_digest=rig.digest())
     return out
@@ -402,7 +414,9 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
                                            keys_before, report)
     if changed or created:
         backup.record_config(action, config.digest(), str(config.path.resolve()))
-        backup.record_inputs(action, run_inputs(frame_range, fps, rig))
+        read = considered(pipeline, chains, [(cid, c.bone, c.prop) for cid, c in by_id.items()])
+        backup.record_inputs(action, run_inputs(frame_range, fps, rig, chains, read,
+                                                [fcurve_of[cid] for cid in read if cid not in set(changed)]))
     timings["write_back"] = time.perf_counter() - started
 
     bone_of = {cid: curve.bone for cid, curve in new_state.items()}

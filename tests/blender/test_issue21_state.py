@@ -324,3 +324,34 @@ def test_a_file_from_before_the_pointer_back_still_tells_a_copy(work, processed)
     _edit(processed, legacy)
     result = _run("reset", processed, "-o", work / "r.blend")
     assert result.exit_code == EXIT_OK and "Keep" not in result.stdout, result.output
+
+
+def _new_curve(path, index, frames=(1, 60), values=(0.0, 0.3)):
+    def add():
+        fc = _fcurves(bpy.data.actions["HeadTurn"]).new(path, index=index)
+        for frame, value in zip(frames, values):
+            fc.keyframe_points.insert(frame, value)
+    return add
+
+
+def test_check_says_stale_when_a_channel_a_pass_works_on_appears_or_a_kept_one_moves(work):
+    """Offset keeps the chain's root as it is (no delay): moving its keys, or keying another rotation of a chain
+    bone, changes what a re-apply reads; keying the bone's scale (the pass works on rotations only) does not.
+    (A kept channel that moved is stale however the passes treat it: offset would keep the root as it is again,
+    but a pass that left a flat curve alone would not: check errs on the side of "re-apply".)"""
+    config = _write(work, "shot.yaml", pipeline=[{"pass": "offset", "falloff": "linear", "base_delay": 2.0,
+                                                  "channels": ["rotation_euler"]}])
+    assert _run("apply", config, "-q").exit_code == EXIT_OK
+    out = work / "out.blend"
+    assert _run("check", config, out).exit_code == EXIT_OK
+    for name, change, stale in [
+            ("scale", _new_curve('pose.bones["chain.002"].scale', 1, values=(1.0, 1.2)), False),
+            ("rotation", _new_curve('pose.bones["chain.002"].rotation_euler', 1), True),
+            ("root", lambda: _move_key("HeadTurn", ('pose.bones["chain.000"].rotation_euler', 0), 1), True)]:
+        changed = work / f"{name}.blend"
+        shutil.copy(out, changed)
+        _edit(changed, change)
+        result = _run("check", config, changed)
+        assert (result.exit_code == EXIT_FAILED) == stale, (name, result.stdout)
+        if stale:
+            assert "re-apply" in result.stdout, result.stdout
