@@ -8,6 +8,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from overlap_cli.curves import Curve, new_keys
 from overlap_cli.errors import EXIT_USAGE, ConfigError, InputError, UsageError
 from overlap_cli.passes import PASSES
 from overlap_cli.passes.dynamics import unit_direction
-from overlap_cli.passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassInfo, describe, param
+from overlap_cli.passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassInfo, describe, number_text, param
 from overlap_cli.paths import plan_batch
 from overlap_cli.pipeline import check_sampling_size, run_pipeline
 
@@ -250,3 +251,28 @@ def test_evaluating_a_rig_over_blenders_whole_frame_range_is_refused():
     with pytest.raises(InputError) as info:
         check_sampling_size(500, (FRAME_MIN, FRAME_MAX), "shot.yaml reference")
     assert "(2097149 frames) on 500 curves is too much to evaluate" in str(info.value)
+
+
+def _readme_range(low, high, low_open) -> str:
+    """A range as the README writes it: ``0–1000``, ``> 0 and ≤ 1000``, ``−1000–1000``."""
+    def num(x):
+        text = number_text(x) if abs(x) < 1e5 else f"{x:.0e}".replace("e+0", "e").replace("e+", "e")
+        return text.replace("-", "−")
+    return f"> {num(low)} and ≤ {num(high)}" if low_open else f"{num(low)}–{num(high)}"
+
+
+def test_the_readme_states_the_ranges_of_the_pass_table():
+    """The README's ranges are the pass table's (passes/registry.param is the one place they are set)."""
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    paragraph = " ".join(readme.split("**Ranges.**", 1)[1].split("\n\n", 1)[0].split())
+    table = {line.split("|")[1].strip(" `"): line.split("|")[3] for line in readme.splitlines()
+             if line.startswith("| `") and line.count("|") >= 5}
+    for name, info in PASSES.items():
+        for p in describe(info.params):
+            if p.kind not in ("number", "pair"):
+                continue
+            text = _readme_range(p.low, p.high, p.low_open)
+            if name == "dynamics":
+                assert text in table[p.name], (p.name, text, table[p.name])
+            else:
+                assert f"`{p.name}` {text}" in paragraph, (name, p.name, text)
