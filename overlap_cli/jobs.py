@@ -98,7 +98,11 @@ class RecordedRig:
         self.calls: list[list] = []
         self._digest = hashlib.sha1()
 
-    def __getattr__(self, name):  # the questions that do not feed the simulation (warnings, check_bones)
+    _PASSED = frozenset({"warnings", "check_bones", "obj", "action", "slot"})  # what feeds no simulation
+
+    def __getattr__(self, name):
+        if name not in self._PASSED:  # a new question must be recorded, or check would miss what it reads
+            raise AttributeError(f"RecordedRig does not record {name!r}: add it (jobs.RecordedRig)")
         return getattr(self._rig, name)
 
     def _answer(self, call: list, *parts) -> None:

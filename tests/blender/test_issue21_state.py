@@ -165,6 +165,9 @@ def test_apply_on_a_copy_starts_from_the_copy_as_it_is(work, processed):
         assert np.array_equal(keys["co"], reset[key]["co"]), key
     check = _run("check", work / "shot.yaml", work / "r.blend")
     assert check.exit_code == EXIT_OK, check.stdout
+    copy_check = _run("check", work / "copy.yaml", processed)  # the copy, with the data it came with
+    assert copy_check.exit_code == EXIT_FAILED, copy_check.stdout
+    assert copy_check.stdout.startswith("not processed") and "a copy of action 'HeadTurn'" in copy_check.stdout
 
 
 # --------------------------------------------------------------------------- case 3: check sees the body change
