@@ -138,18 +138,24 @@ def _run_guarded(spec: PassSpec, ctx: PassContext) -> tuple[dict, set[str]]:
     return extra, trouble
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # Blender stores keys in float32: a larger value plays as inf
+
+
 def _check_finite(spec: PassSpec, state: dict[str, Curve], existing: dict[str, Curve]) -> None:
-    """The curves a pass changed or created hold only finite numbers (positions; the handles it gives): a
-    non-finite result is an error, never written."""
-    for cid, curve in state.items():
-        if existing.get(cid) is curve:
-            continue
-        for name in ("co",) if curve.recalc_handles else ("co", "handle_left", "handle_right"):
-            values = np.asarray(curve.keys[name])
-            if not np.isfinite(values).all():
-                raise InputError(f"{spec.name} gave {cid} of bone {curve.bone!r} a value that is not finite "
-                                 f"({name}): the parameters are too extreme for this shot; nothing was written",
-                                 where=spec.where)
+    """The curves a pass changed or created hold only finite numbers that float32 holds (positions; the handles it
+    gives): anything else is an error, never written. One array check for all, the culprit looked for after."""
+    arrays = [(cid, name, curve.keys[name]) for cid, curve in state.items() if existing.get(cid) is not curve
+              for name in (("co",) if curve.recalc_handles else ("co", "handle_left", "handle_right"))]
+    if not arrays:
+        return
+    flat = np.concatenate([np.ravel(a) for _cid, _name, a in arrays])
+    if flat.size == 0 or np.abs(flat).max() <= FLOAT32_MAX:  # NaN compares False
+        return
+    for cid, name, values in arrays:
+        if values.size and not np.abs(values).max() <= FLOAT32_MAX:
+            raise InputError(f"{spec.name} gave {cid} of bone {state[cid].bone!r} a value that is not finite "
+                             f"or beyond a key's float32 (±3.4e38) ({name}): the parameters are too extreme for "
+                             "this shot; nothing was written", where=spec.where)
 
 
 def _select(state: dict[str, Curve], chains: dict[str, list[str]], spec: PassSpec) -> dict[str, list[list[str]]]:

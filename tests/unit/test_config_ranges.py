@@ -180,6 +180,7 @@ def test_good_templates_still_plan(tmp_path):
 @dataclass(frozen=True)
 class _Params:
     write_inf: bool = param(False, kind="bool")
+    factor: float = param(1.0, low=0.0, high=1e300)
 
 
 def _overflowing(spec, ctx):
@@ -189,7 +190,7 @@ def _overflowing(spec, ctx):
             curve = ctx.state[cid]
             values = curve.values * np.float64(1e200) * np.float64(1e200)
             if not spec.params.write_inf:
-                values = np.where(np.isfinite(values), values, curve.values)
+                values = np.where(np.isfinite(values), values, curve.values) * spec.params.factor
             ctx.state[cid] = curve.with_keys(new_keys(curve.times, values), recalc_handles=True)
     return {}
 
@@ -218,6 +219,13 @@ def test_a_non_finite_result_is_an_error_and_not_written(monkeypatch, recwarn):
         _run(monkeypatch, _Params(write_inf=True))
     assert "not finite" in str(info.value) and str(info.value).startswith("shot.yaml:6 pipeline[0]:")
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_a_value_float32_cannot_hold_is_an_error(monkeypatch):
+    """1e39 is finite in float64 but plays as inf once Blender stores it as a float32 key."""
+    with pytest.raises(InputError) as info:
+        _run(monkeypatch, _Params(factor=1e39))
+    assert "beyond a key's float32" in str(info.value)
 
 
 def test_sizes_are_bounded_before_a_pass_runs(monkeypatch):
