@@ -30,13 +30,18 @@ def find_slot(action, identifier: str | None):
     """The slot of ``action`` named ``identifier`` (None on Blender without slots).
 
     ``identifier`` None is a record made on Blender without slots (<= 4.3: overlap stored no slot), read on
-    Blender >= 4.4, which gave the action a slot when it loaded the file: that slot (``legacy_slot``).
+    Blender >= 4.4, which gave the action a slot when it loaded the file: that slot (``legacy_slot``). A slot of
+    no ID type (``XX...``: what loading gives a legacy action nothing ever played) takes the type's prefix of the
+    first ID it is assigned to: an ``XX`` identifier also finds the slot it became.
     """
     if not LAYERED:
         return None
     if identifier is None:
         return legacy_slot(action)
-    return next((s for s in action.slots if s.identifier == identifier), None)
+    found = next((s for s in action.slots if s.identifier == identifier), None)
+    if found is None and identifier.startswith("XX"):  # a slot of no ID type, since bound to one (its prefix changed)
+        found = next((s for s in action.slots if s.identifier[2:] == identifier[2:]), None)
+    return found
 
 
 def legacy_slot(action):

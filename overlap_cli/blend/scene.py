@@ -245,8 +245,8 @@ def find_action(armature, name: str | None, where: str):
                          where=where)
     slot = compat.assigned_slot(anim) if anim is not None and anim.action == action else None
     if slot is None and compat.LAYERED:
-        slot = next((s for s in action.slots if s.target_id_type == "OBJECT"), None)
-    return action, slot
+        slot = next((s for s in action.slots if s.target_id_type == "OBJECT"), None) or compat.legacy_slot(action)
+    return action, slot  # legacy_slot: a 4.2 action nothing ever played (a script's) has one slot of no ID type
 
 
 def _blend_name() -> str:

@@ -2,8 +2,9 @@
 
 Blender >= 4.4 turns a legacy action (4.2) into a layered one with a slot when it loads the file, while overlap's
 backup recorded no slot there; Blender >= 5.0 also copies every ID property of an older file into its "system
-properties", where the copy keeps overlap's originals alive. The shots (the demo's chain5 offset, and a dynamics
-tail whose channels overlap created) come from:
+properties", where the copy keeps overlap's originals alive. The shots (the demo's chain5 offset, the same on an
+action a script made and nothing played, whose 4.2 file gives it a slot of no ID type, and a dynamics tail whose
+channels overlap created) come from:
 - ``fixture-4.2``: committed files, processed by bpy 4.2 (``tests/data/make_issue21_fixtures.py`` says how);
 - ``venv-4.2`` / ``venv-4.5``: made now by that script under ``.venv-4.2`` / ``.venv-4.5`` in a subprocess, with
   today's code, when that venv exists and is older than the running Blender (CI's 5.2 run has ``.venv-4.5``).
@@ -28,9 +29,9 @@ from overlap_cli.paths import Paths  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "tests" / "data"
-CONFIGS = {"chain5": "issue21_chain5_offset", "tail": "issue21_tail_dynamics"}
-INPUTS = {"chain5": "issue21_chain5", "tail": "issue21_tail"}
-ACTIONS = {"chain5": "HeadTurn", "tail": "Swing"}
+CONFIGS = {"chain5": "issue21_chain5_offset", "loose": "issue21_loose_offset", "tail": "issue21_tail_dynamics"}
+INPUTS = {"chain5": "issue21_chain5", "loose": "issue21_chain5", "tail": "issue21_tail"}
+ACTIONS = {"chain5": "HeadTurn", "loose": "Loose", "tail": "Swing"}
 CURRENT = tuple(bpy.app.version[:2])
 SOURCES = ("fixture-4.2", "venv-4.2", "venv-4.5")
 

@@ -7,8 +7,10 @@ Run with the bpy of the version to record, from the repository root::
 
 It writes, for that version ``V`` (``4.2``):
 - ``issue21_chain5_V.blend``: the paper's 5-bone chain (``examples/scenes.py`` ``build_chain5``) with only actions
-  ``HeadTurn`` (played by the rig) and ``HeadTurn_ref``, and ``issue21_chain5_offset_V.blend``: that file after
-  ``overlap apply issue21_chain5_offset.yaml`` (the demo's config);
+  ``HeadTurn`` (played by the rig), ``HeadTurn_ref`` and ``Loose`` (HeadTurn's keys in an action made by a script
+  and never played: no ID type), and ``issue21_chain5_offset_V.blend``: that file after
+  ``overlap apply issue21_chain5_offset.yaml`` (the demo's config), ``issue21_loose_offset_V.blend``: after
+  ``overlap apply issue21_loose_offset.yaml``;
 - ``issue21_tail_V.blend``: the swing-tail scene (``build_swing_tail``, 24 fps), and
   ``issue21_tail_dynamics_V.blend``: after ``overlap apply issue21_tail_dynamics.yaml`` (channels created).
 
@@ -33,7 +35,9 @@ ROOT = HERE.parent.parent
 sys.path.insert(0, str(ROOT / "examples"))
 import scenes  # noqa: E402
 
-CASES = {"chain5": "issue21_chain5_offset", "tail": "issue21_tail_dynamics"}
+from overlap_cli.blend import compat  # noqa: E402
+
+CASES = {"chain5": "issue21_chain5_offset", "loose": "issue21_loose_offset", "tail": "issue21_tail_dynamics"}
 
 
 def version_tag() -> str:
@@ -50,16 +54,31 @@ def _save_compressed(path: Path) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True, check_existing=False)
 
 
+def _loose_copy(source, name: str):
+    """A new action ``name`` with the keys of ``source``, never assigned to anything (Blender <= 4.3: its ID type
+    stays unset, and Blender >= 4.4 gives it a slot of no ID type on load; made on >= 4.4, it has an object slot)."""
+    action = bpy.data.actions.new(name)
+    action.use_fake_user = True
+    slot = action.slots.new(id_type="OBJECT", name=name) if compat.LAYERED else None
+    for fc in compat.action_fcurves(source, compat.legacy_slot(source)):
+        new = compat.new_fcurve(action, slot, fc.data_path, fc.array_index, fc.group.name if fc.group else "")
+        for point in fc.keyframe_points:
+            new.keyframe_points.insert(point.co[0], point.co[1])
+    return action
+
+
 def build(out: Path) -> dict[str, tuple[Path, Path]]:
     """Write the inputs and their processed outputs into ``out``: ``{case: (input, output)}``."""
     tag = version_tag()
     out.mkdir(parents=True, exist_ok=True)
     inputs = {"chain5": out / f"issue21_chain5_{tag}.blend", "tail": out / f"issue21_tail_{tag}.blend"}
+    inputs["loose"] = inputs["chain5"]
     scenes.build_chain5(inputs["chain5"])
     bpy.ops.wm.open_mainfile(filepath=str(inputs["chain5"]), load_ui=False)
     for action in [a for a in bpy.data.actions if a.name not in ("HeadTurn", "HeadTurn_ref")]:
         bpy.data.actions.remove(action)
     bpy.data.objects["Rig"].animation_data.action = bpy.data.actions["HeadTurn"]
+    _loose_copy(bpy.data.actions["HeadTurn"], "Loose")
     _save_compressed(inputs["chain5"])
     scenes.build_swing_tail(inputs["tail"], 24)
     _resave_compressed(inputs["tail"])
