@@ -16,7 +16,7 @@ It writes, for that version ``V`` (``4.2``):
 
 The inputs are saved compressed (a fifth of the size); overlap's outputs keep their input's compression, so
 they are the files as ``overlap apply`` wrote them.
-The committed 4.2 fixtures were made this way with bpy 4.2.23 and overlap 0.1.0 (the tree of commit b8a8111). The
+The committed 4.2 fixtures were made this way with bpy 4.2.23 and overlap 0.1.0 (the working tree of commit b8a8111). The
 tests also run this script with ``.venv-4.2`` / ``.venv-4.5`` when present, to test today's code end to end.
 """
 
