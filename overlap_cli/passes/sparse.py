@@ -372,37 +372,36 @@ def fit_chain(frame_start: int, values: list[np.ndarray], modes: list[str], rest
                                   for c in range(values[i].shape[1])])
         return rest[i] @ local_rotations(modes[i], played)
 
-    def down_chain(local: np.ndarray) -> np.ndarray:  # (F, N, 3, 3) local -> world (relative to the chain's parent)
-        world = np.empty_like(local)
-        world[:, 0] = local[:, 0]
-        for i in range(1, bones):
-            world[:, i] = world[:, i - 1] @ local[:, i]
+    def down_chain(local: np.ndarray, world: np.ndarray, start: int = 0) -> np.ndarray:
+        """``world`` (F, N, 3, 3) from bone ``start`` down, from ``local``: relative to the chain's parent."""
+        for i in range(start, bones):
+            world[:, i] = local[:, i] if i == 0 else world[:, i - 1] @ local[:, i]
         return world
 
-    exact_world = down_chain(exact_local)
-    exact_dir = exact_world[..., :, 1]
+    exact_dir = down_chain(exact_local, np.empty_like(exact_local))[..., :, 1]
     local = np.stack([played_local(i) for i in range(bones)], axis=1)
+    world = down_chain(local, np.empty_like(local))
+    error = _angle_deg(exact_dir, world[..., :, 1])
     while True:
-        error = _angle_deg(exact_dir, down_chain(local)[..., :, 1])
         frame, bone = np.unravel_index(int(np.argmax(error)), error.shape)
         if error[frame, bone] <= tolerance_deg:
             break
-        best, best_error = None, np.inf
+        best, best_cos = None, -np.inf  # the candidate whose exact rotation brings the bone nearest (largest cosine)
         for i in range(bone + 1):
             if frame in index[i]:
                 continue
-            trial = local[frame, :bone + 1].copy()
-            trial[i] = exact_local[frame, i]
-            world = np.eye(3)
-            for m in trial:
-                world = world @ m
-            trial_error = float(_angle_deg(exact_dir[frame, bone], world[:, 1]))
-            if trial_error < best_error:
-                best, best_error = i, trial_error
+            product = world[frame, i - 1] @ exact_local[frame, i] if i else exact_local[frame, 0]
+            for m in local[frame, i + 1:bone + 1]:
+                product = product @ m
+            cos = float(exact_dir[frame, bone] @ product[:, 1])
+            if cos > best_cos:
+                best, best_cos = i, cos
         if best is None:  # every bone down to it is keyed here: it plays exactly (cannot happen but in rounding)
             break
         index[best] = np.insert(index[best], np.searchsorted(index[best], frame), frame)
         local[:, best] = played_local(best)
+        down_chain(local, world, best)  # the bones above it play as they did
+        error[:, best:] = _angle_deg(exact_dir[:, best:], world[:, best:, :, 1])
     keys = [[keys_at(frame_start, values[i][:, c], index[i], slopes[i][:, c], cyclic) for c in range(values[i].shape[1])]
             for i in range(bones)]
     return keys, error
