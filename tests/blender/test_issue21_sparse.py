@@ -56,14 +56,14 @@ def _build(path, mode: str):
     return path
 
 
-def _apply(make_config, blend, out, keys: str) -> dict:
+def _apply(make_config, blend, out, keys: str, cyclic: bool = False) -> dict:
     path = make_config({
         "version": 1, "input": str(blend), "output": str(out), "report": str(out.with_suffix(".json")),
         "armature": "Rig", "action": "Swing",
         "chains": {"tail": scenes.TAIL4},
         "colliders": {"hips": [SPHERE]},
         "pipeline": [{"pass": "dynamics", "preset": "tail", "colliders": ["hips"], "keys": keys,
-                      "tolerance": TOLERANCE}],
+                      "tolerance": TOLERANCE, "cyclic": cyclic}],
     }, name=f"{out.stem}.yaml")
     cfg = load_config(path)
     return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
@@ -83,12 +83,12 @@ def _directions(path, frames) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("mode", MODES)
-def test_sparse_dynamics_keeps_every_bones_world_direction_within_the_tolerance(mode, tmp_path, make_config):
+@pytest.mark.parametrize("mode, cyclic", [(m, False) for m in MODES] + [("ZXY", True), ("QUATERNION", True)])
+def test_sparse_dynamics_keeps_every_bones_world_direction_within_the_tolerance(mode, cyclic, tmp_path, make_config):
     blend = _build(tmp_path / f"tail_{mode}.blend", mode)
     dense_out, sparse_out = tmp_path / "dense.blend", tmp_path / "sparse.blend"
-    dense = _apply(make_config, blend, dense_out, "dense")
-    sparse = _apply(make_config, blend, sparse_out, "sparse")
+    dense = _apply(make_config, blend, dense_out, "dense", cyclic)
+    sparse = _apply(make_config, blend, sparse_out, "sparse", cyclic)
     frames = list(range(dense["frame_range"][0], dense["frame_range"][1] + 1))
     a, b = _directions(dense_out, frames), _directions(sparse_out, frames)
     angles = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.sum(a * b, axis=-1)))  # (F, bones)
