@@ -77,7 +77,8 @@ def test_a_handle_blender_stores_as_infinite_is_refused(chain5_blend, tmp_path, 
 
 def test_a_result_beyond_what_blender_can_store_is_never_written(chain5_blend, tmp_path, make_config):
     """Keys near FLT_MAX are finite (and accepted), but an overshoot takes the result past it, finite in float64:
-    float32 would store infinity. That is an error, and nothing is written."""
+    float32 would store infinity. That is an error, and nothing is written (before the fix: 6 infinite keys
+    written, exit 0)."""
     blend = shutil.copy(chain5_blend, tmp_path / "shot.blend")
 
     def huge(points):
@@ -87,7 +88,27 @@ def test_a_result_beyond_what_blender_can_store_is_never_written(chain5_blend, t
     _edit(blend, huge)
     assert all(np.isfinite(v["co"]).all() for v in file_curves(blend).values())
     out, run = _apply(tmp_path, make_config, blend, [{"pass": "overshoot", "strength": 0.5}])
-    with pytest.raises(InputError, match=r"bone 'chain.002' a value Blender cannot store as a finite number \(co of the "
-                                         r"keys at frames 27, 51, 123"):
+    # the pass's own guard (pipeline) or the last one before write-back (jobs._check_written): either says why
+    with pytest.raises(InputError, match=r"bone 'chain.002' a value (Blender cannot store as a finite number|that is "
+                                         r"not finite or beyond a key's float32)"):
         run()
     assert not out.exists()
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, 1.0e39, -FLT_MAX])
+def test_the_last_guard_before_write_back_refuses_what_blender_cannot_store(value):
+    """Whatever a pass (or a later change to one) lets through, jobs refuses to write it."""
+    from types import SimpleNamespace
+
+    from overlap_cli.curves import Curve, new_keys
+
+    keys = new_keys(np.array([1.0, 10.0, 20.0]), np.array([0.0, value, 0.0]))
+    curve = Curve('pose.bones["b"].rotation_euler', 0, "b", "rotation_euler", keys, recalc_handles=True)
+    fine = Curve('pose.bones["b"].rotation_euler', 1, "b", "rotation_euler",
+                 new_keys(np.array([1.0, 2.0]), np.array([0.0, 3.3e38])), recalc_handles=True)
+    state = {"a": curve, "b": fine}
+    where = SimpleNamespace(path="shot.yaml")
+    jobs._check_written(where, SimpleNamespace(name="Act"), state, ["b"])  # below FLT_MAX: stored as it is
+    with pytest.raises(InputError, match=r"channel a of bone 'b' a value Blender cannot store as a finite number "
+                                         r"\(co of the keys at frames 10;"):
+        jobs._check_written(where, SimpleNamespace(name="Act"), state, ["a", "b"])
