@@ -16,6 +16,7 @@ from overlap_cli.blend import compat
 from overlap_cli.blend.fcurves import write_keys
 from overlap_cli.blend.scene import save_blend
 from overlap_cli.curves import new_keys
+from overlap_cli.stdio import captured_blender_output
 
 CHAIN5 = [f"chain.{i:03d}" for i in range(5)]
 
@@ -117,6 +118,16 @@ def build_chain5(path: Path) -> Path:
         fc.modifiers.new("CYCLES")
     compat.assign_action(rig, bpy.data.actions["HeadTurn"])
     bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, 120
+    save_blend(path)
+    return path
+
+
+def playing(source: Path, path: Path, action: str) -> Path:
+    """``source`` saved as ``path`` with its armature 'Rig' playing ``action`` (e.g. chain5 playing 'Fingers'):
+    an example that processes that action then gets no "does not play action" warning."""
+    with captured_blender_output():  # "Read blend: ..."
+        bpy.ops.wm.open_mainfile(filepath=str(source), load_ui=False)
+    compat.assign_action(bpy.data.objects["Rig"], bpy.data.actions[action])
     save_blend(path)
     return path
 

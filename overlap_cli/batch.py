@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from . import __version__
-from .errors import EXIT_FAILED
+from .errors import EXIT_FAILED, EXIT_INTERRUPTED
 from .paths import Paths
 
 Result = dict  # one file's record: schema, input, output, report, status, exit_code, error, keys_before,
@@ -54,17 +54,36 @@ def _stopped(job: dict, what: str, seconds: float) -> dict:
     return failed_result(job, EXIT_FAILED, f"processing this file {what}; the output was not written", None)
 
 
+def not_done_result(job: dict, status: str) -> Result:
+    """The record of an input an interruption left undone: ``interrupted`` (its worker was stopped in the middle
+    of it) or ``skipped`` (never started). Its output was not written; rerunning the command processes it."""
+    error = ("processing this file was interrupted; the output was not written" if status == "interrupted" else
+             "not processed: the run was interrupted before this file was started")
+    return {**failed_result(job, EXIT_INTERRUPTED, f"{error}; rerun to process it", None), "status": status}
+
+
 # How a worker starts: this Python, which imports bpy. Inside a Blender binary (``blender -c overlap``) the
 # extension sets it to Blender itself, whose own Python cannot import bpy (overlap_cli/addon/command.py).
 WORKER_COMMAND = [sys.executable, "-m", "overlap_cli.worker"]
 
+# With --timeout: how long a worker may take to start (import bpy, ~0.5 s) before it counts as crashed. The
+# start-up is not part of --timeout, which is the time one file's work may take (README "Many files").
+STARTUP_LIMIT_S = 120.0
+
 
 class _Worker:
-    """One ``python -m overlap_cli.worker`` process (``WORKER_COMMAND``), restarted after a crash."""
+    """One ``python -m overlap_cli.worker`` process (``WORKER_COMMAND``), restarted after a crash.
+
+    The protocol: the worker says ``{"ready": true}`` once it has imported bpy, then answers each job line with
+    one record line. Stopped (SIGTERM) in the middle of a job, it answers only if that job's output was
+    complete by then (its ok record), and exits.
+    """
 
     def __init__(self):
         self.process: subprocess.Popen | None = None
         self.log = tempfile.TemporaryFile(mode="w+")
+        self.lock = threading.Lock()  # between the pool's thread starting a process and the main thread stopping it
+        self.closing = False
 
     def _start(self) -> subprocess.Popen:
         self.log.seek(0)
@@ -72,35 +91,87 @@ class _Worker:
         return subprocess.Popen(list(WORKER_COMMAND), stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=self.log, text=True, bufsize=1)
 
-    def run(self, job: dict, timeout: float | None) -> Result:
-        """Do one job; a crash or a job over ``timeout`` seconds is a failed record (the worker is replaced)."""
-        if self.process is None or self.process.poll() is not None:
-            self.process = self._start()
+    def _read_line(self, timeout: float | None) -> str | None:
+        """The worker's next line ("" at its end), None when none came within ``timeout`` seconds."""
+        if timeout is None or select.select([self.process.stdout], [], [], timeout)[0]:
+            return self.process.stdout.readline()
+        return None
+
+    def run(self, job: dict, timeout: float | None) -> Result | None:
+        """Do one job; a crash or a job over ``timeout`` seconds is a failed record (the worker is replaced).
+
+        While the pool is being stopped (an interruption): the job's record if it was finished, else
+        ``not_done_result`` (None for a check job: an unfinished check has nothing to say)."""
         started = time.perf_counter()
-        line, timed_out = "", False
+        with self.lock:
+            if self.closing:
+                return self._not_done(job, "skipped")
+            if self.process is None or self.process.poll() is not None:
+                self.process = self._start()
+                fresh = True
+            else:
+                fresh = False
+        line, timed_out, sent = "", False, False
         try:
+            if fresh:
+                ready = self._read_line(STARTUP_LIMIT_S if timeout is not None else None)
+                if ready is None:
+                    self.stop()
+                    self.process = None
+                    return _stopped(job, f"was not started: Blender did not start within {STARTUP_LIMIT_S:g} s",
+                                    time.perf_counter() - started)
+                if not ready:
+                    raise BrokenPipeError  # it ended at start-up: reported as a crash below
+            started = time.perf_counter()  # --timeout is the job's: from here (the start-up is not counted)
             self.process.stdin.write(json.dumps(job) + "\n")
             self.process.stdin.flush()
-            if timeout is None or select.select([self.process.stdout], [], [], timeout)[0]:
-                line = self.process.stdout.readline()
-            else:
-                timed_out = True
+            sent = True
+            line = self._read_line(timeout)
+            if line is None:
+                line, timed_out = "", True
         except (BrokenPipeError, OSError, ValueError):  # ValueError: an interruption closed its pipe meanwhile
             pass
         if line:
             return json.loads(line)
         if timed_out:
             self.stop()  # SIGTERM: the worker removes its temporary output; SIGKILL if it does not stop
+            line = self._last_words()
+            self.process = None
+            if line and json.loads(line).get("status") == "ok":  # it finished as it was stopped: its output is whole
+                return json.loads(line)
             what = f"took longer than --timeout {timeout:g} s and was stopped"
+        elif self.closing:
+            self.process = None
+            return self._not_done(job, "interrupted" if sent else "skipped")
         else:
             what = f"crashed Blender ({_describe_exit(self.process.wait())}{self._last_log_line()})"
         self.process = None
         return _stopped(job, what, time.perf_counter() - started)
 
+    @staticmethod
+    def _not_done(job: dict, status: str) -> Result | None:
+        return None if job["kind"] == "check" else not_done_result(job, status)
+
+    def _last_words(self) -> str:
+        """What a stopped worker wrote before it ended (its record, if it finished its job)."""
+        try:
+            lines = [ln for ln in self.process.stdout.read().splitlines() if ln.strip()]
+            self.process.stdout.close()
+        except (OSError, ValueError):
+            return ""
+        return lines[-1] if lines else ""
+
     def _last_log_line(self) -> str:
         self.log.seek(0)
         lines = [ln.strip() for ln in self.log.read().splitlines() if ln.strip()]
         return f"; last message: {lines[-1]}" if lines else ""
+
+    def terminate(self) -> None:
+        """Ask the worker to stop (SIGTERM) and start no other: the pool's thread then reads what it says."""
+        with self.lock:
+            self.closing = True
+            if self.process is not None and self.process.poll() is None:
+                self.process.send_signal(signal.SIGTERM)
 
     def stop(self) -> None:
         if self.process is not None and self.process.poll() is None:
@@ -112,7 +183,14 @@ class _Worker:
                 self.process.kill()
                 self.process.wait()
 
+    def kill(self) -> None:
+        process = self.process
+        if process is not None and process.poll() is None:
+            process.kill()
+
     def close(self) -> None:
+        with self.lock:
+            self.closing = True
         self.stop()
         self.log.close()
 
@@ -131,11 +209,13 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
               discard_edits: bool = False) -> list[Result]:
     """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
 
-    ``timeout``: seconds one file may take before its worker is stopped (None: no limit); ``discard_edits``: as
-    ``jobs.apply``.
+    ``timeout``: seconds one file's work may take before its worker is stopped (None: no limit; the worker's
+    start-up is not counted, and a file whose output was complete when it was stopped is ok); ``discard_edits``:
+    as ``jobs.apply``.
 
-    An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose
-    unfinished outputs are removed, and propagates.
+    An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose unfinished outputs are
+    removed, and propagates once every input has had its record: a file finished meanwhile its own, the files
+    being processed ``interrupted``, the others ``skipped`` (``not_done_result``).
     """
     jobs = [{"kind": "apply", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
              "input": str(plan.input), "output": str(plan.output), "report": str(plan.report),
@@ -146,7 +226,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
         results.append({"schema": LINE_SCHEMA, **result})
         on_result(results[-1])
 
-    _run(jobs, workers, received, timeout)
+    _run(jobs, workers, received, timeout, skipped=lambda job: not_done_result(job, "skipped"))
     return results
 
 
@@ -154,7 +234,7 @@ def run_checks(config: Path, preset_dirs: tuple[Path, ...], config_digest: str, 
                on_record: Callable[[int, dict], None]) -> None:
     """``checks.check_file`` of each of ``inputs`` on ``workers`` worker processes; ``on_record(i, record)`` is
     called in this thread for input ``i``, in finishing order (``config_digest``: the config's, for the record of
-    a file whose worker crashed)."""
+    a file whose worker crashed). An interruption gives no record to the files not checked by then."""
     jobs = [{"kind": "check", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
              "config_digest": config_digest, "input": str(path)} for path in inputs]
     by_input: dict[str, list[int]] = {}  # a file given twice is checked twice
@@ -167,12 +247,17 @@ def run_checks(config: Path, preset_dirs: tuple[Path, ...], config_digest: str, 
     _run(jobs, workers, received, None)
 
 
-def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], timeout: float | None) -> None:
-    """Do ``jobs`` on a pool of ``workers`` worker processes; ``on_result`` gets each record in this thread."""
+def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], timeout: float | None,
+         skipped: Callable[[dict], dict | None] = lambda job: None) -> None:
+    """Do ``jobs`` on a pool of ``workers`` worker processes; ``on_result`` gets each record in this thread.
+
+    Interrupted, every job still gets its record when it has one (its worker's, ``skipped(job)`` for the ones
+    never started) before the interruption propagates."""
+    signals = _DeferredSignals()  # from the first worker on: an interruption always stops them (none is left)
     todo: queue.Queue = queue.Queue()
     for job in jobs:
         todo.put(job)
-    done: queue.Queue = queue.Queue()
+    done: queue.Queue = queue.Queue()  # (job, its record or None)
     stopping = threading.Event()
     pool = [_Worker() for _ in range(max(1, min(workers, len(jobs))))]
 
@@ -188,29 +273,51 @@ def _run(jobs: list[dict], workers: int, on_result: Callable[[dict], None], time
                 if stopping.is_set():  # the batch was interrupted: its workers and their logs are closed
                     return
                 raise
-            done.put(result)
+            done.put((job, result))
 
     threads = [threading.Thread(target=serve, args=(w,), daemon=True) for w in pool]
-    for t in threads:
-        t.start()
-    received = 0
-    signals = _DeferredSignals()
+    answered: set[int] = set()  # id() of the jobs whose record was given
+
+    def give(job: dict, result: dict | None) -> None:
+        answered.add(id(job))
+        if result is not None:
+            on_result(result)
+
     try:
-        while received < len(jobs) and not signals.pending:
+        for t in threads:
+            t.start()
+        while len(answered) < len(jobs) and not signals.pending:
             try:
-                result = done.get(timeout=0.2)
+                job, result = done.get(timeout=0.2)
             except queue.Empty:
                 if not any(t.is_alive() for t in threads) and done.empty():
                     break
                 continue
-            received += 1
-            on_result(result)
+            give(job, result)
     finally:
-        signals.restore()
         stopping.set()
+        if signals.pending:  # the records of the jobs in flight: finished, or interrupted
+            for w in pool:
+                w.terminate()
+            _join(threads, 15.0)
+            for w in pool:  # a worker that did not stop on SIGTERM
+                w.kill()
+            _join(threads, 5.0)
+            while not done.empty():
+                give(*done.get_nowait())
+            for job in jobs:
+                if id(job) not in answered:
+                    give(job, skipped(job))
+        signals.restore()
         for w in pool:
             w.close()
         signals.deliver()
+
+
+def _join(threads: list[threading.Thread], seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    for t in threads:
+        t.join(max(0.0, deadline - time.monotonic()))
 
 
 class _DeferredSignals:

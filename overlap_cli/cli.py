@@ -23,6 +23,7 @@ from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
 from .shard import parse_shard
+from .stdio import Interrupted, held_signals, raise_interrupted
 
 
 def _say(line: str) -> None:
@@ -42,12 +43,7 @@ class BatchFailed(OverlapError):
     """Some files of a batch failed (each was reported as it finished)."""
 
 
-class Interrupted(BaseException):
-    """SIGINT or SIGTERM arrived."""
-
-
-def _on_signal(signum, _frame):
-    raise Interrupted(signal.Signals(signum).name)
+_on_signal = raise_interrupted  # SIGINT/SIGTERM raise Interrupted (stdio.py; __main__ installs it first)
 
 
 def guarded(command):
@@ -179,7 +175,8 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
         raise UsageError("--plot draws one file's curves: use it without FILE arguments or --inputs-from",
                          where="--plot")
     try:
-        import matplotlib  # noqa: F401
+        with held_signals():  # a signal in a C extension's import would come out as an ImportError
+            import matplotlib  # noqa: F401
     except ImportError:
         raise UsageError("--plot needs matplotlib: pip install 'overlap[plot]'", where="--plot") from None
     plot_dir.mkdir(parents=True, exist_ok=True)
@@ -227,14 +224,17 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
             if not quiet and progress is None:
                 click.echo(f"ok      {result['input']} -> {result['output']} "
                            f"({result['keys_before']} -> {result['keys_after']} keys, {result['seconds']:.2f}s)")
-        else:
-            line = f"failed  {result['error']}"
+        else:  # failed, or interrupted / skipped (an interruption left it undone)
+            line = f"{result['status']:<7} {result['error']}"
             (progress.console.print(line, markup=False) if progress else click.echo(line))
         if progress is not None:
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
         results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits) if plans else []
+    except (Interrupted, KeyboardInterrupt):  # run_batch gave each input its line; one interrupted before the
+        _skip_the_rest(plans, finished, show)  # workers started has none yet
+        raise
     finally:
         if progress is not None:
             progress.stop()
@@ -249,6 +249,16 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
         raise BatchFailed(f"{len(failed)} of {len(plans)} files failed")
 
 
+def _skip_the_rest(plans, finished: dict, show) -> None:
+    """A ``skipped`` batch line for each input of ``plans`` that has none in ``finished`` (an interruption)."""
+    from .batch import LINE_SCHEMA, not_done_result
+
+    for plan in plans:
+        if str(plan.input) not in finished:
+            job = {"input": str(plan.input), "output": str(plan.output), "report": str(plan.report)}
+            show({"schema": LINE_SCHEMA, **not_done_result(job, "skipped")})
+
+
 def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seconds: float) -> None:
     """One case per input: failed with its one-line error, ok with its warnings, skipped if it never finished."""
     from . import junit  # here, not at the top: a single ``apply`` need not import XML
@@ -258,6 +268,8 @@ def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seco
         r = finished.get(name)
         if r is None:
             cases.append(junit.Case(name, skipped="not processed: the run stopped before this file"))
+        elif r["status"] in ("skipped", "interrupted"):  # a batch record of a file an interruption left undone
+            cases.append(junit.Case(name, skipped=r["error"]))
         elif r["status"] in ("ok", "up_to_date"):
             text = r.get("output") and f"{r['input']} -> {r['output']}"
             cases.append(junit.Case(name, r.get("seconds"), output="\n".join(filter(None, [text, *r.get("warnings", [])]))))

@@ -34,6 +34,7 @@ from .metrics import msdeval
 from .paths import Paths
 from .pipeline import check_sampling_size, run_pipeline
 from .report import chain_summary, file_entry, msdeval_block, new_report, pass_entries, totals, write_report
+from .stdio import held_signals
 
 
 def _open(path: Path, timings: dict) -> dict:
@@ -193,13 +194,14 @@ def apply(config: Config, paths: Paths, plot_dir: Path | None = None, discard_ed
     timings["process"] = time.perf_counter() - started - timings.get("msdeval", 0.0) - timings.get("plots", 0.0)
 
     started = time.perf_counter()
-    scene.save_blend(paths.output)
-    timings["save"] = time.perf_counter() - started
-    report["output"] = file_entry(paths.output, sha256(paths.output))
-    timings["total"] = time.perf_counter() - job_started
-    report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
-    if paths.report:
-        write_report(report, paths.report)
+    with held_signals():  # the .blend and its report, both or neither: SIGINT/SIGTERM wait for the report
+        scene.save_blend(paths.output)
+        timings["save"] = time.perf_counter() - started
+        report["output"] = file_entry(paths.output, sha256(paths.output))
+        timings["total"] = time.perf_counter() - job_started
+        report["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
+        if paths.report:
+            write_report(report, paths.report)
     return report
 
 

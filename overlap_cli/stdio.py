@@ -1,14 +1,56 @@
-"""Keep Blender's C-level output off our stdout. Pure (no bpy)."""
+"""Keep Blender's C-level output off our stdout, and SIGINT/SIGTERM out of Blender's hands. Pure (no bpy)."""
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
 import os
+import signal
 import sys
 import tempfile
+import threading
 
 _LIBC = ctypes.CDLL(None)
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived (raised by ``raise_interrupted``; the CLI exits 130 on it).
+
+    A BaseException, not KeyboardInterrupt: click turns a KeyboardInterrupt into "Aborted!" and exit 1.
+    """
+
+
+def raise_interrupted(signum, _frame):
+    """The CLI's SIGINT/SIGTERM handler, from ``overlap_cli.__main__``'s first lines to its exit."""
+    raise Interrupted(signal.Signals(signum).name)
+
+
+@contextlib.contextmanager
+def held_signals():
+    """SIGINT and SIGTERM held for the block, then delivered to the handlers there were.
+
+    For code during which a handler that raises must not run: Blender calling Python (``import bpy`` runs
+    Blender's start-up scripts, loading and saving run handlers) prints the exception and goes on, so the
+    interruption would be lost; and a commit of several files (a .blend and its report) is all or nothing.
+    Only handlers installed from Python, in the main thread, are held: a C handler (Blender's own, inside a
+    Blender session) or the default action is left as it is.
+    """
+    held: dict[int, object] = {}
+    pending: list[int] = []
+    if threading.current_thread() is threading.main_thread():
+        for signum in SIGNALS:
+            handler = signal.getsignal(signum)
+            if callable(handler):
+                held[signum] = signal.signal(signum, lambda s, _f: pending.append(s))
+    try:
+        yield
+    finally:
+        for signum, handler in held.items():
+            signal.signal(signum, handler)
+        if pending:
+            signal.raise_signal(pending[0])  # the handler there was runs here (and raises, for the CLI's)
 
 
 @contextlib.contextmanager
@@ -16,8 +58,15 @@ def captured_blender_output():
     """Keep Blender's C-level chatter ("Read blend: ...", "Info: Saved ...") off stdout/stderr.
 
     stdout stays clean for ``--json`` and pipes; the text is kept (``.text``) so a
-    failure can quote what Blender said.
+    failure can quote what Blender said. SIGINT/SIGTERM are held meanwhile (``held_signals``): Blender runs
+    Python of its own in there, and would swallow the interruption.
     """
+    with held_signals(), _captured() as capture:
+        yield capture
+
+
+@contextlib.contextmanager
+def _captured():
     sys.stdout.flush()
     sys.stderr.flush()
     saved = [os.dup(1), os.dup(2)]

@@ -1,6 +1,6 @@
 # Paper Table 3 scenario "relaxed fingers, msd body" on the 5-bone chain (examples/README.md).
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_fingers.blend  # chain5 playing Fingers
 output: ../out/fingers_msd_body.blend
 report: ../out/fingers_msd_body.report.json
 armature: Rig

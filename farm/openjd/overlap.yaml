@@ -1,8 +1,17 @@
 # overlap as a farm pre-pass, in Open Job Description (the job format of AWS Deadline Cloud).
 #
 #   openjd check farm/openjd/overlap.yaml
-#   openjd run farm/openjd/overlap.yaml --step Render \
+#   openjd run farm/openjd/overlap.yaml \
 #     -p Config=/show/cfg/tail.yaml -p InputList=/show/shots.txt -p OutputDir=/show/out -p Shards=4
+#
+# runs the whole job: the Overlap tasks, then Render. `--step Overlap` runs the pre-pass alone; `--step Render`
+# alone runs only the Render placeholder, which then finds nothing processed and fails (exit 1): add
+# `--run-dependencies` to run Overlap before it.
+#
+# Paths: the Config, InputList and OutputDir values may be relative to where `openjd run` is started (openjd
+# makes them absolute), but the lines of InputList are read by the task, whose working directory is OpenJD's
+# session folder (a new temporary folder): a relative line resolves against that folder, not against yours or
+# InputList's, and is "file not found". Write InputList with absolute paths (`find "$PWD/shots" -name '*.blend'`).
 #
 # Step "Overlap" has one task per shard: task I runs `overlap apply ... --shard I/Shards`, which processes
 # every Shards-th line of InputList starting at line I, so the tasks split the list with no coordination and
@@ -24,7 +33,7 @@ parameterDefinitions:
     type: PATH
     objectType: FILE
     dataFlow: IN
-    description: A text file with one .blend per line (absolute paths, or relative to the task's working directory).
+    description: A text file with one .blend per line, absolute paths (a relative line resolves against the task's working directory, OpenJD's session folder).
   - name: OutputDir
     type: PATH
     objectType: DIRECTORY

@@ -200,6 +200,39 @@ def test_openjd_run_processes_every_listed_shot_exactly_once(shots, tmp_path):
     assert log.index("Running step 'Render'") > max(log.index("shard 1/2"), log.index("shard 2/2"))
 
 
+def _header_commands(template: Path) -> list[list[str]]:
+    """The commands the template's header comment shows (``#   openjd ...`` lines, ``\\`` continuations joined)."""
+    lines = [ln[1:].strip() for ln in template.read_text().splitlines() if ln.startswith("#   ")]
+    return [shlex.split(command) for command in re.sub(r"\\\s+", " ", "\n".join(lines)).splitlines()]
+
+
+def test_the_openjd_header_example_runs_as_shown(shots, tmp_path):
+    """The header's `openjd run` with its example values swapped for real ones: every shot processed, then
+    rendered, exit 0 (issue 21, case 13: the example had `--step Render`, which runs Render alone: nothing
+    processed, exit 1). And what it says of paths: a relative line of InputList is not found."""
+    config, listing, paths = shots(3)
+    out = tmp_path / "out"
+    commands = _header_commands(OPENJD_TEMPLATE)
+    assert [c[:2] for c in commands] == [["openjd", "check"], ["openjd", "run"]]
+    values = {"/show/cfg/tail.yaml": str(config), "/show/shots.txt": str(listing), "/show/out": str(out),
+              "Shards=4": "Shards=2"}
+    run = [next((arg.replace(k, v) for k, v in values.items() if k in arg), arg) for arg in commands[1][1:]]
+    result = subprocess.run([str(BIN / "openjd"), *run], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                            env=FARM_ENV)
+    log = result.stdout + result.stderr
+    assert result.returncode == 0, log
+    assert sorted(ok_inputs(log)) == sorted(map(str, paths))
+    assert sorted(re.findall(r"render: (\S+)", log)) == sorted(str(out / f"{p.stem}.overlap.blend") for p in paths)
+    header = OPENJD_TEMPLATE.read_text().split("specificationVersion")[0]
+    assert "session folder" in header and "--run-dependencies" in header
+
+    relative = tmp_path / "relative.txt"
+    relative.write_text(f"{paths[0].relative_to(tmp_path)}\n")
+    result = openjd("run", OPENJD_TEMPLATE, "--step", "Overlap", "-p", f"Config={config}",
+                    "-p", f"InputList={relative}", "-p", f"OutputDir={out}")
+    assert result.returncode != 0 and ": file not found" in result.stdout + result.stderr
+
+
 def test_openjd_run_fails_when_a_shot_fails_and_does_not_render(shots, tmp_path):
     config, listing, paths = shots(2)
     listing.write_text(listing.read_text() + f"{tmp_path / 'missing.blend'}\n")
