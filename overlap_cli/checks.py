@@ -25,8 +25,9 @@ SCHEMA = "overlap.check/1"
 UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED = (
     "up_to_date", "edited", "other_config", "not_processed", "incompatible", "failed")
 SEVERITY = (UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED)
+NOT_CHECKED = "not_checked"  # no state of the file: an interruption stopped the run before its check ended
 LABELS = {UP_TO_DATE: "up to date", EDITED: "edited", OTHER_CONFIG: "other config", NOT_PROCESSED: "not processed",
-          INCOMPATIBLE: "incompatible", FAILED: "failed"}
+          INCOMPATIBLE: "incompatible", FAILED: "failed", NOT_CHECKED: "not checked"}
 
 
 def release_series(version: str) -> tuple[int, ...] | None:
@@ -202,6 +203,14 @@ def _changed_channels(config: Config, target, recorded: dict, restored: bool, si
         why.append(f"keys of channels its run read and left as they were moved ({', '.join(recorded['kept'][:5])}"
                    f"{' ...' if len(recorded['kept']) > 5 else ''})")
     return why
+
+
+def not_checked_record(config: Config, path: Path) -> dict:
+    """The record of a file an interruption left unchecked (exit code 130, like the run): every input has one."""
+    return {"schema": SCHEMA, "input": str(path), "config": str(Path(config.path).resolve()),
+            "config_digest": config.digest(), "tool": __version__, "status": NOT_CHECKED, "exit_code": 130,
+            "message": "not checked: the run was interrupted before this file's check ended", "actions": [],
+            "seconds": 0.0}
 
 
 def check_file(config: Config, path: Path) -> dict:

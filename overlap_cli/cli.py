@@ -268,8 +268,8 @@ def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seco
         r = finished.get(name)
         if r is None:
             cases.append(junit.Case(name, skipped="not processed: the run stopped before this file"))
-        elif r["status"] in ("skipped", "interrupted"):  # a batch record of a file an interruption left undone
-            cases.append(junit.Case(name, skipped=r["error"]))
+        elif r["status"] in ("skipped", "interrupted", "not_checked"):  # a file an interruption left undone
+            cases.append(junit.Case(name, skipped=r.get("error") or r["message"]))
         elif r["status"] in ("ok", "up_to_date"):
             text = r.get("output") and f"{r['input']} -> {r['output']}"
             cases.append(junit.Case(name, r.get("seconds"), output="\n".join(filter(None, [text, *r.get("warnings", [])]))))
@@ -513,6 +513,13 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
             for index, path in enumerate(inputs):
                 began = time.perf_counter()
                 show(index, {**check_file(cfg, path), "seconds": time.perf_counter() - began})
+    except (Interrupted, KeyboardInterrupt):  # every input gets its line: the ones not checked say so
+        from .checks import not_checked_record
+
+        unchecked = [i for i in range(shown, len(inputs)) if i not in waiting]
+        for index in unchecked:
+            show(index, not_checked_record(cfg, inputs[index]))
+        raise
     finally:
         if junit_path is not None:
             _write_junit(junit_path, "overlap check", [str(p) for p in inputs], finished,

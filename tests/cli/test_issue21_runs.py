@@ -300,3 +300,32 @@ def test_an_installed_extension_is_disabled_in_each_new_pip_bpy_session_as_the_r
     section = readme.split("## Inside Blender")[1].split("\n## ")[0]
     assert "each new pip-bpy session" in section
     assert 'addon_utils.enable("bl_ext.user_default.overlap", default_set=True)' in section
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_an_interrupted_check_has_a_json_line_for_every_input(shots, tmp_path, workers):
+    """`check --json` stopped after its first line still accounts for every input: the files not checked get a
+    ``not_checked`` line (exit code 130) and JUnit marks them skipped."""
+    config, paths = shots(30)
+    junit = tmp_path / "junit.xml"
+    process = subprocess.Popen([sys.executable, "-m", "overlap_cli", "check", str(config), *map(str, paths),
+                                "-j", workers, "--json", "--junit", str(junit)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = process.stdout.readline()  # files are being checked
+    process.send_signal(signal.SIGTERM)
+    try:
+        rest, err = process.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    assert process.returncode == EXIT_INTERRUPTED, err
+    lines = [json.loads(line) for line in [first, *rest.splitlines()]]
+    for line in lines:
+        assert_valid(line, "an interrupted check's --json")
+    assert [r["input"] for r in lines] == [str(p) for p in paths]  # each input once, in the files' order
+    unchecked = [r for r in lines if r["status"] == "not_checked"]
+    assert unchecked and all(r["exit_code"] == EXIT_INTERRUPTED for r in unchecked)
+    assert {r["status"] for r in lines} <= {"not_processed", "not_checked"}  # the shots were never applied
+    cases = ET.parse(junit).getroot().iter("testcase")
+    skipped = {c.get("name") for c in cases if c.find("skipped") is not None}
+    assert skipped == {r["input"] for r in unchecked}
