@@ -16,7 +16,7 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     print(scenes.build_chain5(args.out / "chain5.blend"))
-    print(scenes.playing(args.out / "chain5.blend", args.out / "chain5_fingers.blend", "Fingers"))
+    print(*scenes.played_copies(args.out / "chain5.blend", args.out), sep="\n")
     print(scenes.build_fox(args.out / "fox.blend"))
     print(scenes.build_fox_untailed(args.out / "fox_untailed.blend"))
     print(scenes.build_mocap(args.out / "mocap.blend"))

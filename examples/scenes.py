@@ -122,6 +122,16 @@ def build_chain5(path: Path) -> Path:
     return path
 
 
+# The chain5 actions the examples process besides the one chain5.blend plays (HeadTurn): each example reads a copy
+# of chain5 that plays its action, data/chain5_<action, lower case>.blend (played_copies).
+PLAYED_BY_EXAMPLES = ("ArmSwing", "BowRise", "Fingers", "Impact", "WalkLoop")
+
+
+def played_copies(source: Path, folder: Path) -> list[Path]:
+    """``folder/chain5_<action>.blend`` for each of PLAYED_BY_EXAMPLES: ``source`` playing that action."""
+    return [playing(source, folder / f"chain5_{action.lower()}.blend", action) for action in PLAYED_BY_EXAMPLES]
+
+
 def playing(source: Path, path: Path, action: str) -> Path:
     """``source`` saved as ``path`` with its armature 'Rig' playing ``action`` (e.g. chain5 playing 'Fingers'):
     an example that processes that action then gets no "does not play action" warning."""

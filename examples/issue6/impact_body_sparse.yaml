@@ -2,7 +2,7 @@
 # Bezier keys (at the extrema, ALIGNED handles of free length) within 0.001 rad. The report's passes[0].chains.chain.sparse
 # gives the key count and the max / RMS error against the per-frame result.
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_impact.blend  # chain5 playing Impact
 output: ../out/issue6_impact_body_sparse.blend
 report: ../out/issue6_impact_body_sparse.report.json
 armature: Rig

@@ -2,7 +2,7 @@
 # around the loop, and the spring starts from its periodic steady state, so frame 25 flows
 # into frame 1. The report gives passes[1].chains.arm.seam_error (target <= 1e-4).
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_walkloop.blend  # chain5 playing WalkLoop
 output: ../out/issue6_walk_loop_msd.blend
 report: ../out/issue6_walk_loop_msd.report.json
 armature: Rig

@@ -1,6 +1,6 @@
 # Paper Table 3 scenario "walk cycle arm swing, offset + overshoot hard" on the 5-bone chain (examples/README.md).
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_armswing.blend  # chain5 playing ArmSwing
 output: ../out/armswing_offset_overshoot_hard.blend
 report: ../out/armswing_offset_overshoot_hard.report.json
 armature: Rig

@@ -1,6 +1,6 @@
 # Paper Table 3 scenario "quick bow & rise, offset ease_out" on the 5-bone chain (examples/README.md).
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_bowrise.blend  # chain5 playing BowRise
 output: ../out/bowrise_offset_ease_out.blend
 report: ../out/bowrise_offset_ease_out.report.json
 armature: Rig

@@ -1,6 +1,6 @@
 # Paper Table 3 scenario "quick bow & rise, offset linear" on the 5-bone chain (examples/README.md).
 version: 1
-input: ../data/chain5.blend
+input: ../data/chain5_bowrise.blend  # chain5 playing BowRise
 output: ../out/bowrise_offset_linear.blend
 report: ../out/bowrise_offset_linear.report.json
 armature: Rig

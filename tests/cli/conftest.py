@@ -23,11 +23,11 @@ def example_tree(tmp_path_factory, chain5_blend, fox_blend, fox_untailed_blend, 
     shutil.copy(fox_blend, root / "data" / "fox.blend")
     shutil.copy(fox_untailed_blend, root / "data" / "fox_untailed.blend")
     shutil.copy(mocap_blend, root / "data" / "mocap.blend")
-    # chain5 playing Fingers (the fingers examples' input), as examples/build_scenes.py writes it: in a fresh
+    # chain5 playing each action an example processes, as examples/build_scenes.py writes them: in a fresh
     # Python, so that opening and saving leaves this process's open file alone
     code = ("import os, sys; sys.path.insert(0, sys.argv[1]); import scenes; from pathlib import Path; "
-            "scenes.playing(Path(sys.argv[2]), Path(sys.argv[3]), 'Fingers'); sys.stdout.flush(); os._exit(0)")
+            "scenes.played_copies(Path(sys.argv[2]), Path(sys.argv[3])); sys.stdout.flush(); os._exit(0)")
     made = subprocess.run([sys.executable, "-c", code, str(EXAMPLES), str(root / "data" / "chain5.blend"),
-                           str(root / "data" / "chain5_fingers.blend")], capture_output=True, text=True, timeout=300)
+                           str(root / "data")], capture_output=True, text=True, timeout=300)
     assert made.returncode == 0, made.stderr[-3000:]
     return root

@@ -20,6 +20,8 @@ def test_example_runs(example_tree, config):
     result = CliRunner().invoke(cli, ["apply", str(path), "--json"], catch_exceptions=False)
     assert result.exit_code == 0, result.output
     report = json.loads(result.output[result.output.index("{"):])
+    # an example is run as it is shipped: its scene plays the action it processes (no warning to explain away)
+    assert not [w for w in report["warnings"] if "does not play action" in w], report["warnings"]
     if config.stem == "fox_tail":
         assert report["totals"]["channels_changed"] == 12  # 3 tail bones x 4 quaternion components
         return
