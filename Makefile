@@ -42,6 +42,12 @@ demo: install
 test: install
 	$(BIN)/python -m pytest -q
 
+# The generated shots (tests/generated, issue 21) with many more examples than `make test` runs; counter-examples
+# are kept in .hypothesis/generated and tried first next time. GENERATED_EXAMPLES=N sets how many.
+.PHONY: fuzz
+fuzz: install
+	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest tests/generated -q
+
 test-all:
 	for v in 4.5 5.2 4.2; do $(MAKE) test BLENDER=$$v || exit 1; done
 

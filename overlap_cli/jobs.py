@@ -125,7 +125,7 @@ class RecordedRig:
 
     def rotation_value(self, bone: str):
         value = self._rig.rotation_value(bone)
-        self._answer(["rotation_value", bone], np.asarray(value, dtype=np.float64))
+        self._answer(["rotation_value", bone], np.asarray(_unkeyed_only(self._rig, bone, value), dtype=np.float64))
         return value
 
     def evaluate(self, frames, world_bones, chain_bones, still=frozenset()):
@@ -157,6 +157,20 @@ def considered(pipeline, chains: dict[str, list[str]], channels) -> list[str]:
     overlap writes, however it changes."""
     wanted = {(b, prop) for p in pipeline for c in p.chains if c in chains for b in chains[c] for prop in p.channels}
     return sorted(cid for cid, bone, prop in channels if (bone, prop) in wanted)
+
+
+def _unkeyed_only(rig, bone: str, value) -> list[float]:
+    """``value`` (``rig.rotation_value(bone)``) with 0 for each component an F-Curve of the rig's action animates:
+    only the others feed a dynamics pass (the keyed ones are sampled from their curves), and a keyed component's
+    pose value is whatever Blender last evaluated -- in a processed file, the result at the frame it was saved at."""
+    obj, action = getattr(rig, "obj", None), getattr(rig, "action", None)
+    if obj is None or action is None or bone not in obj.pose.bones:
+        return list(value)
+    mode = obj.pose.bones[bone].rotation_mode
+    prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
+    path = f'pose.bones["{bone}"].{prop}'
+    keyed = {fc.array_index for fc in compat.action_fcurves(action, getattr(rig, "slot", None)) if fc.data_path == path}
+    return [0.0 if i in keyed else float(v) for i, v in enumerate(value)]
 
 
 def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None, chains: dict | None = None,
@@ -461,6 +475,14 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     return outcome
 
 
+def _still_value(armature, curve) -> float:
+    """The value the property of a channel about to be created has now (nothing animates it yet)."""
+    try:
+        return float(armature.path_resolve(curve.data_path)[curve.array_index])
+    except (ValueError, TypeError, IndexError):
+        return 0.0
+
+
 def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict, fcurve_of: dict, keys_before,
                 report: dict) -> tuple[list[str], list[str], list[str]]:
     """Keep the originals (``originals``, the action's copy; dropped when nothing changed), write the new keys
@@ -477,7 +499,8 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
     new_groups = sorted({new_state[c].bone for c in created} - groups)
     backup.save_backup(action, slot, originals, [(by_id[c].data_path, by_id[c].array_index) for c in changed],
                        created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
-                       created_groups=new_groups)
+                       created_groups=new_groups,
+                       created_values=[_still_value(armature, new_state[c]) for c in created])
     ids = changed + created
     keys = [new_state[c].keys for c in ids]
     counts = [len(k["co"]) for k in keys]

@@ -141,7 +141,7 @@ def drop_originals(copy) -> None:
 
 
 def save_backup(action, slot, originals, channels: list[tuple[str, int]], created: list = (),
-                created_groups: list[str] = ()) -> None:
+                created_groups: list[str] = (), created_values: list[float] = ()) -> None:
     """Keep ``originals`` (``copy_originals(action)``, made before anything changed) as the originals of the
     ``channels`` (data_path, index) overlap changes in ``slot`` of ``action``.
 
@@ -158,6 +158,9 @@ def save_backup(action, slot, originals, channels: list[tuple[str, int]], create
         "created_paths": "\n".join(path for path, _ in created),
         "created_indices": [index for _, index in created],
         "created_groups": "\n".join(created_groups),
+        # the value each created channel's property had (an unanimated bone's pose): once Blender has played the
+        # new keys the pose holds their value, and removing the channels alone would leave the bone there
+        "created_values": [float(v) for v in created_values],
     }
 
 
@@ -201,11 +204,31 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
     compat.remove_fcurves(action, slot, [fc for _cid, fc in created if fc is not None],  # None: deleted by hand
                           frozenset(filter(None, data.get("created_groups", "").split("\n"))))
     restored += [cid for cid, _fc in created]
+    _restore_still_values(action, _created(data), list(data.get("created_values", [])))
     nla.restore(json.loads(data.get("nla", "[]")))
     compat.delete_id_property(action, PROP)
     if copy is not None:
         drop_originals(copy)
     return restored
+
+
+def _restore_still_values(action, created: list[tuple[str, int]], values: list[float]) -> None:
+    """Put the properties of the channels overlap created back to the values they had (``created_values``) on
+    every object that plays ``action``: nothing animates them any more, so their value is the bone's pose."""
+    if len(values) != len(created):  # recorded by an overlap that did not keep them
+        return
+    import bpy
+
+    for obj in bpy.data.objects:
+        anim = obj.animation_data
+        if anim is None or not (anim.action == action or any(s.action == action for t in anim.nla_tracks
+                                                                for s in t.strips)):
+            continue
+        for (path, index), value in zip(created, values):
+            try:
+                obj.path_resolve(path)[index] = value
+            except (ValueError, TypeError, IndexError, AttributeError):
+                continue  # the bone is gone from this object
 
 
 def _originals_copy(action, where: str):

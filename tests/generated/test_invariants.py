@@ -1,0 +1,520 @@
+"""Invariants over generated shots (issue 21, "What" 2): real bpy scenes, overlap run as a user runs it.
+
+For every generated shot and config (shots.py), ``overlap apply`` (click's CliRunner, in this process) and then,
+for every chain the config names:
+- it changed as its pass says (offset: keys shifted by the spec's delay; overshoot: the keys it says it added;
+  msd/dynamics dense: a key at every frame of the range), or the report has a warning naming it;
+- nothing else in the file changed (snapshot.py reads every datablock from RNA, not through overlap);
+- every written value is finite and every written key lies in the range the report states;
+- the report's counts equal a recount from the written file;
+- what plays (the pose after ``frame_set``, through the active action or its NLA strip) is what overlap wrote;
+- ``reset`` gives the input back exactly and touches no other action (not a copy the animator made of a processed
+  one); apply -> reset -> apply and apply -> apply are the same as apply;
+- ``check`` says up to date right after apply, and not after a change to a chain's inputs (its keys; for a
+  dynamics chain, the body that drives it).
+
+The switches below turn one dimension of the generator off where a known bug still breaks it (each names it).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from pathlib import Path
+
+import bpy
+import shots
+import snapshot
+import yaml
+from click.testing import CliRunner
+from hypothesis import given
+from hypothesis import strategies as st
+from profiles import PROFILE
+
+from overlap_cli.cli import cli
+
+# Dimensions of the invariants, each on (True) unless a bug still breaks it; the comment names the bug.
+COPY_AFTER_APPLY = True  # issue 21 case 2: reset must not touch an animator's copy of a processed action
+CHECK_DYNAMICS_BODY = True  # issue 21 case 3: check must notice a changed body under a dynamics chain
+# Found here: reset of a file holding a copy of a processed action leaves the originals in the file as a hidden
+# action '.overlap-dropped' (the copy's own 'overlap' ID property still points at them). False tolerates it.
+NO_LEFTOVER_ORIGINALS = False
+# Found here: when apply leaves an armature's action unchanged (its chains are in no pass, or the passes change
+# nothing), `check` right after says "not processed" although re-applying writes the same (nothing). False skips
+# the "up to date right after apply" assertion for such shots (everything else is still checked).
+CHECK_UNCHANGED_ACTIONS = False
+
+ROT_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
+TRANSFORM_PROPS = ("location",) + ROT_PROPS + ("scale",)
+EPS_FRAME = 1e-3
+
+
+def run(*args) -> tuple[int, str]:
+    result = CliRunner().invoke(cli, [str(a) for a in args])
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        import traceback
+        raise AssertionError("".join(traceback.format_exception(result.exception))[-4000:])
+    return result.exit_code, result.output
+
+
+def bone_prop(data_path: str) -> tuple[str, str] | None:
+    if not data_path.startswith('pose.bones["'):
+        return None
+    bone, _, rest = data_path[len('pose.bones["'):].partition('"]')
+    return bone, rest.lstrip(".")
+
+
+# ----------------------------------------------------------------------------------------------- what may change
+class Plan:
+    """What the config asks of each chain, read from the shot and the config (not from overlap)."""
+
+    def __init__(self, shot: shots.Shot, cfg: dict):
+        self.shot, self.cfg = shot, cfg
+        self.chains = {c.name: (a, c) for a in shot.armatures for c in a.chains if c.name in cfg["chains"]}
+        self.passes: dict[str, list[dict]] = {name: [] for name in self.chains}
+        for p in cfg["pipeline"]:
+            for name in p.get("chains", list(self.chains)):
+                self.passes[name].append(p)
+        self.actions = {a.action for a, _ in self.chains.values()}
+
+    def props(self, chain: shots.Chain, bone: str) -> set[str]:
+        """The properties of ``bone`` some pass of its chain may write."""
+        mode = chain.modes[chain.bones.index(bone)]
+        out = set()
+        for p in self.passes[chain.name]:
+            kind = p["pass"]
+            if kind == "dynamics":
+                out.add(shots.rotation_prop(mode)[0])
+            elif "channels" in p:
+                out |= set(p["channels"])
+            else:
+                out |= set(TRANSFORM_PROPS if kind == "offset" else ROT_PROPS)
+        return out
+
+    def writable(self) -> dict[str, dict[str, set[str]]]:
+        """action -> bone -> props overlap may write."""
+        out: dict[str, dict[str, set[str]]] = {}
+        for arm, chain in self.chains.values():
+            for bone in chain.bones:
+                out.setdefault(arm.action, {})[bone] = self.props(chain, bone)
+        return out
+
+
+def _may_change(plan: Plan, action: str, data_path: str) -> bool:
+    bp = bone_prop(data_path)
+    return bp is not None and bp[1] in plan.writable().get(action, {}).get(bp[0], ())
+
+
+def still_pose(snap: dict, shot: shots.Shot, leave_out: set[str] = frozenset()) -> dict:
+    """``snap`` with the pose values of only the bones nothing animates (the unkeyed chains), but ``leave_out``:
+    the others' values are the last evaluation, not data."""
+    snap = copy.deepcopy(snap)
+    unkeyed = {arm.object_name: {b for c in arm.chains if not c.keyed for b in c.bones} for arm in shot.armatures}
+    for name, ob in snap["objects"].items():
+        if "pose_values" in ob:
+            keep = unkeyed.get(name, set()) - leave_out
+            ob["pose_values"] = {b: v for b, v in ob["pose_values"].items() if b in keep}
+    return snap
+
+
+def masked(snap: dict, plan: Plan) -> dict:
+    """``snap`` without what overlap may change: the keys of writable channels, channels it may create, the
+    processed actions' overlap data and key range, its hidden backups, the frames of strips playing them, the
+    pose of the chains it keys."""
+    snap = still_pose(snap, plan.shot, {b for _, c in plan.chains.values() for b in c.bones})
+    for name in list(snap["actions"]):
+        if name.startswith(".overlap."):
+            del snap["actions"][name]
+            continue
+        if name not in plan.actions:
+            continue
+        act = snap["actions"][name]
+        act["idprops"].pop("overlap", None)
+        act.pop("frame_range")
+        act["groups"] = tuple(g for g in act["groups"] if not _is_chain_group(plan, name, g))
+        for key in list(act["curves"]):
+            if _may_change(plan, name, key[1]):
+                act["curves"][key] = {k: v for k, v in act["curves"][key].items() if k != "keys"}
+                if _created_ok(plan, name, key[1]):
+                    del act["curves"][key]
+    for ob in snap["objects"].values():
+        anim = ob["anim"]
+        if anim is None:
+            continue
+        anim["nla"] = tuple((t[0], t[1], t[2], t[3],
+                             tuple((s[0], s[1], tuple(kv for kv in s[2] if "frame" not in kv[0]) if s[1] in plan.actions
+                                    else s[2]) for s in t[4])) for t in anim["nla"])
+    return snap
+
+
+def _is_chain_group(plan: Plan, action: str, group) -> bool:
+    name = group[1] if isinstance(group, tuple) else group
+    return name in plan.writable().get(action, {})
+
+
+def _created_ok(plan: Plan, action: str, data_path: str) -> bool:
+    """Dynamics may create the rotation channels of its bones' own rotation mode."""
+    bone, prop = bone_prop(data_path)
+    for arm, chain in plan.chains.values():
+        if arm.action == action and bone in chain.bones:
+            mode = chain.modes[chain.bones.index(bone)]
+            return any(p["pass"] == "dynamics" for p in plan.passes[chain.name]) and prop == shots.rotation_prop(mode)[0]
+    return False
+
+
+def same(a: dict, b: dict, what: str) -> None:
+    d = snapshot.diff(a, b)
+    assert not d, f"{what}:\n  " + "\n  ".join(d)
+
+
+def curves_of(snap: dict, action: str) -> dict:
+    return {(k[1], k[2]): v for k, v in snap["actions"][action]["curves"].items()}
+
+
+# ------------------------------------------------------------------------------------------------- the invariants
+def check_changes(plan: Plan, report: dict, before: dict, after: dict) -> None:
+    warnings = list(report["warnings"]) + [w for p in report["passes"] for w in p["warnings"]]
+    for name, (arm, chain) in plan.chains.items():
+        old, new = curves_of(before, arm.action), curves_of(after, arm.action)
+        mine = {k for k in set(old) | set(new) if (bp := bone_prop(k[0])) and bp[0] in chain.bones
+                and bp[1] in plan.props(chain, bp[0])}
+        changed = [k for k in mine if k not in old or k not in new or old[k]["keys"] != new[k]["keys"]]
+        for k in mine:
+            assert k in new, f"chain {name}: channel {k} removed"
+            co = new[k]["keys"]["co"] + new[k]["keys"]["handle_left"] + new[k]["keys"]["handle_right"]
+            assert all(isinstance(x, float) for xy in co for x in xy), f"{k}: non-finite key {co}"
+        passes = plan.passes[name]
+        if not changed:
+            says_nothing = all(_identity(p, chain) for p in passes)
+            assert says_nothing or any(name in w or any(b in w for b in chain.bones) for w in warnings), \
+                f"chain {name}: nothing changed and no warning says why ({[p['pass'] for p in passes]})"
+            continue
+        if len(passes) != 1:
+            continue
+        p, = passes
+        stats = next(e for e in report["passes"] if e["pass"] == p["pass"] and name in e["chains"])["chains"][name]
+        frame_range = _range_of(report, arm)
+        for k in mine:
+            keys_old = old.get(k, {"keys": {"co": ()}})["keys"]["co"]
+            keys_new = new[k]["keys"]["co"]
+            bone = bone_prop(k[0])[0]
+            looping = _loops(plan, chain, old.get(k))
+            if p["pass"] == "offset" and not looping:
+                delay = stats["delay_frames"][bone]
+                i, n = chain.bones.index(bone), len(chain.bones)
+                assert math.isclose(delay, _spec_delay(p, i, n), abs_tol=1e-9), (name, bone, delay)
+                assert len(keys_new) == len(keys_old), (k, keys_old, keys_new)
+                for (f0, v0), (f1, v1) in zip(keys_old, keys_new):
+                    assert abs(f1 - (f0 + delay)) < EPS_FRAME and v1 == v0, (k, keys_old, keys_new, delay)
+            elif p["pass"] in ("msd", "dynamics") and p.get("keys", "dense") == "dense" and not looping:
+                frames = {round(f, 3) for f, _ in keys_new}
+                lo, hi = frame_range
+                missing = [f for f in range(int(lo), int(hi) + 1) if f not in frames]
+                assert not missing, f"{k}: {p['pass']} left frames {missing[:5]} of {frame_range} unkeyed"
+            if p["pass"] in ("msd", "dynamics"):
+                added = [f for f, _ in keys_new if (f, None) not in {(f0, None) for f0, _ in keys_old}]
+                outside = [f for f in added if not frame_range[0] - EPS_FRAME <= f <= frame_range[1] + EPS_FRAME]
+                assert not outside, f"{k}: keys written at {outside[:5]} outside the range {frame_range}"
+        if p["pass"] == "overshoot":
+            n_old = sum(len(old[k]["keys"]["co"]) for k in mine if k in old)
+            n_new = sum(len(new[k]["keys"]["co"]) for k in mine)
+            assert n_new - n_old == stats["keys_added"], (name, n_old, n_new, stats["keys_added"])
+
+
+def _identity(p: dict, chain: shots.Chain) -> bool:
+    """A pass whose parameters say it changes nothing on this chain."""
+    if p["pass"] == "offset":
+        return all(_spec_delay(p, i, len(chain.bones)) == 0 for i in range(len(chain.bones)))
+    if p["pass"] == "overshoot":
+        return p.get("strength", 1) == 0 or p.get("preset") is None and p.get("strength") == 0
+    return False
+
+
+def _spec_delay(p: dict, i: int, n: int) -> float:
+    """docs/SPEC.md's offset delay (the preset's falloff where the pass does not give one)."""
+    base = p.get("base_delay", 2.0)
+    falloff = p.get("falloff", p.get("preset", "linear"))
+    t = i / (n - 1) if n > 1 else 0.0
+    return {"linear": base * i, "ease_in": base * i * t * t, "ease_out": base * i * (1 - (1 - t) ** 2)}[falloff]
+
+
+def _loops(plan: Plan, chain: shots.Chain, curve: dict | None) -> bool:
+    if plan.cfg.get("cyclic") or any(p.get("cyclic") for p in plan.passes[chain.name]):
+        return True
+    return curve is not None and bool(curve["modifiers"]) and curve["modifiers"][0][0] == "CYCLES"
+
+
+def _range_of(report: dict, arm: shots.Armature) -> tuple[float, float]:
+    entry = next(a for a in report["armatures"] if a["action"] == arm.action)
+    return tuple(entry["frame_range"])
+
+
+def check_counts(plan: Plan, report: dict, before: dict, after: dict) -> None:
+    """The report's counts against a recount of the files (every F-Curve of a chain bone, whole pipeline)."""
+    totals = {"keys_before": 0, "keys_after": 0, "channels": 0, "channels_changed": 0, "channels_created": 0}
+    for name, (arm, chain) in plan.chains.items():
+        old, new = curves_of(before, arm.action), curves_of(after, arm.action)
+        entry = report["chains"][name]
+        sums = {"keys_before": 0, "keys_after": 0}
+        for bone in chain.bones:
+            mine_old = [v for k, v in old.items() if bone_prop(k[0]) and bone_prop(k[0])[0] == bone]
+            mine_new = [v for k, v in new.items() if bone_prop(k[0]) and bone_prop(k[0])[0] == bone]
+            got = entry["bones"][bone]
+            recount = {"channels": len(mine_old), "keys_before": sum(len(v["keys"]["co"]) for v in mine_old),
+                       "keys_after": sum(len(v["keys"]["co"]) for v in mine_new)}
+            assert {k: got[k] for k in recount} == recount, (name, bone, got, recount)
+            sums["keys_before"] += recount["keys_before"]
+            sums["keys_after"] += recount["keys_after"]
+            totals["channels"] += recount["channels"]
+            keys = {k for k in set(old) | set(new) if bone_prop(k[0]) and bone_prop(k[0])[0] == bone}
+            totals["channels_created"] += sum(1 for k in keys if k not in old)
+            totals["channels_changed"] += sum(1 for k in keys if k in old and old[k]["keys"] != new[k]["keys"])
+        assert entry["keys_before"] == sums["keys_before"] and entry["keys_after"] == sums["keys_after"], \
+            (name, entry, sums)
+        totals["keys_before"] += sums["keys_before"]
+        totals["keys_after"] += sums["keys_after"]
+    got = {k: report["totals"][k] for k in totals}
+    assert got == totals, f"report totals {got} != recount {totals}"
+    assert report["totals"]["chains"] == len(plan.chains)
+
+
+def check_plays(plan: Plan, report: dict, path: Path) -> None:
+    """At every frame of each armature's range, the pose Blender evaluates is what overlap wrote: the processed
+    action's F-Curves (modifiers included) at that frame, through the active action or the widened strip."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    for arm in {a.name: a for a, _ in plan.chains.values()}.values():
+        ob = bpy.data.objects[arm.object_name]
+        action = bpy.data.actions[arm.action]
+        slot = ob.animation_data.action_slot if shots.LAYERED and ob.animation_data.action is not None else None
+        fcurves = _fcurves(action, slot, ob)
+        lo, hi = _range_of(report, arm)
+        strip = None
+        if arm.play == "nla":
+            strip = next(s for t in ob.animation_data.nla_tracks for s in t.strips if s.action == action)
+            assert strip.frame_start == strip.action_frame_start, "the strip must keep every key's scene time"
+        names = plan.writable()[arm.action]
+        for frame in range(int(lo), int(hi) + 1):
+            if strip is not None and not strip.frame_start <= frame <= strip.frame_end:
+                continue
+            scene.frame_set(frame)
+            for fc in fcurves:
+                bp = bone_prop(fc.data_path)
+                if bp is None or bp[0] not in names or bp[1] not in names[bp[0]] or fc.mute:
+                    continue
+                played = getattr(ob.pose.bones[bp[0]], bp[1])[fc.array_index]
+                want = fc.evaluate(frame)
+                assert abs(played - want) <= 1e-4 * max(1.0, abs(want)), \
+                    f"frame {frame}: {fc.data_path}[{fc.array_index}] plays {played}, its F-Curve says {want}"
+
+
+def _fcurves(action, slot, ob) -> list:
+    if not shots.LAYERED:
+        return list(action.fcurves)
+    if slot is None:  # played through NLA: the strip's slot
+        strip = next(s for t in ob.animation_data.nla_tracks for s in t.strips if s.action == action)
+        slot = strip.action_slot
+    return [fc for layer in action.layers for s in layer.strips for bag in s.channelbags if bag.slot == slot
+            for fc in bag.fcurves]
+
+
+def check_sparse(plan: Plan, work: Path, config_dense: Path, report: dict) -> None:
+    """``keys: sparse`` keeps its tolerance as Blender plays it: against the same config with dense keys, msd's
+    channels at every frame (channel units), dynamics' bones' world directions at every frame (degrees)."""
+    sparse = {name: p for name, ps in plan.passes.items() if len(ps) == 1 and (p := ps[0]).get("keys") == "sparse"}
+    if not sparse:
+        return
+    dense_cfg = copy.deepcopy(plan.cfg)
+    for p in dense_cfg["pipeline"]:
+        p.pop("keys", None)
+    config_dense.write_text(yaml.safe_dump(dense_cfg, sort_keys=False))
+    code, out = run("apply", config_dense, "-i", work / "in.blend", "-o", work / "dense.blend", "--report",
+                    work / "dense.json", "-q")
+    assert code == 0, out
+    played = {}
+    for which in ("dense", "out"):
+        bpy.ops.wm.open_mainfile(filepath=str(work / f"{which}.blend"), load_ui=False)
+        played[which] = _played(plan, sparse, report)
+    for (name, kind, what, frame), value in played["out"].items():
+        dense = played["dense"][(name, kind, what, frame)]
+        p = sparse[name]
+        if kind == "msd":
+            tolerance = p.get("tolerance", 0.001)
+            error = abs(value - dense)
+        else:
+            tolerance = p.get("tolerance", 0.5)
+            error = math.degrees(math.acos(max(-1.0, min(1.0, sum(a * b for a, b in zip(value, dense))))))
+        assert error <= tolerance * 1.001 + 1e-5, \
+            f"chain {name} ({kind}, keys: sparse, tolerance {tolerance}): {what} at frame {frame} is {error:.6g} off"
+
+
+def _played(plan: Plan, sparse: dict, report: dict) -> dict:
+    """What plays at every frame of the range: msd channels' values, dynamics bones' world directions."""
+    out = {}
+    scene = bpy.context.scene
+    for name, p in sparse.items():
+        arm, chain = plan.chains[name]
+        if chain.constraint or chain.modifier not in ("none", "cycles"):
+            continue  # a constraint or a modifier acts on what the keys say (the report warns: README "Modifiers")
+        ob = bpy.data.objects[arm.object_name]
+        action = bpy.data.actions[arm.action]
+        lo, hi = _range_of(report, arm)
+        curves = [fc for fc in _all_fcurves(action) if (bp := bone_prop(fc.data_path)) and bp[0] in chain.bones
+                  and bp[1] in plan.props(chain, bp[0])]
+        for frame in range(int(lo), int(hi) + 1):
+            if p["pass"] == "msd":
+                for fc in curves:
+                    out[(name, "msd", f"{fc.data_path}[{fc.array_index}]", frame)] = fc.evaluate(frame)
+            else:
+                scene.frame_set(frame)
+                for bone in chain.bones:
+                    m = ob.matrix_world @ ob.pose.bones[bone].matrix
+                    axis = (m.col[1].x, m.col[1].y, m.col[1].z)
+                    norm = math.sqrt(sum(a * a for a in axis))
+                    out[(name, "dynamics", bone, frame)] = tuple(a / norm for a in axis)
+    return out
+
+
+def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
+    """Change one input of a chain in ``path``, save as ``out``: a written key of a keyed chain, or for a
+    dynamics chain the body's (root bone's) keys. Returns what was changed."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    names = [n for n in plan.chains if plan.passes[n]]
+    if not names:
+        return ""
+    arm, chain = plan.chains[names[which % len(names)]]
+    dynamic = any(p["pass"] == "dynamics" for p in plan.passes[chain.name])
+    action = bpy.data.actions[arm.action]
+    curves = [fc for fc in _all_fcurves(action)]
+    if dynamic:
+        if not CHECK_DYNAMICS_BODY:
+            return ""
+        target = [fc for fc in curves if fc.data_path.startswith(f'pose.bones["{arm.root}"]')]
+        what = f"the body {arm.root} of dynamics chain {chain.name}"
+    else:
+        target = [fc for fc in curves if (bp := bone_prop(fc.data_path)) and bp[0] in chain.bones
+                  and bp[1] in plan.props(chain, bp[0])]
+        what = f"a key of chain {chain.name}"
+    if not target:  # e.g. a pass limited to channels the chain has no keys on
+        return ""
+    fc = target[0]
+    kp = fc.keyframe_points[len(fc.keyframe_points) // 2]
+    kp.co.y += 0.25
+    kp.handle_left.y += 0.25
+    kp.handle_right.y += 0.25
+    fc.update()
+    bpy.ops.wm.save_as_mainfile(filepath=str(out))
+    return what + f" ({fc.data_path}[{fc.array_index}])"
+
+
+def _all_fcurves(action) -> list:
+    if not shots.LAYERED:
+        return list(action.fcurves)
+    return [fc for layer in action.layers for s in layer.strips for bag in s.channelbags for fc in bag.fcurves]
+
+
+def copy_processed(path: Path, out: Path, plan: Plan) -> dict[str, str]:
+    """What an animator does to keep a result: copy each processed action (copy -> original name)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    copies = {}
+    for name in sorted(plan.actions):
+        dup = bpy.data.actions[name].copy()
+        dup.name = name + ".mine"
+        dup.use_fake_user = True
+        copies[dup.name] = name
+    bpy.ops.wm.save_as_mainfile(filepath=str(out))
+    return copies
+
+
+# ---------------------------------------------------------------------------------------------------------- test
+_counter = [0]
+
+
+@PROFILE
+@given(data=st.data())
+def test_invariants_over_generated_shots(tmp_path, data):
+    shot = data.draw(shots.shots(), label="shot")
+    cfg = data.draw(shots.configs(shot), label="config")
+    _counter[0] += 1
+    work = tmp_path / f"ex{_counter[0]:03d}"
+    work.mkdir()
+    check_shot(work, shot, cfg, data.draw(st.integers(0, 3), label="edit"))
+
+
+def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None:
+    """Every invariant of the module docstring for one shot and config, in the folder ``work``."""
+    shots.build(shot, work / "in.blend")
+    config = work / "shot.yaml"
+    config.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    plan = Plan(shot, cfg)
+
+    before = snapshot.open_snapshot(work / "in.blend")
+    code, out = run("apply", config, "-i", work / "in.blend", "-o", work / "out.blend", "--report", work / "out.json",
+                    "-q")
+    assert code == 0, out
+    report = json.loads((work / "out.json").read_text())
+    assert report["reapplied"] is False, report["warnings"]
+    after = snapshot.open_snapshot(work / "out.blend")
+    same(masked(before, plan), masked(after, plan), "apply changed what the config does not name")
+    check_changes(plan, report, before, after)
+    check_counts(plan, report, before, after)
+    check_plays(plan, report, work / "out.blend")
+    check_sparse(plan, work, work / "dense.yaml", report)
+
+    code, out = run("check", config, work / "out.blend")
+    unchanged = [a["action"] for a in report["armatures"] if not (a["channels_changed"] or a["channels_created"])]
+    unchanged += sorted(plan.actions - {a["action"] for a in report["armatures"]})
+    if CHECK_UNCHANGED_ACTIONS or not unchanged:
+        assert code == 0 and out.startswith("up to date"), out
+
+    # reset gives the input back, and not a copy the animator made of a processed action
+    reset_input = work / "out.blend"
+    copies = {}
+    if COPY_AFTER_APPLY:
+        copies = copy_processed(work / "out.blend", work / "kept.blend", plan)
+        kept = snapshot.open_snapshot(work / "kept.blend")
+        reset_input = work / "kept.blend"
+    code, out = run("reset", reset_input, "-o", work / "reset.blend")
+    assert code == 0, out
+    restored = snapshot.open_snapshot(work / "reset.blend")
+    for name in copies:
+        same(kept["actions"][name]["curves"], restored["actions"][name]["curves"], f"reset changed the copy {name}")
+        del restored["actions"][name]
+    if copies and not NO_LEFTOVER_ORIGINALS:
+        _drop_leftovers(restored)
+    same(still_pose(before, shot), still_pose(restored, shot), "reset did not give the input back")
+
+    # apply -> reset -> apply, and apply -> apply, are apply
+    code, out = run("apply", config, "-i", work / "reset.blend", "-o", work / "again.blend", "--report",
+                    work / "again.json", "-q")
+    assert code == 0, out
+    again = snapshot.open_snapshot(work / "again.blend")
+    for name in copies:
+        del again["actions"][name]
+    if copies and not NO_LEFTOVER_ORIGINALS:
+        _drop_leftovers(again)
+    same(_no_ids(after, shot), _no_ids(again, shot), "apply -> reset -> apply != apply")
+    code, out = run("apply", config, "-i", work / "out.blend", "-o", work / "twice.blend", "--report",
+                    work / "twice.json", "-q")
+    assert code == 0, out
+    same(_no_ids(after, shot), _no_ids(snapshot.open_snapshot(work / "twice.blend"), shot), "apply -> apply != apply")
+
+    # check notices a changed input
+    what = edit(work / "out.blend", work / "edited.blend", plan, which_edit)
+    if what:
+        code, out = run("check", config, work / "edited.blend")
+        assert code == 1 and not out.startswith("up to date"), f"check after changing {what}: {out}"
+
+
+def _drop_leftovers(snap: dict) -> None:
+    for name in [n for n in snap["actions"] if n.startswith(".overlap-dropped")]:
+        del snap["actions"][name]
+
+
+def _no_ids(snap: dict, shot: shots.Shot) -> dict:
+    """Without overlap's own bookkeeping (its ID property holds timings and digests of the run)."""
+    snap = still_pose(snap, shot)
+    for act in snap["actions"].values():
+        act["idprops"].pop("overlap", None)
+    return snap

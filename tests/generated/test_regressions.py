@@ -1,0 +1,70 @@
+"""Counter-examples the generated shots found (test_invariants.py), shrunk to ordinary tests."""
+
+from __future__ import annotations
+
+import bpy
+import yaml
+from click.testing import CliRunner
+from shots import Armature, Chain, Channel, Shot, build
+
+from overlap_cli.cli import cli
+
+
+def _channel(prop, index, frames, values):
+    return Channel(prop, index, frames, values, ["BEZIER"] * len(frames), ["AUTO_CLAMPED"] * len(frames))
+
+
+def _tail_shot(frame_current: int) -> Shot:
+    """'Rig': a keyed body bone 'Rig.root' and an unkeyed 2-bone chain under it; saved at ``frame_current``."""
+    chain = Chain("tail", ["Rig.c0.000", "Rig.c0.001"], ["XYZ", "XYZ"], False, {})
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
+    return Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig")], end=12, frame_current=frame_current)
+
+
+def _pose(path):
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    return [tuple(rig.pose.bones[b].rotation_euler) for b in ("Rig.c0.000", "Rig.c0.001")]
+
+
+def test_reset_gives_back_the_pose_of_bones_dynamics_keyed_from_nothing(tmp_path):
+    """Dynamics creates the rotation channels of an unkeyed tail; the file is saved at frame 6, so the tail's pose
+    in it is the simulation's at frame 6. Reset removed the channels but left that pose: the unanimated tail
+    stayed bent (-0.86 rad) instead of at its rest pose, and ``check`` (which puts the originals back in memory
+    and asks the rig again) said "edited" right after apply, as a re-apply would read the bent pose."""
+    build(_tail_shot(frame_current=6), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({"version": 1, "chains": {"tail": ["Rig.c0.000", "Rig.c0.001"]},
+                                      "pipeline": [{"pass": "dynamics", "gravity": 0.5}]}))
+    before = _pose(tmp_path / "in.blend")
+    run = CliRunner().invoke
+    result = run(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    assert _pose(tmp_path / "out.blend") != before  # the saved frame shows the simulated tail
+    result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
+    assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
+    result = run(cli, ["reset", str(tmp_path / "out.blend"), "-o", str(tmp_path / "reset.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    assert _pose(tmp_path / "reset.blend") == before
+
+
+def test_check_is_up_to_date_after_dynamics_on_a_partly_keyed_chain(tmp_path):
+    """A dynamics chain keyed on one Euler axis per bone, on a rotated armature, cyclic: ``check`` right after
+    apply said "the body ... moves differently". It compared the pose values of the keyed axes too, which the
+    simulation never reads (it samples their curves) and which in the output are the result at the saved frame."""
+    keyed = {"Rig.c0.000": [_channel("rotation_euler", 1, [3.0, 5.0], [0.0, 0.0])],
+             "Rig.c0.001": [_channel("rotation_euler", 0, [3.0, 5.0], [0.8793, 0.0])]}
+    chain = Chain("tail", ["Rig.c0.000", "Rig.c0.001"], ["XZY", "XYZ"], True, keyed)
+    body = [_channel("location", 0, [1.0, 5.0], [0.0, 0.0]), _channel("rotation_euler", 2, [1.0, 5.0], [0.0, 0.0])]
+    shot = Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig", rotation=(0.3, -0.4, 2.0))], end=27)
+    build(shot, tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({"version": 1, "frame_range": [1, 27],
+                                      "chains": {"tail": ["Rig.c0.000", "Rig.c0.001"]},
+                                      "pipeline": [{"pass": "dynamics", "cyclic": True, "stiffness": 0.0,
+                                                    "drag": 0.0}]}))
+    run = CliRunner().invoke
+    result = run(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
+    assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
