@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 from overlap_cli.blend import compat, scene  # noqa: E402
 from overlap_cli.blend.fcurves import evaluate_fcurves  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
-from overlap_cli.curves import parse_bone_path  # noqa: E402
+from overlap_cli.curves import channel_id, parse_bone_path  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 from overlap_cli.stdio import captured_blender_output  # noqa: E402
 
@@ -95,7 +95,7 @@ def chain_channels(fcurves, bones: set[str]) -> dict[str, object]:
     for fc in fcurves:
         parsed = parse_bone_path(fc.data_path)
         if parsed and parsed[0] in bones and len(fc.keyframe_points):
-            out[f"{fc.data_path}[{fc.array_index}]"] = fc
+            out[channel_id(fc.data_path, fc.array_index)] = fc
     return out
 
 
@@ -243,7 +243,7 @@ def curve_data(cfg, chains, frame_range, original: dict, result: dict) -> dict:
         ref_slot = compat.find_slot(ref_action, compat.slot_identifier(target_fcurves(cfg)[2]))
         if ref_slot is None and compat.LAYERED and len(ref_action.slots):
             ref_slot = ref_action.slots[0]
-        ref_channels = {f"{fc.data_path}[{fc.array_index}]": fc for fc in compat.action_fcurves(ref_action, ref_slot)}
+        ref_channels = {channel_id(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(ref_action, ref_slot)}
         reference = evaluate({c: fc for c, fc in ref_channels.items() if c in result}, frame_range)
     panels = {}
     for _chain, bones in chains.items():

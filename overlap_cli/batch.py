@@ -25,7 +25,7 @@ from .paths import Paths
 Result = dict  # one file's record: schema, input, output, report, status, exit_code, error, keys_before,
 #               keys_after, warnings, seconds (README "Many files")
 LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/batch-1.json
-CHECK_SCHEMA = "overlap.check/1"  # a check job's record (checks.SCHEMA; this module stays free of bpy)
+CHECK_SCHEMA = "overlap.check/1"  # a check job's record: overlap_cli/schemas/check-1.json (also checks.SCHEMA)
 
 
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:

@@ -12,14 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import __version__
+from .batch import CHECK_SCHEMA as SCHEMA  # defined where the bpy-free farm side can read it
 from .blend import backup, compat, scene
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config
-from .curves import parse_bone_path
+from .curves import channel_id, parse_bone_path
 from .errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
-
-SCHEMA = "overlap.check/1"
 
 # File and action states, least to most severe: a file's status is its worst action's.
 UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED = (
@@ -175,7 +174,7 @@ def _changed_channels(config: Config, target, recorded: dict, restored: bool, si
     created = set() if restored else backup.created_ids(action)  # the action as its run found it: none of these
     channels = {}
     for fc in compat.action_fcurves(action, target.slot):
-        cid = f"{fc.data_path}[{fc.array_index}]"
+        cid = channel_id(fc.data_path, fc.array_index)
         parsed = parse_bone_path(fc.data_path)
         if parsed and len(fc.keyframe_points) and cid not in created:
             channels[cid] = (fc, parsed[0], parsed[1])

@@ -57,6 +57,12 @@ def parse_bone_path(data_path: str) -> tuple[str, str] | None:
     return name, match.group(2)
 
 
+def channel_id(data_path: str, index: int) -> str:
+    """A channel's name in reports, backups and lookups: ``'pose.bones["a"].location[1]'``. The pair
+    (data_path, index) is its key where Blender's own code keys F-Curves (``anim_utils.FCurveKey``)."""
+    return f"{data_path}[{index}]"
+
+
 def empty_keys(count: int) -> dict[str, np.ndarray]:
     """Arrays for ``count`` keys with Blender's defaults for new keys (Bezier, auto-clamped)."""
     keys: dict[str, np.ndarray] = {}
@@ -235,7 +241,7 @@ class Curve:
 
     @property
     def channel_id(self) -> str:
-        return f"{self.data_path}[{self.array_index}]"
+        return channel_id(self.data_path, self.array_index)
 
     def with_keys(self, keys: dict[str, np.ndarray], *, recalc_handles: bool | None = None) -> Curve:
         """A copy with new key arrays (the original is left untouched)."""
@@ -277,12 +283,7 @@ def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str
     interp = int(keys["interpolation"][j])
     if interp == INTERP_BEZIER:
         p0, p1, p2, p3 = a, keys["handle_right"][j], keys["handle_left"][j + 1], b
-        lo, hi = 0.0, 1.0
-        for _ in range(60):  # x(u) is monotonic on a segment Blender accepts: bisection is safe
-            u = 0.5 * (lo + hi)
-            x = (1 - u) ** 3 * p0[0] + 3 * (1 - u) ** 2 * u * p1[0] + 3 * (1 - u) * u**2 * p2[0] + u**3 * p3[0]
-            lo, hi = (u, hi) if x < frame else (lo, u)
-        u = 0.5 * (lo + hi)
+        u = float(bezier_parameter([p0[0], p1[0], p2[0], p3[0]], frame))
         p01, p12, p23 = p0 + u * (p1 - p0), p1 + u * (p2 - p1), p2 + u * (p3 - p2)
         p012, p123 = p01 + u * (p12 - p01), p12 + u * (p23 - p12)
         point = p012 + u * (p123 - p012)
@@ -303,18 +304,15 @@ def _power_basis(p) -> tuple:
     return 3.0 * (p[1] - p[0]), 3.0 * (p[2] - 2.0 * p[1] + p[0]), p[3] - 3.0 * (p[2] - p[1]) - p[0]
 
 
-def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Value and slope (per frame) at ``frames`` of Bezier segments with control points ``px``, ``py`` (four
-    arrays each, broadcasting against ``frames``), as Blender evaluates them: x(u) = frame solved for u.
-
-    The handles must lie inside their segment (x(u) monotonic, no correction by Blender): bisection then
-    finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment. ``newton`` Newton steps
-    after them, each kept inside the bracket the halvings left, converge quadratically from there (8 halvings
-    and 3 steps: about 1e-9 of the segment with handles at least 1% of it long, at a fifth of 40 halvings' cost).
-    The cubics are evaluated in the power basis (Horner): a third of the Bernstein form's arithmetic.
-    """
+def bezier_parameter(px, frames, iterations: int = 60, newton: int = 0) -> np.ndarray:
+    """The curve parameter u in [0, 1] at which Bezier segments with control x values ``px`` (four arrays,
+    broadcasting against ``frames``) reach ``frames``: x(u) = frame, as Blender solves it (see ``bezier_at``)."""
     x1, x2, x3 = _power_basis(px)
-    target = frames - px[0]  # x(u) - x(0) = target
+    return _solve_x(x1, x2, x3, frames - px[0], iterations, newton)
+
+
+def _solve_x(x1, x2, x3, target, iterations: int, newton: int) -> np.ndarray:
+    """u with x(u) - x(0) = ``target``, x's power-basis coefficients ``x1, x2, x3``: bisection, then Newton."""
     lo = np.zeros(np.broadcast(target, x1).shape)
     width = 1.0
     for _ in range(iterations):  # [lo, lo + width] holds u
@@ -326,6 +324,21 @@ def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np
         dx = (3.0 * x3 * u + 2.0 * x2) * u + x1
         step = np.divide(((x3 * u + x2) * u + x1) * u - target, dx, out=np.zeros_like(u), where=dx > 0)
         u = np.clip(u - step, lo, hi)
+    return u
+
+
+def bezier_at(px, py, frames, iterations: int = 60, newton: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Value and slope (per frame) at ``frames`` of Bezier segments with control points ``px``, ``py`` (four
+    arrays each, broadcasting against ``frames``), as Blender evaluates them: x(u) = frame solved for u.
+
+    The handles must lie inside their segment (x(u) monotonic, no correction by Blender): bisection then
+    finds u; ``iterations`` halvings bound its error by 2**-iterations of the segment. ``newton`` Newton steps
+    after them, each kept inside the bracket the halvings left, converge quadratically from there (8 halvings
+    and 3 steps: about 1e-9 of the segment with handles at least 1% of it long, at a fifth of 40 halvings' cost).
+    The cubics are evaluated in the power basis (Horner): a third of the Bernstein form's arithmetic.
+    """
+    x1, x2, x3 = _power_basis(px)
+    u = _solve_x(x1, x2, x3, frames - px[0], iterations, newton)
     y1, y2, y3 = _power_basis(py)
     y = ((y3 * u + y2) * u + y1) * u + py[0]
     dx = (3.0 * x3 * u + 2.0 * x2) * u + x1

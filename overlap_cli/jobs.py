@@ -27,7 +27,7 @@ from .blend.fcurves import (
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import Config, Reference
-from .curves import parse_bone_path, split_flat
+from .curves import channel_id, parse_bone_path, split_flat
 from .errors import InputError, OverlapError
 from .files import sha256
 from .metrics import msdeval
@@ -180,7 +180,7 @@ def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None, chains: 
     (``read``, channel ids: ``considered``) and the key positions of those it left as they were (``unchanged``:
     their F-Curves), and the rig's answers to a dynamics pass (``RecordedRig``)."""
     out = {"fps": float(fps), "frame_range": [int(f) for f in frame_range], "chains": dict(chains or {}),
-           "read": sorted(read), "kept": [f"{fc.data_path}[{fc.array_index}]" for fc in unchanged],
+           "read": sorted(read), "kept": [channel_id(fc.data_path, fc.array_index) for fc in unchanged],
            "kept_digest": backup.keys_digest(unchanged)}
     if rig is not None and rig.calls:
         out.update(rig_calls=rig.calls, rig_digest=rig.digest())
@@ -736,7 +736,7 @@ def evaluate_open_file(report: dict, armature, action, slot, reference: Referenc
     for fc in compat.action_fcurves(action, slot):
         parsed = parse_bone_path(fc.data_path)
         if parsed and len(fc.keyframe_points) and (stored is None or _key(fc) in stored):
-            chosen[f"{fc.data_path}[{fc.array_index}]"] = fc
+            chosen[channel_id(fc.data_path, fc.array_index)] = fc
     bone_of = {cid: parse_bone_path(fc.data_path)[0] for cid, fc in chosen.items()}
     frame_range = frame_range or scene.action_frame_range(action)
     report.update(armature=armature.name, action=action.name, slot=compat.slot_identifier(slot),
@@ -789,7 +789,7 @@ def inspect(path: Path) -> dict:
         channels = {}
         for slot_id in slots or [None]:
             for fc in compat.action_fcurves(action, compat.find_slot(action, slot_id)):
-                channels[f"{fc.data_path}[{fc.array_index}]"] = len(fc.keyframe_points)
+                channels[channel_id(fc.data_path, fc.array_index)] = len(fc.keyframe_points)
         out["actions"].append({
             "name": action.name, "slots": slots, "frame_range": list(scene.action_frame_range(action)),
             "channels": len(channels), "keys": sum(channels.values()), "keyed_channels": channels,

@@ -24,10 +24,29 @@ def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
-def normalize(v: np.ndarray) -> np.ndarray:
-    """``v`` scaled to unit length along its last axis (zero vectors stay zero)."""
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
+def normalize(v, axis: int = -1, *, nonzero: bool = False) -> np.ndarray:
+    """``v`` (an array or any sequence of numbers) scaled to unit length along ``axis``; zero vectors stay zero.
+
+    Vectors with components beyond 1e100 or all below 1e-100 (a config's direction may be any non-zero
+    numbers) are scaled by their largest component first, so their squares neither overflow nor underflow:
+    a pass runs under numpy's floating-point traps (``pipeline._run_guarded``). ``nonzero``: the caller
+    knows every vector is non-zero and of ordinary size (the dynamics step's bones), so those checks, which
+    would double the cost of its innermost loop, are skipped.
+    """
+    v = np.asarray(v)
+    if v.dtype.kind != "f":
+        v = v.astype(np.float64)
+    if nonzero:
+        return v / np.sqrt((v * v).sum(axis=axis, keepdims=True))
+    size = np.abs(v)
+    if 1e-100 < size.max(initial=0.0) < 1e100:
+        square = (v * v).sum(axis=axis, keepdims=True)
+        if square.min(initial=1.0) > 1e-200:
+            return v / np.sqrt(square)
+    row = size.max(axis=axis, keepdims=True, initial=0.0)
+    v = v / np.where((row > 0.0) & ~((row > 1e-100) & (row < 1e100)), row, 1.0)  # in-range rows keep their bits
+    square = (v * v).sum(axis=axis, keepdims=True)
+    return np.divide(v, np.sqrt(square), out=np.zeros_like(v), where=square > 0.0)
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import operator
 import numpy as np
 
 from .. import __version__
-from ..curves import KEY_FIELDS, is_shared, parse_bone_path
+from ..curves import KEY_FIELDS, channel_id, is_shared, parse_bone_path
 from ..errors import InputError
 from . import compat, nla
 from .fcurves import discard_action, fcurve_index, read_field, read_keys, write_keys
@@ -189,7 +189,7 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
         fcurve = existing.get((path, index))
         if fcurve is None:
             if not recreate_missing:
-                raise InputError(f"channel {path}[{index}], processed by overlap, was deleted from action "
+                raise InputError(f"channel {channel_id(path, index)}, processed by overlap, was deleted from action "
                                  f"{action.name!r}: pass --discard-edits to restore it from the originals",
                                  where=where)
             parsed = parse_bone_path(path)
@@ -199,8 +199,8 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
         for name, value in settings.items():
             setattr(fcurve, name, value)
         write_keys(fcurve, keys, recalc_handles=False)
-        restored.append(f"{path}[{index}]")
-    created = [(f"{path}[{index}]", existing.get((path, index))) for path, index in _created(data)]
+        restored.append(channel_id(path, index))
+    created = [(channel_id(path, index), existing.get((path, index))) for path, index in _created(data)]
     compat.remove_fcurves(action, slot, [fc for _cid, fc in created if fc is not None],  # None: deleted by hand
                           frozenset(filter(None, data.get("created_groups", "").split("\n"))))
     restored += [cid for cid, _fc in created]
@@ -372,7 +372,7 @@ def keys_digest(fcurves) -> str:
 
 def created_ids(action) -> set[str]:
     """``<data_path>[<index>]`` of the channels overlap created on ``action`` (none without a backup)."""
-    return {f"{path}[{index}]" for path, index in _created(action[PROP])} if has_backup(action) else set()
+    return {channel_id(path, index) for path, index in _created(action[PROP])} if has_backup(action) else set()
 
 
 def frame_range_before(action) -> tuple[int, int] | None:
@@ -464,7 +464,7 @@ def edited_channels(action, slot, where: str = "") -> list[str]:
                                                   data["written_digests"].split("\n"))):
         fcurve = existing.get((path, index))
         if fcurve is None:
-            edited.append(f"{path}[{index}] (deleted)")
+            edited.append(f"{channel_id(path, index)} (deleted)")
             continue
         written = _fingerprinted(bool(handles[i]), masks[i])
         kept = tuple(n for n in _fingerprinted(bool(handles[i])) if n not in written)
@@ -490,7 +490,7 @@ def edited_channels(action, slot, where: str = "") -> list[str]:
             gone = sorted(set(was[:, 0].tolist()) ^ set(now_co[:, 0].tolist()))
             what = f"{len(was)} keys -> {len(now_co)}, frames " + ", ".join(f"{f:g}" for f in gone[:5]) + (
                 " ..." if len(gone) > 5 else "")
-        edited.append(f"{path}[{index}] ({what})")
+        edited.append(f"{channel_id(path, index)} ({what})")
     return edited
 
 

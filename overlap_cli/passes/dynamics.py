@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..curves import Curve, concat_keys, new_keys, select_keys
+from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
 from ..rotations import (
     angle_of,
@@ -57,9 +57,8 @@ from ..rotations import (
     swing,
 )
 from .registry import PassInfo, param
-from .sparse import fit_chain
+from .sparse import KEY_MODES, fit_chain
 
-KEY_MODES = ("dense", "sparse")
 EVALUATIONS = ("steps", "frames")
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
@@ -127,14 +126,7 @@ class DynamicsParams:
                              help="keys: sparse, most a chain bone's world direction may be off")
 
 
-def unit_direction(vector) -> np.ndarray:
-    """A config's direction (gravity_dir, wind dir: any non-zero vector) at unit length, as VRMC_springBone
-    normalises gravityDir; huge or tiny components are scaled first, so the length cannot overflow."""
-    v = np.asarray(vector, dtype=np.float64)
-    biggest = float(np.abs(v).max())
-    if not 1e-100 < biggest < 1e100:
-        v = v / biggest
-    return v / np.sqrt(v @ v)
+unit_direction = normalize  # a config's direction at unit length, as VRMC_springBone normalises gravityDir (tests)
 
 
 def along_chain(value, count: int) -> np.ndarray:
@@ -170,7 +162,7 @@ def wind_force(wind: Wind | None, seconds: np.ndarray) -> np.ndarray:
     """
     if wind is None or wind.strength == 0.0:
         return np.zeros((len(seconds), 3))
-    direction = unit_direction(wind.dir)
+    direction = normalize(wind.dir)
     rng = np.random.RandomState(wind.seed)
     freqs = rng.uniform(0.1, 1.5, size=(3, 4))  # Hz: slow gusts
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(3, 4))
@@ -260,7 +252,7 @@ def _collider_geometry(colliders: list[Collider], world: np.ndarray) -> list[tup
         if c.kind == "capsule":
             out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), radius))
         elif c.kind == "plane":
-            out.append(("plane", a, normalize((w[:, :3, :3] @ unit_direction(c.normal)[:, None])[..., 0]),
+            out.append(("plane", a, normalize((w[:, :3, :3] @ normalize(c.normal)[:, None])[..., 0]),
                         np.zeros(len(w))))
         else:
             out.append(("sphere", a, None, radius))
@@ -294,11 +286,6 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     if opposite.any():
         m[opposite] = np.diag([1.0, -1.0, -1.0])
     return m
-
-
-def _unit_rows(v: np.ndarray) -> np.ndarray:
-    """Rows of ``v`` (C,3) at unit length (none is zero: padding joints are given a length too)."""
-    return v / np.sqrt((v * v).sum(axis=1, keepdims=True))
 
 
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
@@ -360,15 +347,16 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
                 before = tail[:, i]
-                nxt = before + (before - prev[:, i]) * keep[i] + _unit_rows(f_r[:, :, 1]) * stiff_dt[i] + external[s, :, i]
-            offset = _unit_rows(nxt - head) * world_length[i]
+                nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
+                       + external[s, :, i])
+            offset = normalize(nxt - head, nonzero=True) * world_length[i]
             for k, (kind, a, b, radius) in enumerate(geometry):
                 dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius[s], head + offset,
                                                    hit_radius[:, i])
                 hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
                     moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
-                    offset = _unit_rows(moved - head) * world_length[i]
+                    offset = normalize(moved - head, nonzero=True) * world_length[i]
                     pushed[:, collider_group[k]] |= hit
             nxt = head + offset
             for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
@@ -379,7 +367,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 if s == 0 and state is None:
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
-                    local = _unit_rows((offset[:, None, :] @ f_r)[:, 0, :])
+                    local = normalize((offset[:, None, :] @ f_r)[:, 0, :], nonzero=True)
                     turn = _turn_from_y(local)
                 p_r = f_r @ turn
             else:
@@ -387,7 +375,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 if s == 0 and state is None:
                     local, turn = Y_AXIS, identity_turn
                 else:
-                    local = _unit_rows((f_inv @ offset[:, :, None])[:, :, 0])
+                    local = normalize((f_inv @ offset[:, :, None])[:, :, 0], nonzero=True)
                     turn = _turn_from_y(local)
                 p_r = f_r @ (turn * scale_col[s, :, i])  # joint i's world matrix: frame, swing, own scale
                 p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row[s, :, i]
@@ -533,7 +521,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
-    gravity_dir = unit_direction(params.gravity_dir)
+    gravity_dir = normalize(params.gravity_dir)
 
     def cycle(state):
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
@@ -711,7 +699,7 @@ def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[n
     out = []
     for bone, mode in zip(bones, modes):
         prop, width = mode_channels(mode)
-        out.append(ctx.sample([ctx.state[f"{bone_data_path(bone, prop)}[{j}]"] for j in range(width)], start, end).T)
+        out.append(ctx.sample([ctx.state[channel_id(bone_data_path(bone, prop), j)] for j in range(width)], start, end).T)
     return out
 
 
@@ -755,7 +743,7 @@ def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end
         values[bone] = np.tile(ctx.rig.rotation_value(bone), (frames, 1))
         prop, width = mode_channels(mode)
         for j in range(width):
-            cid = f"{bone_data_path(bone, prop)}[{j}]"
+            cid = channel_id(bone_data_path(bone, prop), j)
             if cid in ctx.state:
                 wanted.append((bone, j, cid))
     if wanted:
@@ -768,7 +756,7 @@ def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end
 def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int) -> None:
     """Replace ``bone.prop[index]``'s keys over ``start..end`` (keys outside stay); create the channel if absent."""
     path = bone_data_path(bone, prop)
-    cid = f"{path}[{index}]"
+    cid = channel_id(path, index)
     curve = ctx.state.get(cid)
     if curve is None:
         ctx.state[cid] = Curve(path, index, bone, prop, keys, recalc_handles=True)

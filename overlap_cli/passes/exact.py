@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..curves import INTERP_BEZIER, INTERP_CONSTANT, INTERP_LINEAR, Curve, bezier_at
-from .solvers import expm
+from .solvers import cubic_driven_step
 
 
 def supported(curve: Curve) -> bool:
@@ -42,15 +42,7 @@ def supported(curve: Curve) -> bool:
     return bool(((out >= 0) & (back >= 0) & (out + back <= span + 1e-9) | ~bezier).all())
 
 
-@functools.lru_cache(maxsize=4096)
-def _piece(w: float, zeta: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(A(h), B(h)) of the spring over ``h`` frames, driven by a cubic given by (u, u', u'', u''') at its start."""
-    f = np.zeros((6, 6))
-    f[0, 1] = 1.0
-    f[1, 0], f[1, 1], f[1, 2] = -w * w, -2.0 * zeta * w, w * w
-    f[2, 3] = f[3, 4] = f[4, 5] = 1.0
-    e = expm(f * h)
-    return e[:2, :2], e[:2, 2:]
+_piece = functools.lru_cache(maxsize=4096)(cubic_driven_step)  # a frame's pieces: (A(h), B(h)), few distinct h
 
 
 def _bezier_parts(curve: Curve, j: int):

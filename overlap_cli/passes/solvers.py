@@ -91,12 +91,18 @@ def time_step(frequency_hz: float, damping_ratio: float, fps: float) -> tuple[np
     interpolation between frames. Time is in frames inside (w per frame), so the
     velocity is per frame like the per-frame solver's.
     """
-    w = 2.0 * math.pi * frequency_hz / fps
+    return cubic_driven_step(2.0 * math.pi * frequency_hz / fps, damping_ratio)
+
+
+def cubic_driven_step(w: float, zeta: float, h: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(A(h), B(h)) of the spring ``x'' = w^2 (u - x) - 2 zeta w x'`` over ``h`` frames (``w`` per frame) driven
+    by a cubic given by (u, u', u'', u''') at its start: the top rows of exp(F h), F the 6x6 generator of the
+    state (x, x', u, u', u'', u''') (the time solver's frame, h = 1, and ``exact``'s pieces of a frame)."""
     f = np.zeros((6, 6))
     f[0, 1] = 1.0
-    f[1, 0], f[1, 1], f[1, 2] = -w * w, -2.0 * damping_ratio * w, w * w
+    f[1, 0], f[1, 1], f[1, 2] = -w * w, -2.0 * zeta * w, w * w
     f[2, 3] = f[3, 4] = f[4, 5] = 1.0
-    e = expm(f)
+    e = expm(f * h)
     return e[:2, :2], e[:2, 2:]
 
 

@@ -22,6 +22,8 @@ from ..curves import HANDLE_ALIGNED, bezier_at, new_keys
 from ..rotations import axis_angle_to_quat, euler_to_matrix, quat_to_matrix
 from .solvers import frame_slopes
 
+KEY_MODES = ("dense", "sparse")  # a pass's ``keys``: a key per frame, or the fit of this module
+
 
 def hermite(index: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
     """At every frame 0..len(values)-1: the cubic Hermite through the keys at frames ``index`` (sorted, first and last included)."""

@@ -44,15 +44,14 @@ import numpy as np
 
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys_per_frame, select_keys
 from ..metrics import lag_frames, seam_error
-from ..rotations import hemisphere_continuous, qmul
+from ..rotations import hemisphere_continuous, normalize, qmul
 from . import exact
 from .registry import PassInfo, param
 from .solvers import PAPER_FPS, hermite_inputs, per_frame_step, periodic_state, run, time_constants, time_step
-from .sparse import sparse_keys
+from .sparse import KEY_MODES, sparse_keys
 
 SOLVERS = ("per_frame", "time")
 MODES = ("independent", "cascade")
-KEY_MODES = ("dense", "sparse")
 KEY_VALUES = 25  # float64s held per frame and channel, samples to written keys (measured: ~200 bytes; PassInfo.size)
 
 
@@ -180,10 +179,6 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return qmul(a.T, b.T).T
 
 
-def _unit(q: np.ndarray) -> np.ndarray:
-    return q / np.linalg.norm(q, axis=0, keepdims=True)
-
-
 def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: bool, exact_curves=None,
               frame_start: int = 0):
     """Positions (channels, frames) and, for a loop, velocities (per frame; else None).
@@ -214,7 +209,7 @@ def _spring(targets, quat_groups, params, fps, cyclic, exact_curves=None, frame_
     values, velocities = _simulate(targets, params, fps, cyclic, exact_curves, frame_start)
     if quat_groups:  # all bones at once: (bones, 4, frames), gathered once
         quats = values[quat_groups]
-        values[quat_groups] = quats / np.linalg.norm(quats, axis=1, keepdims=True)
+        values[quat_groups] = normalize(quats, axis=1)
     return values, velocities
 
 
@@ -253,7 +248,7 @@ def _cascade(curves, targets, quat_groups, params, fps, cyclic):
             if j not in in_group:
                 lag[(curves[i].prop, curves[i].array_index)] = p[j] - targets[i]
         for g in groups:
-            quat_lag = _qmul(_unit(targets[rows][g]) * np.array([[1.0], [-1.0], [-1.0], [-1.0]]), p[g])
+            quat_lag = _qmul(normalize(targets[rows][g], axis=0) * np.array([[1.0], [-1.0], [-1.0], [-1.0]]), p[g])
     return values, velocities
 
 
