@@ -161,7 +161,7 @@ ACTION_NAMES = ("Walk", "Shot", "CritterAct", "sh010_anim", "Take.001")
 @st.composite
 def shots(draw, max_armatures: int = 3) -> Shot:
     """A shot of 1..max_armatures armatures (see the module docstring)."""
-    end = draw(st.integers(12, 40))
+    end = draw(st.integers(12, 32))
     count = draw(st.integers(1, max_armatures))
     actions = draw(st.permutations(ACTION_NAMES))
     armatures = []

@@ -8,6 +8,8 @@ for every chain the config names:
 - every written value is finite and every written key lies in the range the report states;
 - the report's counts equal a recount from the written file;
 - what plays (the pose after ``frame_set``, through the active action or its NLA strip) is what overlap wrote;
+  ``keys: sparse`` keeps its tolerance as played (against the same config with dense keys); a dynamics chain plays
+  no deeper inside its colliders than the report's ``max_penetration_played_m``;
 - ``reset`` gives the input back exactly and touches no other action (not a copy the animator made of a processed
   one); apply -> reset -> apply and apply -> apply are the same as apply;
 - ``check`` says up to date right after apply, and not after a change to a chain's inputs (its keys; for a
@@ -21,6 +23,8 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
+import time
 from pathlib import Path
 
 import bpy
@@ -376,6 +380,51 @@ def _played(plan: Plan, sparse: dict, report: dict) -> dict:
     return out
 
 
+def check_contacts(plan: Plan, report: dict, path: Path) -> None:
+    """Collider contact as played: how deep a chain bone's tail is inside a collider of its pass (Blender's pose
+    after ``frame_set``, the collider on its bone's pose) is at most the report's ``max_penetration_played_m``.
+    One-sided (the joints' ``hit_radius`` is left out, which only makes a contact shallower)."""
+    from mathutils import Vector
+
+    passes = [(i, p) for i, p in enumerate(plan.cfg["pipeline"]) if p["pass"] == "dynamics" and p.get("colliders")]
+    if not passes:
+        return
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    unit = scene.unit_settings.scale_length
+    for index, p in passes:
+        entry = next(e for e in report["passes"] if e["index"] == index)
+        for name in p.get("chains", list(plan.chains)):
+            arm, chain = plan.chains[name]
+            if chain.constraint or arm.parent_empty:
+                continue  # a constraint changes what plays; an animated parent's matrix is not the rig's own
+            ob = bpy.data.objects[arm.object_name]
+            scale = ob.scale[0]
+            shapes = [c for g in p["colliders"] for c in plan.cfg["colliders"][g]]
+            lo, hi = _range_of(report, arm)
+            deepest = 0.0
+            for frame in range(int(lo), int(hi) + 1):
+                scene.frame_set(frame)
+                for c in shapes:
+                    m = ob.matrix_world @ ob.pose.bones[c["bone"]].matrix
+                    point = m @ (Vector(c["offset"]) / unit)
+                    for bone in chain.bones:
+                        tail = ob.matrix_world @ ob.pose.bones[bone].tail
+                        if "normal" in c:
+                            normal = (m.to_3x3() @ Vector(c["normal"])).normalized()
+                            depth = -(tail - point).dot(normal)
+                        else:
+                            a = point
+                            b = m @ (Vector(c["tail"]) / unit) if "tail" in c else point
+                            ab = b - a
+                            t = 0.0 if ab.length == 0 else max(0.0, min(1.0, (tail - a).dot(ab) / ab.dot(ab)))
+                            depth = c["radius"] / unit * scale - (tail - (a + ab * t)).length
+                        deepest = max(deepest, depth / scale * unit)
+            stated = entry["chains"][name]["max_penetration_played_m"]
+            assert deepest <= stated + 1e-4, \
+                f"chain {name}: plays {deepest:.4g} m inside a collider, the report says {stated:.4g} m"
+
+
 def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
     """Change one input of a chain in ``path``, save as ``out``: a written key of a keyed chain, or for a
     dynamics chain the body's (root bone's) keys. Returns what was changed."""
@@ -439,7 +488,12 @@ def test_invariants_over_generated_shots(tmp_path, data):
     _counter[0] += 1
     work = tmp_path / f"ex{_counter[0]:03d}"
     work.mkdir()
+    started = time.perf_counter()
     check_shot(work, shot, cfg, data.draw(st.integers(0, 3), label="edit"))
+    if os.environ.get("GENERATED_TIMES"):  # a file to append each example's seconds and shape to
+        with open(os.environ["GENERATED_TIMES"], "a") as log:
+            log.write(f"{time.perf_counter() - started:.1f}s {len(shot.armatures)} armatures, "
+                      f"{[p['pass'] + '/' + str(p.get('step_hz', '')) for p in cfg['pipeline']]}\n")
 
 
 def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None:
@@ -461,6 +515,7 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     check_counts(plan, report, before, after)
     check_plays(plan, report, work / "out.blend")
     check_sparse(plan, work, work / "dense.yaml", report)
+    check_contacts(plan, report, work / "out.blend")
 
     code, out = run("check", config, work / "out.blend")
     unchanged = [a["action"] for a in report["armatures"] if not (a["channels_changed"] or a["channels_created"])]
@@ -468,6 +523,11 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     if CHECK_UNCHANGED_ACTIONS or not unchanged:
         assert code == 0 and out.startswith("up to date"), out
 
+    if not report["resettable"]:  # nothing changed: nothing to reset, and re-applying changes nothing either
+        code, out = run("reset", work / "out.blend", "-o", work / "reset.blend")
+        assert code == 1 and "nothing to reset" in out, out
+        same(still_pose(before, shot), still_pose(after, shot), "apply changed a file it reports unchanged")
+        return
     # reset gives the input back, and not a copy the animator made of a processed action
     reset_input = work / "out.blend"
     copies = {}
