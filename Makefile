@@ -48,6 +48,14 @@ test: install
 fuzz: install
 	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest tests/generated -q
 
+# Mutation testing (README "Mutation testing"): mutmut over the pure maths ([tool.mutmut] in pyproject.toml: which
+# modules, tests/unit as the runner), installed into this venv only (not a dev dependency; not in CI). MUTANTS picks
+# some by name, e.g. `make mutate MUTANTS='overlap_cli.rotations*'`; the results stay in mutants/ (`mutmut results`).
+.PHONY: mutate
+mutate: install
+	$(BIN)/pip install -q mutmut==3.8.1
+	$(BIN)/mutmut run --max-children 2 $(MUTANTS)
+
 test-all:
 	for v in 4.5 5.2 4.2; do $(MAKE) test BLENDER=$$v || exit 1; done
 
@@ -55,7 +63,7 @@ lint: install
 	$(BIN)/ruff check overlap_cli tests examples extension farm bench/dynamics.py
 
 clean:
-	rm -rf .venv-* examples/out .pytest_cache build dist
+	rm -rf .venv-* examples/out .pytest_cache build dist mutants
 
 # The Blender extension (README "Inside Blender"): dist/overlap-<version>.zip, built and validated with the
 # extension tool inside this venv's bpy wheel; its wheels are downloaded from PyPI once into build/wheels/.
