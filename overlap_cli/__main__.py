@@ -9,12 +9,19 @@ from .stdio import SIGNALS, Interrupted, held_signals, raise_interrupted
 
 # First thing: from here to the exit, SIGINT and SIGTERM end the run with 130 (README "Exit codes"), also while
 # the CLI is still being imported (~0.2 s, before a command installs its own handler) and after it returned.
+# Until main() is inside its ``try`` a signal is only noted: raised between the console script's call and that
+# ``try``, it would end the run in a traceback (exit 1).
+_early: list[int] = []
 for _signum in SIGNALS:
-    signal.signal(_signum, raise_interrupted)
+    signal.signal(_signum, lambda s, _f: _early.append(s))
 
 
 def main() -> None:
     try:
+        for signum in SIGNALS:
+            signal.signal(signum, raise_interrupted)
+        if _early:
+            signal.raise_signal(_early[0])
         code = _run()
     except (Interrupted, KeyboardInterrupt):  # a second signal while the first was being reported
         code = EXIT_INTERRUPTED
