@@ -10,6 +10,7 @@ import numpy as np
 
 from ..errors import InputError, suggest
 from ..passes.dynamics import ChainRest
+from ..stdio import held_signals
 from . import compat
 
 # Constraints that leave a bone's own rotation alone (they move or limit something else).
@@ -35,6 +36,7 @@ class BlenderRig:
         self.obj = obj
         self.action, self.slot = action, slot
         self.metres_per_unit = bpy.context.scene.unit_settings.scale_length or 1.0  # Scene > Units > Unit Scale
+        self.evaluation: dict = {}  # how the last ``evaluate`` had Blender evaluate: "dependencies" or "scene"
 
     def _bone(self, name: str, where: str):
         bone = self.obj.data.bones.get(name)
@@ -88,47 +90,188 @@ class BlenderRig:
 
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str],
                  still: frozenset = frozenset()) -> RigSamples:
-        """Blender's evaluation at each (fractional) frame: ``scene.frame_set`` with a subframe, then read.
+        """Blender's evaluation at each (fractional) frame: ``frame_set`` with a subframe, then read.
 
-        ``still``: chain bones with no curves, whose local matrix is read once. The
-        scene's current frame and the armature's active action are put back afterwards.
+        ``still``: chain bones with no curves, whose local matrix is read once. Blender evaluates only what the
+        armature depends on (``_DependencyScene``), or the whole scene when that could differ. The scene's
+        current frame and the armature's active action are put back afterwards.
         """
         scene = bpy.context.scene
         kept = (scene.frame_current, scene.frame_subframe)
         anim = self.obj.animation_data
         playing = (anim.action, compat.slot_identifier(compat.assigned_slot(anim))) if anim else None
         switch = playing != (self.action, compat.slot_identifier(self.slot))
-        if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
-            compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
-        pose = self.obj.pose.bones
-        world_pb = [(w, pose[b]) for w, b in enumerate(world_bones) if b is not None]
-        moving = [(i, pose[b]) for i, b in enumerate(chain_bones) if b not in still]
         object_world = np.empty((len(frames), 4, 4))
         local = np.tile(np.eye(4), (len(frames), len(world_bones), 1, 1))  # armature space; None: the object
         basis = np.empty((len(frames), len(chain_bones), 4, 4))
+        pose = self.obj.pose.bones
         for i, b in enumerate(chain_bones):
             if b in still:
                 basis[:, i] = np.array(pose[b].matrix_basis)
+        scratch = None
         try:
+            with held_signals():  # (an interruption in here lands once `scratch` is known, for the finally)
+                if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
+                    compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
+                why = _DependencyScene.unsuitable(self.obj, scene)
+                scratch = _DependencyScene(self.obj, scene) if why is None else None
+            self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
             for e, frame in enumerate(frames):
                 whole = math.floor(frame)
-                scene.frame_set(int(whole), subframe=float(frame - whole))
-                object_world[e] = self.obj.matrix_world
-                for w, pb in world_pb:
-                    local[e, w] = pb.matrix
-                for i, pb in moving:
-                    basis[e, i] = pb.matrix_basis
+                if scratch is None:
+                    scene.frame_set(int(whole), subframe=float(frame - whole))
+                    obj = self.obj
+                else:
+                    obj = scratch.frame_set(int(whole), float(frame - whole))
+                pose = obj.pose.bones
+                object_world[e] = obj.matrix_world
+                for w, b in enumerate(world_bones):
+                    if b is not None:
+                        local[e, w] = pose[b].matrix
+                for i, b in enumerate(chain_bones):
+                    if b not in still:
+                        basis[e, i] = pose[b].matrix_basis
+            if scratch is not None:
+                self.evaluation["ids"] = scratch.evaluated_ids()
         finally:
-            if not switch:
-                pass
-            elif playing is None:
-                self.obj.animation_data_clear()
-            elif playing[0] is None:
-                anim.action = None
-            else:
-                compat.assign_action(self.obj, *playing)
-            scene.frame_set(kept[0], subframe=kept[1])
+            with held_signals():  # all of it, whatever arrives meanwhile (delivered after)
+                if scratch is not None:
+                    scratch.remove()
+                if not switch:
+                    pass
+                elif playing is None:
+                    self.obj.animation_data_clear()
+                elif playing[0] is None:
+                    anim.action = None
+                else:
+                    compat.assign_action(self.obj, *playing)
+                scene.frame_set(kept[0], subframe=kept[1])  # the whole scene, as before: the file as it was
         return RigSamples(object_world[:, None] @ local, basis, object_world)
+
+
+# What an evaluation in a scene of its own could get wrong, so the whole scene is evaluated instead: physics and
+# simulations (they read the scene's caches, gravity and rigid body world), nodes (a simulation zone, the scene's
+# camera), the solver constraints (the scene's clip and camera).
+_SCENE_MODIFIERS = {"CLOTH", "SOFT_BODY", "COLLISION", "DYNAMIC_PAINT", "FLUID", "PARTICLE_SYSTEM",
+                    "PARTICLE_INSTANCE", "EXPLODE", "OCEAN", "NODES", "SURFACE"}
+_SCENE_CONSTRAINTS = {"CAMERA_SOLVER", "FOLLOW_TRACK", "OBJECT_SOLVER"}
+# Scene settings an evaluation reads: time (frame mapping, frame rate for scene time), Simplify.
+_TIME_SETTINGS = ("fps", "fps_base", "frame_map_old", "frame_map_new")
+
+
+class _DependencyScene:
+    """A scratch scene whose view layer links the armature alone, for ``BlenderRig.evaluate``.
+
+    Its depsgraph holds the armature and what the armature depends on -- its parents, constraint targets and
+    subtargets, driver variables' IDs, the geometry a Shrinkwrap or an Armature constraint reads -- each pulled
+    in by Blender's own relations and evaluated as far as the armature needs it (a mesh a driver reads a property
+    of is not deformed nor subdivided), and nothing else: a character's meshes, which depend on the armature, not
+    it on them, stay out. The same evaluation code on the same inputs gives the same floats as the whole scene's;
+    what it reads is the armature's evaluated copy in that depsgraph. ``unsuitable`` says when the scene
+    itself is an input (then the whole scene is evaluated, as before). ``remove`` leaves no trace in the file:
+    the scene is Blender's to delete with its embedded collection and view layer, and the armature's links
+    are as they were.
+    """
+
+    def __init__(self, obj, scene):
+        self.obj = obj
+        self.scene = bpy.data.scenes.new(f"overlap dependencies of {obj.name}")
+        try:
+            for name in _TIME_SETTINGS:
+                setattr(self.scene.render, name, getattr(scene.render, name))
+            for prop in scene.render.bl_rna.properties:
+                if "simplify" in prop.identifier and not prop.is_readonly:
+                    setattr(self.scene.render, prop.identifier, getattr(scene.render, prop.identifier))
+            self.scene.frame_start, self.scene.frame_end = scene.frame_start, scene.frame_end
+            self.scene.collection.objects.link(obj)
+            self.depsgraph = None
+        except BaseException:
+            self.remove()
+            raise
+
+    @staticmethod
+    def unsuitable(obj, scene) -> str | None:
+        """Why the armature's evaluation could differ in a scene of its own (None: it cannot)."""
+        if len(bpy.app.handlers.frame_change_pre) or len(bpy.app.handlers.frame_change_post):
+            return "frame change handlers are registered"
+        if not obj.visible_get(view_layer=bpy.context.view_layer):
+            return f"armature {obj.name!r} is not visible in view layer {bpy.context.view_layer.name!r}"
+        for ident in _dependencies(obj):
+            if isinstance(ident, bpy.types.Scene):
+                return f"the armature depends on scene {ident.name!r}"
+            if isinstance(ident, bpy.types.Object):
+                if ident.rigid_body is not None or ident.rigid_body_constraint is not None:
+                    return f"the armature depends on rigid body {ident.name!r}"
+                kinds = {m.type for m in ident.modifiers} & _SCENE_MODIFIERS
+                if kinds or len(getattr(ident, "particle_systems", ())):
+                    return f"the armature depends on {ident.name!r}, which has {', '.join(sorted(kinds)) or 'particles'}"
+                if _constraint_kinds(ident) & _SCENE_CONSTRAINTS:
+                    return f"the armature depends on a motion-tracking constraint of {ident.name!r}"
+            for fc in ident.animation_data.drivers if getattr(ident, "animation_data", None) else ():
+                driver = fc.driver
+                if driver.type == "SCRIPTED" and not driver.is_simple_expression:
+                    return f"a driver of {ident.name!r} runs Python ({fc.data_path})"
+                if any(v.type == "CONTEXT_PROP" for v in driver.variables):
+                    return f"a driver of {ident.name!r} reads the context ({fc.data_path})"
+        return None
+
+    def frame_set(self, frame: int, subframe: float):
+        """The armature's evaluated copy at ``frame + subframe``."""
+        self.scene.frame_set(frame, subframe=subframe)
+        if self.depsgraph is None:
+            self.depsgraph = self.scene.view_layers[0].depsgraph
+        return self.obj.evaluated_get(self.depsgraph)
+
+    def evaluated_ids(self) -> list[str]:
+        """What the depsgraph holds ("Object:Rig", ...), for tests and reports."""
+        return sorted(f"{type(i).__name__}:{i.name}" for i in self.depsgraph.ids) if self.depsgraph else []
+
+    def remove(self) -> None:
+        scene, self.scene, self.depsgraph = self.scene, None, None
+        if scene is not None:
+            bpy.data.scenes.remove(scene, do_unlink=True)
+
+
+def _constraint_kinds(obj) -> set[str]:
+    kinds = {c.type for c in obj.constraints}
+    if obj.pose is not None:
+        kinds |= {c.type for pb in obj.pose.bones for c in pb.constraints}
+    return kinds
+
+
+def _dependencies(obj) -> list:
+    """``obj`` and the IDs its evaluation can read, transitively (a superset of Blender's own relations, for
+    ``_DependencyScene.unsuitable``): parents, what constraints and modifiers point at, drivers' variables, an
+    object's data and shape keys."""
+    seen, todo, out = set(), [obj], []
+    while todo:
+        ident = todo.pop()
+        if ident is None or ident.as_pointer() in seen:
+            continue
+        seen.add(ident.as_pointer())
+        out.append(ident)
+        structs = []
+        if isinstance(ident, bpy.types.Object):
+            todo += [ident.parent, ident.data]
+            structs += list(ident.constraints) + list(ident.modifiers)
+            if ident.pose is not None:
+                structs += [c for pb in ident.pose.bones for c in pb.constraints]
+        data_keys = getattr(ident, "shape_keys", None)
+        if isinstance(data_keys, bpy.types.ID):
+            todo.append(data_keys)
+        for struct in structs:
+            todo += _pointed_ids(struct)
+            for target in getattr(struct, "targets", ()):  # the Armature constraint's
+                todo += _pointed_ids(target)
+        anim = getattr(ident, "animation_data", None)
+        for fc in anim.drivers if anim else ():
+            todo += [t.id for v in fc.driver.variables for t in v.targets]
+    return out
+
+
+def _pointed_ids(struct) -> list:
+    values = (getattr(struct, p.identifier) for p in struct.bl_rna.properties if p.type == "POINTER")
+    return [v for v in values if isinstance(v, bpy.types.ID)]
 
 
 def _rotation_getter(pb):
