@@ -212,6 +212,33 @@ def not_checked_record(config: Config, path: Path) -> dict:
             "seconds": 0.0}
 
 
+def _nothing_to_change(config: Config, path: Path, targets: list, entries: list[dict]) -> None:
+    """Make up to date each unprocessed action (not a copy of a processed one) whose apply would change nothing:
+    re-applying writes the same, nothing, and apply keeps no record of a run that changed nothing. Found by
+    running apply's work on the open file in memory (it is never saved); an apply that would fail or refuse
+    leaves the action "not processed"."""
+    unprocessed = [e for t, e in zip(targets, entries) if e["status"] == NOT_PROCESSED and e["recorded"] is None
+                   and backup.copied_from(t.action) is None]
+    if not unprocessed:
+        return
+    from .blend import BLENDER_VERSION
+    from .jobs import process_open_file
+    from .paths import Paths
+    from .report import new_report
+
+    report = new_report("apply", BLENDER_VERSION)
+    try:
+        process_open_file(config, Paths(path, path, None), report)
+    except OverlapError:
+        return
+    unchanged = {(o["armature"], o["action"]) for o in report["armatures"]
+                 if not (o["channels_changed"] or o["channels_created"])}
+    for entry in unprocessed:
+        if (entry["armature"], entry["action"]) in unchanged:
+            entry.update(status=UP_TO_DATE, reasons=[f"action {entry['action']!r}: nothing to change (its passes "
+                                                     "leave it as it is)"])
+
+
 def check_file(config: Config, path: Path) -> dict:
     """The check record of one file (README "overlap check"); a file that cannot be read is a ``failed`` record."""
     from .jobs import _targets  # the same armatures and actions apply would process (and the same errors)
@@ -229,6 +256,7 @@ def check_file(config: Config, path: Path) -> dict:
             raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
         record["actions"] = [_action_state(config, record["config_digest"], t) for t in targets]
         _inputs_states(config, targets, record["actions"])
+        _nothing_to_change(config, path, targets, record["actions"])
     except OverlapError as exc:
         message = str(exc)
         if message.startswith(f"{path}: "):

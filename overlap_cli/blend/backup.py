@@ -12,8 +12,9 @@ the action overlap wrote is ever reset or restored (``is_processed``); a copy is
 input as they are. What tells them apart is the copy of originals' ``ORIGINALS_OF``: an ID pointer back to the
 action it was made for. A copy of the action duplicates the action's pointer to the originals but not that
 pointer back (which is not the copy's own: Blender remaps an ID's pointers to itself in a copy, not those of
-another ID), and the pointer follows renames and survives saving and loading; the originals stay in the file as
-long as a copy points at them, even after the action's reset (``copied_from``). Not told apart: a schema 1
+another ID), and the pointer follows renames and survives saving and loading (``copied_from``). Resetting the
+action removes the overlap data its copies carry, so nothing of overlap stays in the file: a copy's keys are never
+touched. Not told apart: a schema 1
 backup, and a copy whose originals were removed from a session (the panel's ``purge_discarded``): both count as
 the action's own, as before.
 """
@@ -208,8 +209,17 @@ def restore_backup(action, recreate_missing: bool = False, where: str = "") -> l
     nla.restore(json.loads(data.get("nla", "[]")))
     compat.delete_id_property(action, PROP)
     if copy is not None:
+        for other in _copies_holding(copy):  # their overlap data describes this action, now reset: it goes, and
+            forget_copied(other)  # with it their hold on the originals (their keys are not touched)
         drop_originals(copy)
     return restored
+
+
+def _copies_holding(originals) -> list:
+    """The actions whose overlap data (copied with them from a processed action) points at ``originals``."""
+    import bpy
+
+    return [a for a in bpy.data.actions if PROP in a.keys() and a[PROP].get("originals") == originals]
 
 
 def _restore_still_values(action, created: list[tuple[str, int]], values: list[float]) -> None:

@@ -114,6 +114,10 @@ def test_reset_restores_only_the_action_overlap_wrote_not_a_copy(work, processed
         assert all(np.array_equal(keys[n], after[key][n]) for n in keys), key
     original = file_curves(work / "shot.blend")
     assert all(np.array_equal(original[k]["co"], after[k]["co"]) for k in original)
+    # nothing of overlap is left: not the originals (a copy's data pointed at them) nor the copy's stale data
+    bpy.ops.wm.open_mainfile(filepath=str(work / "r.blend"), load_ui=False)
+    assert sorted(a.name for a in bpy.data.actions if a.name.startswith(".overlap")) == []
+    assert [a.name for a in bpy.data.actions if "overlap" in a.keys()] == []
 
 
 def test_discard_edits_never_reverts_a_copy_and_naming_the_copy_is_refused(work, processed):
@@ -358,3 +362,17 @@ def test_check_says_stale_when_a_channel_a_pass_works_on_appears_or_a_kept_one_m
         assert (result.exit_code == EXIT_FAILED) == stale, (name, result.stdout)
         if stale:
             assert "re-apply" in result.stdout, result.stdout
+
+
+# --------------------------------------------------------------------------- check after an apply that changed nothing
+def test_check_after_an_apply_that_changed_nothing_is_up_to_date_and_a_change_to_make_is_not(work):
+    """An offset with no delay changes nothing and leaves no record; re-applying writes the same (nothing), so
+    `check` says up to date. The same file with a config that would change it is "not processed"."""
+    _write(work, "still.yaml", pipeline=[{"pass": "offset", "preset": "linear", "base_delay": 0}])
+    result = _run("apply", work / "still.yaml", "-q")
+    assert result.exit_code == EXIT_OK, result.output
+    check = _run("check", work / "still.yaml", work / "out.blend")
+    assert check.exit_code == EXIT_OK and check.stdout.startswith("up to date"), check.output
+    _write(work, "moving.yaml", pipeline=[{"pass": "offset", "preset": "linear"}])
+    check = _run("check", work / "moving.yaml", work / "out.blend")
+    assert check.exit_code == EXIT_FAILED and check.stdout.startswith("not processed"), check.output

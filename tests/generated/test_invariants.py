@@ -41,13 +41,15 @@ from overlap_cli.cli import cli
 # Dimensions of the invariants, each on (True) unless a bug still breaks it; the comment names the bug.
 COPY_AFTER_APPLY = True  # issue 21 case 2: reset must not touch an animator's copy of a processed action
 CHECK_DYNAMICS_BODY = True  # issue 21 case 3: check must notice a changed body under a dynamics chain
-# Found here: reset of a file holding a copy of a processed action leaves the originals in the file as a hidden
-# action '.overlap-dropped' (the copy's own 'overlap' ID property still points at them). False tolerates it.
-NO_LEFTOVER_ORIGINALS = False
-# Found here: when apply leaves an armature's action unchanged (its chains are in no pass, or the passes change
-# nothing), `check` right after says "not processed" although re-applying writes the same (nothing). False skips
-# the "up to date right after apply" assertion for such shots (everything else is still checked).
-CHECK_UNCHANGED_ACTIONS = False
+# Found here: reset of a file holding a copy of a processed action left the originals in the file as a hidden
+# action '.overlap-dropped' (the copy's own 'overlap' ID property still pointed at them); fixed: reset removes
+# the overlap data the copies carry. False tolerates the leftover.
+NO_LEFTOVER_ORIGINALS = True
+# Found here: when apply left an armature's action unchanged (its chains are in no pass, or the passes change
+# nothing), `check` right after said "not processed" although re-applying writes the same (nothing); fixed: check
+# runs apply's work in memory for an unprocessed action. False skips the "up to date right after apply"
+# assertion for such shots (everything else is still checked).
+CHECK_UNCHANGED_ACTIONS = True
 
 ROT_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 TRANSFORM_PROPS = ("location",) + ROT_PROPS + ("scale",)
