@@ -57,6 +57,21 @@ def _start(args: list, cwd: Path) -> subprocess.Popen:
     return process
 
 
+def _lines_around_a_signal(args: list, signum: int) -> tuple[subprocess.Popen, list[str], str]:
+    """Run ``args``, send ``signum`` once it printed its first line; returns the process (ended), every line it
+    printed and its stderr. stdout is read unbuffered: a buffered ``readline`` can take several lines from the
+    pipe at once, which ``communicate`` (reading the pipe itself) then never sees."""
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0)
+    first = process.stdout.readline()  # files are being processed
+    process.send_signal(signum)
+    try:
+        rest, err = process.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    return process, (first + rest).decode().splitlines(), err.decode()
+
+
 def _signal_after(process: subprocess.Popen, signum: int, delay: float, last: bytes) -> tuple[bool, str, str]:
     """Send ``signum`` ``delay`` s from now, reading what the run prints meanwhile; returns (whether the run was
     still at work when the signal went: it had not printed ``last``, its last output, nor ended; stdout; stderr).
@@ -194,18 +209,11 @@ def test_an_interrupted_batch_has_a_json_line_for_every_input(shots, tmp_path, s
     config, paths = shots(30)
     out = tmp_path / "out"
     junit = tmp_path / "junit.xml"
-    process = subprocess.Popen([sys.executable, "-m", "overlap_cli", "apply", str(config), *map(str, paths),
-                                "--output-dir", str(out), "-j", "2", "--json", "--junit", str(junit)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = process.stdout.readline()  # files are being processed
-    process.send_signal(signum)
-    try:
-        rest, err = process.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        raise
+    process, printed, err = _lines_around_a_signal(
+        [sys.executable, "-m", "overlap_cli", "apply", str(config), *map(str, paths), "--output-dir", str(out),
+         "-j", "2", "--json", "--junit", str(junit)], signum)
     assert process.returncode == EXIT_INTERRUPTED, err
-    lines = [json.loads(line) for line in [first, *rest.splitlines()]]
+    lines = [json.loads(line) for line in printed]
     for line in lines:
         assert_valid(line, "an interrupted batch's --json")
     assert sorted(r["input"] for r in lines) == sorted(map(str, paths))  # each input once
@@ -226,18 +234,10 @@ def test_an_interrupted_batch_has_a_json_line_for_every_input(shots, tmp_path, s
 
 def test_an_interrupted_batch_says_which_files_it_did_not_do_in_plain_lines(shots, tmp_path):
     config, paths = shots(30)
-    process = subprocess.Popen([sys.executable, "-m", "overlap_cli", "apply", str(config), *map(str, paths),
-                                "--output-dir", str(tmp_path / "out"), "-j", "1"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = process.stdout.readline()
-    process.send_signal(signal.SIGINT)
-    try:
-        rest, err = process.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        raise
+    process, lines, err = _lines_around_a_signal(
+        [sys.executable, "-m", "overlap_cli", "apply", str(config), *map(str, paths), "--output-dir",
+         str(tmp_path / "out"), "-j", "1"], signal.SIGINT)
     assert process.returncode == EXIT_INTERRUPTED, err
-    lines = [first, *rest.splitlines()]
     assert len(lines) == 30 and all(line.split()[0] in ("ok", "interrupted", "skipped") for line in lines), lines
     assert os.path.basename(str(paths[-1])) in "".join(line for line in lines if line.startswith("skipped"))
 
@@ -308,18 +308,11 @@ def test_an_interrupted_check_has_a_json_line_for_every_input(shots, tmp_path, w
     ``not_checked`` line (exit code 130) and JUnit marks them skipped."""
     config, paths = shots(30)
     junit = tmp_path / "junit.xml"
-    process = subprocess.Popen([sys.executable, "-m", "overlap_cli", "check", str(config), *map(str, paths),
-                                "-j", workers, "--json", "--junit", str(junit)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    first = process.stdout.readline()  # files are being checked
-    process.send_signal(signal.SIGTERM)
-    try:
-        rest, err = process.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        raise
+    process, printed, err = _lines_around_a_signal(
+        [sys.executable, "-m", "overlap_cli", "check", str(config), *map(str, paths), "-j", workers, "--json",
+         "--junit", str(junit)], signal.SIGTERM)
     assert process.returncode == EXIT_INTERRUPTED, err
-    lines = [json.loads(line) for line in [first, *rest.splitlines()]]
+    lines = [json.loads(line) for line in printed]
     for line in lines:
         assert_valid(line, "an interrupted check's --json")
     assert [r["input"] for r in lines] == [str(p) for p in paths]  # each input once, in the files' order
