@@ -126,9 +126,6 @@ class DynamicsParams:
                              help="keys: sparse, most a chain bone's world direction may be off")
 
 
-unit_direction = normalize  # a config's direction at unit length, as VRMC_springBone normalises gravityDir (tests)
-
-
 def along_chain(value, count: int) -> np.ndarray:
     """A number, or a ``[root, tip]`` pair linear in bone index / (count - 1), as one value per bone."""
     if isinstance(value, (tuple, list)):

@@ -17,10 +17,10 @@ from overlap_cli.config import PassSpec, load_config
 from overlap_cli.curves import Curve, new_keys
 from overlap_cli.errors import EXIT_USAGE, ConfigError, InputError, UsageError
 from overlap_cli.passes import PASSES
-from overlap_cli.passes.dynamics import unit_direction
 from overlap_cli.passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassInfo, describe, number_text, param
 from overlap_cli.paths import plan_batch
 from overlap_cli.pipeline import check_sampling_size, run_pipeline
+from overlap_cli.rotations import normalize as unit_direction
 
 HEAD = """\
 version: 1
