@@ -351,7 +351,7 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     twins = compat.action_fcurves(originals, compat.find_slot(originals, compat.slot_identifier(slot)))
     pipeline = tuple(p for p in (dataclasses.replace(p, chains=tuple(c for c in p.chains if c in target.chains))
                                  for p in config.pipeline) if p.chains)
-    frame_range = config.frame_range or scene.action_frame_range(action)
+    frame_range = config.frame_range or scene.playable_frame_range(action, str(paths.input))
     fps = scene.fps()
     if abs(fps - 24) > 0.01 and any(p.name == "msd" and p.params.solver == "per_frame" for p in pipeline):
         report["warnings"].append(

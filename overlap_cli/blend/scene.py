@@ -281,5 +281,16 @@ def keyed_bones(fcurves) -> set[str]:
 
 
 def action_frame_range(action) -> tuple[int, int]:
+    """The frames ``action``'s keys span, as Blender gives them (clamped to its frame limits: keys past the last
+    frame give a reversed range, which ``playable_frame_range`` refuses)."""
     start, end = action.frame_range
     return int(round(start)), int(round(end))
+
+
+def playable_frame_range(action, where: str) -> tuple[int, int]:
+    """``action_frame_range``, refused (InputError) when Blender cannot play it: keys past its last frame."""
+    start, end = action_frame_range(action)
+    if start > end:
+        raise InputError(f"action {action.name!r} is keyed from frame {start}, past Blender's last frame ({end}): "
+                         "Blender cannot play it; move its keys into range or give a frame_range", where=where)
+    return start, end

@@ -153,9 +153,10 @@ def test_eval_frame_range_beyond_blenders_limits_is_a_usage_error(work):
     assert "--frame-range: frame range [1, 100000000] reaches beyond Blender's frame limits" in lines[0]
 
 
-def test_msd_on_keys_past_blenders_last_frame_is_refused(work):
-    """Keys at frame 2,000,001+ (Blender's action range is then clamped to [2000001, 1048574]): msd cannot sample
-    them there, so the run stops with one line instead of a traceback."""
+@pytest.mark.parametrize("pass_", ["msd", "offset"])
+def test_a_pass_on_keys_past_blenders_last_frame_is_refused(work, pass_):
+    """Keys at frame 2,000,001+ (Blender's action range is then clamped to [2000001, 1048574]): Blender cannot play
+    them, so the run stops with one line: msd ended in a traceback, offset reported the reversed range."""
     import bpy
 
     from overlap_cli.blend import compat
@@ -168,5 +169,6 @@ def test_msd_on_keys_past_blenders_last_frame_is_refused(work):
             key.handle_left.x += 2e6
             key.handle_right.x += 2e6
     bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
-    line = refused(work, chain5_config(pipeline=[{"pass": "msd", "preset": "hair"}]), code=EXIT_FAILED)
-    assert "pipeline[0]: frame range [2000001, 1048574] reaches beyond Blender's frame limits" in line, line
+    preset = {"msd": "hair", "offset": "linear"}[pass_]
+    line = refused(work, chain5_config(pipeline=[{"pass": pass_, "preset": preset}]), code=EXIT_FAILED)
+    assert "action 'HeadTurn' is keyed from frame 2000001, past Blender's last frame (1048574)" in line, line
