@@ -81,11 +81,15 @@ Yaml12Loader.add_constructor("tag:yaml.org,2002:float", _yaml12_float)
 
 
 class _Doc:
-    """A parsed YAML document plus the line of every node, addressed by its path tuple."""
+    """A parsed YAML document plus the line of every node, addressed by its path tuple (no lines for a config
+    given as a mapping: ``from_mapping``)."""
 
-    def __init__(self, path: Path, text: str):
+    def __init__(self, path: Path, text: str | None, data: Any = None):
         self.path = path
         self.lines: dict[tuple, int] = {}
+        if text is None:
+            self.data = data
+            return
         try:
             loader = Yaml12Loader(text)
             try:
@@ -494,13 +498,33 @@ def load_config(path: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
 
     ``preset_dirs`` (from ``--presets``) are searched after the config's own ``presets:``.
     """
-    doc = _load_doc(path)
+    return _config(_load_doc(path), path.resolve().parent, preset_dirs)
+
+
+def config_from_mapping(data: dict, *, name: str, base: Path, preset_dirs: tuple[Path, ...] = ()) -> Config:
+    """Validate a config given as data (what a config file holds, e.g. the panel's settings), checked as
+    ``load_config`` checks a file. ``name`` stands for the file in errors and ``Config.path``; relative paths
+    are relative to ``base``."""
+    return _config(_Doc(Path(name), None, _yaml_data(data)), base.resolve(), preset_dirs)
+
+
+def _yaml_data(value: Any) -> Any:
+    """``value`` in the types YAML loads (tuples as lists), so data and a file are read the same way."""
+    if isinstance(value, dict):
+        return {k: _yaml_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_yaml_data(v) for v in value]
+    return value
+
+
+def _config(doc: _Doc, base: Path, preset_dirs: tuple[Path, ...]) -> Config:
+    """``load_config``'s checks on a loaded document; ``base``: the folder relative paths start from."""
+    path = doc.path
     data = _mapping(doc, (), doc.data if doc.data is not None else {})
     _check_keys(doc, (), data, TOP_KEYS)
     version = data.get("version", CONFIG_VERSION)
     if type(version) is not int or version != CONFIG_VERSION:  # YAML true and 1.0 equal 1 in Python: not a version
         raise doc.error(("version",), f"this overlap reads config version {CONFIG_VERSION}, not {version!r}")
-    base = path.resolve().parent
 
     def file_key(key: str) -> Path | None:
         if data.get(key) is None:

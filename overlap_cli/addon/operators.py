@@ -1,14 +1,13 @@
 """``overlap.apply``, ``overlap.reset``, ``overlap.evaluate`` and ``overlap.export_config``.
 
 They work on the open file through the CLI's engine (``live``) and config loader: the panel's settings become a
-config file's text (``configs.panel_config``) that ``load_config`` reads as it reads any, so the same settings give
-the same keys as ``overlap apply`` on that config. Each works from a script in background mode with the armature
+config's data (``configs.panel_config``) that ``config_from_mapping`` checks as ``load_config`` checks a file, so
+the same settings give the same keys as ``overlap apply`` on that config. Each works from a script in background mode with the armature
 as the active object (``bpy.ops.overlap.apply(config="shot.yaml")``). A user error is one line in Blender's report
 (from a script: RuntimeError); apply and reset are one undo step each.
 """
 
 import dataclasses
-import tempfile
 from pathlib import Path
 
 import bpy
@@ -16,12 +15,12 @@ import yaml
 from bpy.props import BoolProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..config import Reference, Yaml12Loader, load_config
+from ..config import Reference, Yaml12Loader, config_from_mapping, load_config
 from ..errors import InputError, OverlapError, UsageError
 from ..report import write_report
 from . import configs, live, props
 
-PANEL = "overlap panel"  # how errors name the panel's settings (they are read from a temporary file)
+PANEL = "overlap panel"  # how errors name the panel's settings (Config.path of the panel's config)
 
 
 def _armature(context):
@@ -75,29 +74,8 @@ def panel_config(context) -> dict:
 
 
 def load_panel_config(context):
-    """The panel's settings as a Config, read by ``load_config`` from a temporary file (named ``PANEL``)."""
-    data = panel_config(context)
-    with tempfile.TemporaryDirectory(prefix="overlap-panel-") as folder:
-        path = Path(folder) / "panel.yaml"
-        path.write_text(configs.to_yaml(data), encoding="utf-8")
-        try:
-            config = load_config(path)
-        except OverlapError as exc:
-            exc.args = (str(exc).replace(str(path), PANEL),)
-            raise
-    return _renamed(config, str(path))
-
-
-def _renamed(config, temp: str):
-    """The config with the temporary file's path replaced by ``PANEL`` wherever it names itself."""
-
-    def fix(text: str) -> str:
-        return text.replace(temp, PANEL)
-
-    chains = {n: dataclasses.replace(c, where=fix(c.where)) for n, c in config.chains.items()}
-    pipeline = tuple(dataclasses.replace(p, where=fix(p.where)) for p in config.pipeline)
-    return dataclasses.replace(config, path=Path(PANEL), chains=chains, pipeline=pipeline,
-                               warnings=tuple(fix(w) for w in config.warnings))
+    """The panel's settings as a Config, checked as ``load_config`` checks a file (errors name ``PANEL``)."""
+    return config_from_mapping(panel_config(context), name=PANEL, base=Path.cwd())
 
 
 def file_config(context, path: str, presets: str = ""):

@@ -1,5 +1,7 @@
 """Config validation: every error is one line with file, line and YAML path."""
 
+import dataclasses
+
 import pytest
 
 from overlap_cli.config import BUNDLED_PRESETS, load_config, load_presets
@@ -167,3 +169,30 @@ def test_overshoot_defaults_load(make_config):
 def test_overshoot_decay_and_frames_ranges(make_config, setting, message):
     text = OVERSHOOT.replace("preset: soft\n", f"preset: soft\n    {setting}\n")
     assert f"shot.yaml:13 {message}" in error_of(make_config, text)
+
+
+def test_a_config_given_as_data_is_the_config_of_that_file(make_config, tmp_path):
+    """``config_from_mapping`` (the panel's way in) checks data as ``load_config`` checks the file holding it:
+    the same config (digest, chains, paths relative to the base), and the same refusals, named by ``name``."""
+    import yaml
+
+    from overlap_cli.config import config_from_mapping
+
+    data = yaml.safe_load(GOOD)
+    from_file = load_config(make_config(GOOD))
+    from_data = config_from_mapping(data, name="the panel", base=tmp_path)
+    assert from_data.digest() == from_file.digest()
+    as_written = {n: dataclasses.replace(c, where="") for n, c in from_file.chains.items()}
+    assert {n: dataclasses.replace(c, where="") for n, c in from_data.chains.items()} == as_written
+    assert from_data.chains["tail"].where == "the panel chains.tail"
+    assert from_data.input == from_file.input == (tmp_path / "shot.blend").resolve()
+    assert str(from_data.path) == "the panel"
+    data["pipeline"][1]["d"] = (0.2, 0.3)  # a tuple reads as a YAML sequence: refused as the file's list is
+    with pytest.raises(ConfigError) as info:
+        config_from_mapping(data, name="the panel", base=tmp_path)
+    assert str(info.value).startswith("the panel pipeline[1].d: ")
+    data["pipeline"][1]["d"] = 0.2
+    data["pipeline"][1]["stifness"] = 3
+    with pytest.raises(ConfigError) as info:
+        config_from_mapping(data, name="the panel", base=tmp_path)
+    assert "the panel pipeline[1].stifness: unknown key" in str(info.value)
