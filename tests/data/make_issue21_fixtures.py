@@ -1,5 +1,5 @@
 """Build issue 21's Blender-version fixtures: shots processed by one Blender, for the newer ones to apply, check
-and reset (tests/blender/test_issue21_versions.py).
+and reset (tests/blender/test_files_across_versions.py).
 
 Run with the bpy of the version to record, from the repository root::
 
