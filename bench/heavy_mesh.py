@@ -25,7 +25,6 @@ import json
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,7 +33,7 @@ sys.path[:0] = [str(ROOT / "examples"), str(ROOT / "bench")]
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
-from dynamics import build_scene  # noqa: E402
+from dynamics import build_scene, floor  # noqa: E402
 
 from overlap_cli import jobs  # noqa: E402
 from overlap_cli.blend import rig as blend_rig  # noqa: E402
@@ -90,15 +89,6 @@ def build(work: Path, frames: int, segments: int, rings: int) -> tuple[Path, Pat
     heavy = work / "heavy.blend"
     save_blend(heavy)
     return light, heavy, chains, vertices
-
-
-def floor(blend: Path, frames: tuple[int, int]) -> float:
-    bpy.ops.wm.open_mainfile(filepath=str(blend), load_ui=False)
-    scene = bpy.context.scene
-    started = time.perf_counter()
-    for f in range(frames[0], frames[1] + 1):
-        scene.frame_set(f)
-    return time.perf_counter() - started
 
 
 def overlap(config: Path, whole_scene: bool) -> dict:
