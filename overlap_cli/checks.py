@@ -204,12 +204,17 @@ def _changed_channels(config: Config, target, recorded: dict, restored: bool, si
     return why
 
 
+def _record(config: Config, path: Path, **fields) -> dict:
+    """A check record of ``path`` (``check-1.json``): up to date unless ``fields`` say otherwise."""
+    return {"schema": SCHEMA, "input": str(path), "config": str(Path(config.path).resolve()),
+            "config_digest": config.digest(), "tool": __version__, "status": UP_TO_DATE, "exit_code": EXIT_OK,
+            "message": "", "actions": [], **fields}
+
+
 def not_checked_record(config: Config, path: Path) -> dict:
     """The record of a file an interruption left unchecked (exit code 130, like the run): every input has one."""
-    return {"schema": SCHEMA, "input": str(path), "config": str(Path(config.path).resolve()),
-            "config_digest": config.digest(), "tool": __version__, "status": NOT_CHECKED, "exit_code": 130,
-            "message": "not checked: the run was interrupted before this file's check ended", "actions": [],
-            "seconds": 0.0}
+    return _record(config, path, status=NOT_CHECKED, exit_code=130, seconds=0.0,
+                   message="not checked: the run was interrupted before this file's check ended")
 
 
 def _nothing_to_change(config: Config, path: Path, targets: list, entries: list[dict]) -> None:
@@ -243,8 +248,7 @@ def check_file(config: Config, path: Path) -> dict:
     """The check record of one file (README "overlap check"); a file that cannot be read is a ``failed`` record."""
     from .jobs import _targets  # the same armatures and actions apply would process (and the same errors)
 
-    record = {"schema": SCHEMA, "input": str(path), "config": str(Path(config.path).resolve()), "config_digest": config.digest(),
-              "tool": __version__, "status": UP_TO_DATE, "exit_code": EXIT_OK, "message": "", "actions": []}
+    record = _record(config, path)
     try:
         scene.open_blend(path)
         missing = scene.missing_libraries()
