@@ -14,8 +14,6 @@ for every chain the config names:
   one); apply -> reset -> apply and apply -> apply are the same as apply;
 - ``check`` says up to date right after apply, and not after a change to a chain's inputs (its keys; for a
   dynamics chain, the body that drives it).
-
-The switches below turn one dimension of the generator off where a known bug still breaks it (each names it).
 """
 
 from __future__ import annotations
@@ -37,19 +35,6 @@ from hypothesis import strategies as st
 from profiles import PROFILE
 
 from overlap_cli.cli import cli
-
-# Dimensions of the invariants, each on (True) unless a bug still breaks it; the comment names the bug.
-COPY_AFTER_APPLY = True  # issue 21 case 2: reset must not touch an animator's copy of a processed action
-CHECK_DYNAMICS_BODY = True  # issue 21 case 3: check must notice a changed body under a dynamics chain
-# Found here: reset of a file holding a copy of a processed action left the originals in the file as a hidden
-# action '.overlap-dropped' (the copy's own 'overlap' ID property still pointed at them); fixed: reset removes
-# the overlap data the copies carry. False tolerates the leftover.
-NO_LEFTOVER_ORIGINALS = True
-# Found here: when apply left an armature's action unchanged (its chains are in no pass, or the passes change
-# nothing), `check` right after said "not processed" although re-applying writes the same (nothing); fixed: check
-# runs apply's work in memory for an unprocessed action. False skips the "up to date right after apply"
-# assertion for such shots (everything else is still checked).
-CHECK_UNCHANGED_ACTIONS = True
 
 ROT_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 TRANSFORM_PROPS = ("location",) + ROT_PROPS + ("scale",)
@@ -439,8 +424,6 @@ def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
     action = bpy.data.actions[arm.action]
     curves = [fc for fc in _all_fcurves(action)]
     if dynamic:
-        if not CHECK_DYNAMICS_BODY:
-            return ""
         target = [fc for fc in curves if fc.data_path.startswith(f'pose.bones["{arm.root}"]')]
         what = f"the body {arm.root} of dynamics chain {chain.name}"
     else:
@@ -519,11 +502,8 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     check_sparse(plan, work, work / "dense.yaml", report)
     check_contacts(plan, report, work / "out.blend")
 
-    code, out = run("check", config, work / "out.blend")
-    unchanged = [a["action"] for a in report["armatures"] if not (a["channels_changed"] or a["channels_created"])]
-    unchanged += sorted(plan.actions - {a["action"] for a in report["armatures"]})
-    if CHECK_UNCHANGED_ACTIONS or not unchanged:
-        assert code == 0 and out.startswith("up to date"), out
+    code, out = run("check", config, work / "out.blend")  # also where apply changed nothing: nothing to re-apply
+    assert code == 0 and out.startswith("up to date"), out
 
     if not report["resettable"]:  # nothing changed: nothing to reset, and re-applying changes nothing either
         code, out = run("reset", work / "out.blend", "-o", work / "reset.blend")
@@ -531,20 +511,14 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
         same(still_pose(before, shot), still_pose(after, shot), "apply changed a file it reports unchanged")
         return
     # reset gives the input back, and not a copy the animator made of a processed action
-    reset_input = work / "out.blend"
-    copies = {}
-    if COPY_AFTER_APPLY:
-        copies = copy_processed(work / "out.blend", work / "kept.blend", plan)
-        kept = snapshot.open_snapshot(work / "kept.blend")
-        reset_input = work / "kept.blend"
-    code, out = run("reset", reset_input, "-o", work / "reset.blend")
+    copies = copy_processed(work / "out.blend", work / "kept.blend", plan)
+    kept = snapshot.open_snapshot(work / "kept.blend")
+    code, out = run("reset", work / "kept.blend", "-o", work / "reset.blend")
     assert code == 0, out
     restored = snapshot.open_snapshot(work / "reset.blend")
     for name in copies:
         same(kept["actions"][name]["curves"], restored["actions"][name]["curves"], f"reset changed the copy {name}")
         del restored["actions"][name]
-    if copies and not NO_LEFTOVER_ORIGINALS:
-        _drop_leftovers(restored)
     same(still_pose(before, shot), still_pose(restored, shot), "reset did not give the input back")
 
     # apply -> reset -> apply, and apply -> apply, are apply
@@ -554,8 +528,6 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     again = snapshot.open_snapshot(work / "again.blend")
     for name in copies:
         del again["actions"][name]
-    if copies and not NO_LEFTOVER_ORIGINALS:
-        _drop_leftovers(again)
     same(_no_ids(after, shot), _no_ids(again, shot), "apply -> reset -> apply != apply")
     code, out = run("apply", config, "-i", work / "out.blend", "-o", work / "twice.blend", "--report",
                     work / "twice.json", "-q")
@@ -567,11 +539,6 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     if what:
         code, out = run("check", config, work / "edited.blend")
         assert code == 1 and not out.startswith("up to date"), f"check after changing {what}: {out}"
-
-
-def _drop_leftovers(snap: dict) -> None:
-    for name in [n for n in snap["actions"] if n.startswith(".overlap-dropped")]:
-        del snap["actions"][name]
 
 
 def _no_ids(snap: dict, shot: shots.Shot) -> dict:
