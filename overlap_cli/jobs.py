@@ -125,7 +125,9 @@ class RecordedRig:
 
     def rotation_value(self, bone: str):
         value = self._rig.rotation_value(bone)
-        self._answer(["rotation_value", bone], np.asarray(_unkeyed_only(self._rig, bone, value), dtype=np.float64))
+        keyed = self._rig.keyed_rotation_components(bone)  # only the unkeyed components feed a simulation
+        self._answer(["rotation_value", bone],
+                     np.asarray([0.0 if i in keyed else float(v) for i, v in enumerate(value)], dtype=np.float64))
         return value
 
     def evaluate(self, frames, world_bones, chain_bones, still=frozenset()):
@@ -157,20 +159,6 @@ def considered(pipeline, chains: dict[str, list[str]], channels) -> list[str]:
     overlap writes, however it changes."""
     wanted = {(b, prop) for p in pipeline for c in p.chains if c in chains for b in chains[c] for prop in p.channels}
     return sorted(cid for cid, bone, prop in channels if (bone, prop) in wanted)
-
-
-def _unkeyed_only(rig, bone: str, value) -> list[float]:
-    """``value`` (``rig.rotation_value(bone)``) with 0 for each component an F-Curve of the rig's action animates:
-    only the others feed a dynamics pass (the keyed ones are sampled from their curves), and a keyed component's
-    pose value is whatever Blender last evaluated -- in a processed file, the result at the frame it was saved at."""
-    obj, action = getattr(rig, "obj", None), getattr(rig, "action", None)
-    if obj is None or action is None or bone not in obj.pose.bones:
-        return list(value)
-    mode = obj.pose.bones[bone].rotation_mode
-    prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
-    path = f'pose.bones["{bone}"].{prop}'
-    keyed = {fc.array_index for fc in compat.action_fcurves(action, getattr(rig, "slot", None)) if fc.data_path == path}
-    return [0.0 if i in keyed else float(v) for i, v in enumerate(value)]
 
 
 def run_inputs(frame_range, fps: float, rig: RecordedRig | None = None, chains: dict | None = None,

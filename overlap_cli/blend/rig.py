@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from ..errors import InputError, suggest
-from ..passes.dynamics import ChainRest
+from ..passes.dynamics import ChainRest, bone_data_path, mode_channels
 from ..stdio import held_signals
 from . import compat
 
@@ -87,6 +87,16 @@ class BlenderRig:
         """The pose bone's rotation values as set (what an unkeyed channel plays): quaternion w x y z; Euler x y z
         and 0; axis-angle angle x y z."""
         return _rotation_getter(self.obj.pose.bones[bone])()
+
+    def keyed_rotation_components(self, bone: str) -> frozenset[int]:
+        """The components of ``bone``'s rotation (the property of its rotation mode) an F-Curve of the action
+        animates: only the others are read as set (``rotation_value``); a keyed one holds whatever Blender last
+        evaluated (in a processed file, the result at the frame it was saved at)."""
+        if bone not in self.obj.pose.bones:
+            return frozenset()
+        path = bone_data_path(bone, mode_channels(self.obj.pose.bones[bone].rotation_mode)[0])
+        return frozenset(fc.array_index for fc in compat.action_fcurves(self.action, self.slot)
+                         if fc.data_path == path)
 
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str],
                  still: frozenset = frozenset()) -> RigSamples:
