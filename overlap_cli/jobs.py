@@ -463,14 +463,6 @@ def _process_target(config: Config, target: Target, paths: Paths, report: dict, 
     return outcome
 
 
-def _still_value(armature, curve) -> float:
-    """The value the property of a channel about to be created has now (nothing animates it yet)."""
-    try:
-        return float(armature.path_resolve(curve.data_path)[curve.array_index])
-    except (ValueError, TypeError, IndexError):
-        return 0.0
-
-
 def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict, fcurve_of: dict, keys_before,
                 report: dict) -> tuple[list[str], list[str], list[str]]:
     """Keep the originals (``originals``, the action's copy; dropped when nothing changed), write the new keys
@@ -487,8 +479,7 @@ def _write_back(action, slot, armature, originals, by_id: dict, new_state: dict,
     new_groups = sorted({new_state[c].bone for c in created} - groups)
     backup.save_backup(action, slot, originals, [(by_id[c].data_path, by_id[c].array_index) for c in changed],
                        created=[(new_state[c].data_path, new_state[c].array_index) for c in created],
-                       created_groups=new_groups,
-                       created_values=[_still_value(armature, new_state[c]) for c in created])
+                       created_groups=new_groups, owner=armature)
     ids = changed + created
     keys = [new_state[c].keys for c in ids]
     counts = [len(k["co"]) for k in keys]

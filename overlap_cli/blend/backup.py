@@ -142,12 +142,13 @@ def drop_originals(copy) -> None:
 
 
 def save_backup(action, slot, originals, channels: list[tuple[str, int]], created: list = (),
-                created_groups: list[str] = (), created_values: list[float] = ()) -> None:
+                created_groups: list[str] = (), owner=None) -> None:
     """Keep ``originals`` (``copy_originals(action)``, made before anything changed) as the originals of the
     ``channels`` (data_path, index) overlap changes in ``slot`` of ``action``.
 
     ``created``: (data_path, index) of channels overlap adds, and ``created_groups`` the channel groups it adds
-    for them: reset deletes both. ``trim_originals`` then drops what the copy need not keep.
+    for them: reset deletes both, and puts back the values their properties have now on ``owner`` (the object
+    playing ``action``). ``trim_originals`` then drops what the copy need not keep.
     """
     action[PROP] = {
         "schema": SCHEMA,
@@ -161,8 +162,16 @@ def save_backup(action, slot, originals, channels: list[tuple[str, int]], create
         "created_groups": "\n".join(created_groups),
         # the value each created channel's property had (an unanimated bone's pose): once Blender has played the
         # new keys the pose holds their value, and removing the channels alone would leave the bone there
-        "created_values": [float(v) for v in created_values],
+        "created_values": [_still_value(owner, path, index) for path, index in created],
     }
+
+
+def _still_value(owner, path: str, index: int) -> float:
+    """The value the property of a channel about to be created has on ``owner`` now (nothing animates it yet)."""
+    try:
+        return float(owner.path_resolve(path)[index])
+    except (ValueError, TypeError, IndexError, AttributeError):  # AttributeError: no owner
+        return 0.0
 
 
 def trim_originals(action, kept) -> None:
