@@ -32,9 +32,9 @@ sys.path[:0] = [str(ROOT / "examples"), str(ROOT / "tests" / "unit")]
 from unit_scenes import scenario_targets  # noqa: E402  (pure: the scenes' key data, smooth between keys)
 
 from overlap_cli.config import load_presets  # noqa: E402
-from overlap_cli.passes import spring  # noqa: E402
+from overlap_cli.passes import msd  # noqa: E402
 from overlap_cli.passes.sparse import extrema  # noqa: E402
-from overlap_cli.passes.spring import SpringParams, simulate, spring_chain  # noqa: E402
+from overlap_cli.passes.msd import MsdParams, simulate, spring_chain  # noqa: E402
 
 PRESETS = ("hair", "cloth", "tail", "body")
 SCENARIOS = ("ArmSwing", "BowRise", "HeadTurn", "Fingers", "Impact")
@@ -61,7 +61,7 @@ def fps_independence() -> dict:
     for scenario in SCENARIOS:
         for preset in PRESETS:
             k, m, d = (presets[preset][x] for x in "kmd")
-            params = SpringParams(k, m, d, solver="time")
+            params = MsdParams(k, m, d, solver="time")
             fine = _time_solve(scenario_targets(scenario, 120.0), params, 120.0)
             paper_fine = simulate(scenario_targets(scenario, 120.0), k, m, d)
             row = {}
@@ -83,7 +83,7 @@ def blocking_fps() -> dict:
     from overlap_cli.curves import INTERP_CONSTANT, INTERP_LINEAR, Curve, new_keys
     from overlap_cli.passes import exact
 
-    params = SpringParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
+    params = MsdParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
     seconds, values = [0.0, 0.4, 1.0, 1.3, 1.7, 2.5], [0.0, 0.8, 0.8, -0.5, 0.3, 0.0]
     interpolation = np.array([INTERP_CONSTANT, INTERP_CONSTANT, INTERP_LINEAR, INTERP_CONSTANT, INTERP_LINEAR,
                               INTERP_CONSTANT], dtype=np.int32)
@@ -107,7 +107,7 @@ def _turns(dense) -> int:
 def damping_ratio(preset: str) -> float:
     """The msd preset's damping ratio (``solver: time``'s equivalent): below 0.5 it is a bouncy preset, which
     the sparse-keys target is about."""
-    return SpringParams(**load_presets()[("msd", preset)].params, solver="time").resolved().damping_ratio
+    return MsdParams(**load_presets()[("msd", preset)].params, solver="time").resolved().damping_ratio
 
 
 def whip_sparse(preset: str) -> dict:
@@ -118,26 +118,26 @@ def whip_sparse(preset: str) -> dict:
     params = load_presets()[("msd", preset)].params
     targets = scenario_targets("Impact", 24.0)[:1] * np.linspace(0.3, 1.8, 6)[:, None]
     curves = [euler_curve(f"chain.{i:03d}", times=(1.0, 250.0)) for i in range(6)]
-    _, stats, _ = spring_chain(curves, targets, 1, SpringParams(**params, keys="sparse", tolerance=1e-3))
+    _, stats, _ = spring_chain(curves, targets, 1, MsdParams(**params, keys="sparse", tolerance=1e-3))
     return {**stats["sparse"], "turns": _turns(simulate(targets, *(params[x] for x in "kmd"))),
             "damping_ratio": damping_ratio(preset)}
 
 
 class DenseCurves:
-    """Collects the dense curves (per-frame simulation, radians) ``spring`` hands to ``sparse_keys`` meanwhile."""
+    """Collects the dense curves (per-frame simulation, radians) ``msd`` hands to ``sparse_keys`` meanwhile."""
 
     def __enter__(self):
-        self.rows, original = [], spring.sparse_keys
+        self.rows, original = [], msd.sparse_keys
 
         def recording(frame_start, values, *args, **kwargs):
             self.rows.append(np.array(values, dtype=np.float64))
             return original(frame_start, values, *args, **kwargs)
 
-        self.original, spring.sparse_keys = original, recording
+        self.original, msd.sparse_keys = original, recording
         return self
 
     def __exit__(self, *exc):
-        spring.sparse_keys = self.original
+        msd.sparse_keys = self.original
 
 
 def _apply(config: dict, work: Path) -> dict:

@@ -5,7 +5,7 @@ them (``registry.PassInfo``): the config loader, the pipeline and ``overlap
 presets`` read it, in this order.
 """
 
-from . import dynamics, offset, overshoot, spring
+from . import dynamics, msd, offset, overshoot
 from .registry import PassInfo
 
-PASSES: dict[str, PassInfo] = {p.name: p for p in (offset.PASS, overshoot.PASS, spring.PASS, dynamics.PASS)}
+PASSES: dict[str, PassInfo] = {p.name: p for p in (offset.PASS, overshoot.PASS, msd.PASS, dynamics.PASS)}

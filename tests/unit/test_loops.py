@@ -11,7 +11,7 @@ from overlap_cli.curves import HANDLE_ALIGNED, INTERP_CONSTANT, INTERP_LINEAR, C
 from overlap_cli.metrics import seam_error
 from overlap_cli.passes.offset import OffsetParams, offset_chain, shift_curve, shift_cyclic_curve
 from overlap_cli.passes.solvers import per_frame_step, run
-from overlap_cli.passes.spring import SpringParams, chain_window, simulate, spring_chain
+from overlap_cli.passes.msd import MsdParams, chain_window, simulate, spring_chain
 from overlap_cli.pipeline import run_pipeline
 
 # A walk-cycle-like loop: 24 frames (1..25), a swing with an uneven rhythm; first key == last key.
@@ -100,7 +100,7 @@ def walk_target(count=25):
 @pytest.mark.parametrize("solver", ["per_frame", "time"])
 @pytest.mark.parametrize("preset", sorted(PAPER_MSD))
 def test_msd_loop_starts_in_its_periodic_steady_state(preset, solver):
-    params = SpringParams(**PAPER_MSD[preset], solver=solver).resolved()
+    params = MsdParams(**PAPER_MSD[preset], solver=solver).resolved()
     target = walk_target()
     (out,), stats, _ = spring_chain([loop_curve()], target, 1, params, 24.0, cyclic=True)
     # seamless: no jump in value or velocity where the loop wraps (the simulation's own velocity)
@@ -123,7 +123,7 @@ def test_seam_error_tells_a_seam_from_none():
     states = run(a, b, target[:, 1:, None], np.column_stack([target[:, 0], [0.0]]))  # the paper's start: p0 = x0, v0 = 0
     value_jump, velocity_jump = seam_error(states[..., 0], states[..., 1])
     assert value_jump[0] > 1e-2 or velocity_jump[0] > 1e-2  # a visible hitch at the wrap
-    _, stats, _ = spring_chain([loop_curve()], target, 1, SpringParams(k, m, d), 24.0, cyclic=True)
+    _, stats, _ = spring_chain([loop_curve()], target, 1, MsdParams(k, m, d), 24.0, cyclic=True)
     assert max(stats["seam_error"].values()) < 1e-12
     # estimated velocities (values only) still see the hitch, and are small on the smooth target itself
     assert max(seam_error(states[0, :, 0])) > 1e-2
@@ -148,7 +148,7 @@ def test_pipeline_simulates_a_looping_chain_over_its_loop_and_reports_the_seam()
         windows.append((start, end))
         return np.repeat(walk_target(end - start + 1), len(cs), axis=0)
 
-    spec = PassSpec(0, "msd", SpringParams(**PAPER_MSD["hair"], mode="cascade"), ("legs",), ("rotation_euler",))
+    spec = PassSpec(0, "msd", MsdParams(**PAPER_MSD["hair"], mode="cascade"), ("legs",), ("rotation_euler",))
     state, (result,) = run_pipeline(curves, {"legs": ["a", "b"]}, (spec,), (1, 250), sample)
     assert windows == [(1, 25)]  # the loop, not the frame range
     stats = result.chains["legs"]

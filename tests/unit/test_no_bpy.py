@@ -7,7 +7,7 @@ from helpers import BLOCK_BPY
 
 PURE = ["overlap_cli.errors", "overlap_cli.curves", "overlap_cli.config", "overlap_cli.chains",
         "overlap_cli.pipeline", "overlap_cli.metrics", "overlap_cli.report", "overlap_cli.files", "overlap_cli.stdio", "overlap_cli.paths", "overlap_cli.batch",
-        "overlap_cli.passes.offset", "overlap_cli.passes.overshoot", "overlap_cli.passes.spring",
+        "overlap_cli.passes.offset", "overlap_cli.passes.overshoot", "overlap_cli.passes.msd",
         "overlap_cli.passes.solvers", "overlap_cli.passes.sparse", "overlap_cli.cli",
         "overlap_cli.shard", "overlap_cli.junit", "overlap_cli.schemas"]
 

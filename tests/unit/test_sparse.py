@@ -6,7 +6,7 @@ from unit_scenes import PAPER_MSD, euler_curve, evaluate, scenario_targets
 
 from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER, bezier_at
 from overlap_cli.passes.sparse import extrema, fit_frames, hermite, sparse_keys
-from overlap_cli.passes.spring import SpringParams, simulate, spring_chain
+from overlap_cli.passes.msd import MsdParams, simulate, spring_chain
 
 # The paper's msd scenarios (Table 3): relaxed fingers with each preset, impact reaction with body.
 PAPER_RUNS = [("Fingers", p) for p in sorted(PAPER_MSD)] + [("Impact", "body")]
@@ -19,7 +19,7 @@ def chain_curves(count=5):
 @pytest.mark.parametrize("scenario, preset", PAPER_RUNS)
 def test_sparse_keys_on_the_paper_scenarios(scenario, preset):
     targets = scenario_targets(scenario, 24.0)
-    params = SpringParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
+    params = MsdParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
     out, stats, _ = spring_chain(chain_curves(), targets, 1, params)
     dense = simulate(targets, *(PAPER_MSD[preset][x] for x in "kmd"))
     frames = 1.0 + np.arange(targets.shape[1])
@@ -31,7 +31,7 @@ def test_sparse_keys_on_the_paper_scenarios(scenario, preset):
     keys = sum(c.key_count for c in out)
     assert stats["sparse"]["keys"] == keys and stats["sparse"]["dense_keys"] == dense.size == 1250
     assert keys <= 0.15 * dense.size, f"{keys} keys = {keys / dense.size:.1%} of the per-frame count"
-    if SpringParams(**PAPER_MSD[preset], solver="time").resolved().damping_ratio < 0.5:  # a bouncy preset
+    if MsdParams(**PAPER_MSD[preset], solver="time").resolved().damping_ratio < 0.5:  # a bouncy preset
         turns = sum(len(extrema(row)) for row in dense)
         assert keys <= 1.5 * turns, f"{keys} keys for {turns} extrema and end points"
 
@@ -51,7 +51,7 @@ def test_keys_have_aligned_handles_inside_their_segments_and_play_as_fitted():
     assert np.abs(evaluate(keys, 1.0 + np.arange(len(values))) - fitted).max() < 1e-9
 
 
-BOUNCY = sorted(p for p in PAPER_MSD if SpringParams(**PAPER_MSD[p], solver="time").resolved().damping_ratio < 0.5)
+BOUNCY = sorted(p for p in PAPER_MSD if MsdParams(**PAPER_MSD[p], solver="time").resolved().damping_ratio < 0.5)
 
 
 @pytest.mark.parametrize("preset", BOUNCY)
@@ -60,7 +60,7 @@ def test_a_bouncy_spring_keeps_about_one_key_per_half_swing(preset):
     end points. (tail needs ``_merge_added``: the greedy cover alone keeps 48 keys for 30.)"""
     weights = np.linspace(0.3, 1.8, 6)[:, None]  # the motion grows down the chain
     targets = scenario_targets("Impact", 24.0)[:1] * weights
-    params = SpringParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
+    params = MsdParams(**PAPER_MSD[preset], keys="sparse", tolerance=1e-3)
     out, stats, _ = spring_chain(chain_curves(6), targets, 1, params)
     dense = simulate(targets, *(PAPER_MSD[preset][x] for x in "kmd"))
     turns = sum(len(extrema(row)) for row in dense)
@@ -96,7 +96,7 @@ def test_a_sparse_loop_is_seamless():
 def test_keys_outside_the_range_stay():
     curve = euler_curve("b", times=(-5.0, 1.0, 100.0, 300.0), values=(0.3, 0.0, 1.0, 2.0))
     targets = np.linspace(0.0, 1.0, 100)[None]
-    (out,), stats, _ = spring_chain([curve], targets, 1, SpringParams(keys="sparse", tolerance=1e-3))
+    (out,), stats, _ = spring_chain([curve], targets, 1, MsdParams(keys="sparse", tolerance=1e-3))
     assert out.times[0] == -5.0 and out.times[-1] == 300.0
     assert stats["sparse"]["keys"] == out.key_count - 2 < 20
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from unit_scenes import euler_curve
 
-from overlap_cli.passes.spring import SpringParams, cascade_gain, spring_chain, stability_problem
+from overlap_cli.passes.msd import MsdParams, cascade_gain, spring_chain, stability_problem
 
 
 def spectral_radius(kappa: float, d: float) -> float:
@@ -40,8 +40,8 @@ def textbook_peak(zeta: float) -> float:
     return 1.0 / (2.0 * zeta * math.sqrt(1.0 - zeta * zeta))
 
 
-def seconds_spring(zeta: float, **extra) -> SpringParams:
-    return SpringParams(solver="time", frequency_hz=2.0, damping_ratio=zeta, **extra)
+def seconds_spring(zeta: float, **extra) -> MsdParams:
+    return MsdParams(solver="time", frequency_hz=2.0, damping_ratio=zeta, **extra)
 
 
 @pytest.mark.parametrize("zeta", [0.1, 0.5, 0.6, 0.7])
@@ -81,5 +81,5 @@ def test_a_cascade_warns_when_the_gain_down_the_chain_passes_two(zeta, bones, wh
 def test_the_nyquist_warning_is_for_frequencies_above_half_the_frame_rate(frequency_hz, warns):
     """At 24 fps whole-frame keys show oscillations up to 12 Hz; above that they alias."""
     _, _, warnings = spring_chain([euler_curve("b")], np.zeros((1, 30)), 0,
-                                  SpringParams(solver="time", frequency_hz=frequency_hz, damping_ratio=0.5), 24.0)
+                                  MsdParams(solver="time", frequency_hz=frequency_hz, damping_ratio=0.5), 24.0)
     assert any("above half the frame rate" in w for w in warnings) == warns

@@ -16,7 +16,7 @@ from overlap_cli.passes.solvers import (
     time_constants,
     time_step,
 )
-from overlap_cli.passes.spring import SpringParams, simulate, spring_chain
+from overlap_cli.passes.msd import MsdParams, simulate, spring_chain
 from overlap_cli.pipeline import run_pipeline
 
 
@@ -85,7 +85,7 @@ def test_a_ramp_is_followed_with_the_textbook_lag():
     # x'' = w^2 (u - x) - 2 zeta w x' with u = c t has the steady lag 2 zeta c / w (here per frame).
     f, zeta, fps, rate = 1.5, 0.6, 30.0, 0.02
     targets = (rate * np.arange(300.0))[None]
-    out = time_solve(targets, SpringParams(solver="time", frequency_hz=f, damping_ratio=zeta), fps)
+    out = time_solve(targets, MsdParams(solver="time", frequency_hz=f, damping_ratio=zeta), fps)
     w = 2 * math.pi * f / fps
     assert out[0, -1] - targets[0, -1] == pytest.approx(-2 * zeta * rate / w, abs=1e-9)
 
@@ -110,7 +110,7 @@ def test_per_frame_step_is_the_recurrence():
 @pytest.mark.parametrize("preset", sorted(PAPER_MSD))
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_same_spring_same_motion_at_24_30_60_and_120_fps(scenario, preset):
-    params = SpringParams(**PAPER_MSD[preset], solver="time")
+    params = MsdParams(**PAPER_MSD[preset], solver="time")
     fine = time_solve(scenario_targets(scenario, 120.0), params, 120.0)
     for fps in (24.0, 30.0, 60.0):
         coarse = time_solve(scenario_targets(scenario, fps), params, fps)
@@ -127,14 +127,14 @@ def test_time_solver_at_24_fps_is_the_paper_one_frame_later():
     # Same poles; the recurrence reacts to x_t within the step that makes p_t, a one-frame lead.
     k, m, d = (PAPER_MSD["hair"][x] for x in "kmd")
     targets = scenario_targets("Fingers", 24.0)
-    ours = time_solve(targets, SpringParams(k, m, d, solver="time"), 24.0)
+    ours = time_solve(targets, MsdParams(k, m, d, solver="time"), 24.0)
     paper = simulate(targets, k, m, d)
     assert np.sqrt(np.mean((ours[:, 1:] - paper[:, :-1]) ** 2)) < 1e-3
     assert np.sqrt(np.mean((ours - paper) ** 2)) > 3e-3
 
 
 def test_pipeline_passes_fps_to_the_time_solver():
-    spec = PassSpec(0, "msd", SpringParams(**PAPER_MSD["hair"], solver="time").resolved(), ("chain",),
+    spec = PassSpec(0, "msd", MsdParams(**PAPER_MSD["hair"], solver="time").resolved(), ("chain",),
                     ("rotation_euler",))
     results = {}
     for fps in (24.0, 120.0):
@@ -154,7 +154,7 @@ def test_pipeline_passes_fps_to_the_time_solver():
 def test_frequency_above_nyquist_warns():
     targets = np.zeros((1, 30))
     _, _, warnings = spring_chain([euler_curve("b")], targets, 0,
-                                  SpringParams(solver="time", frequency_hz=15.0, damping_ratio=0.5), 24.0)
+                                  MsdParams(solver="time", frequency_hz=15.0, damping_ratio=0.5), 24.0)
     assert any("above half the frame rate" in w for w in warnings)
 
 
@@ -172,9 +172,9 @@ def _blocking(fps: float):
 def test_stepped_and_linear_keys_give_the_same_motion_at_24_and_120_fps():
     """The time solver follows the curve itself between frames: a step lands at its own time, not a frame's."""
     from overlap_cli.passes import exact
-    from overlap_cli.passes.spring import spring_chain
+    from overlap_cli.passes.msd import spring_chain
 
-    params = SpringParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
+    params = MsdParams(solver="time", frequency_hz=2.0, damping_ratio=0.3)
     played = {}
     for fps in (24.0, 120.0):
         curve = _blocking(fps)

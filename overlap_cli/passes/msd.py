@@ -56,7 +56,7 @@ KEY_VALUES = 25  # float64s held per frame and channel, samples to written keys 
 
 
 @dataclass(frozen=True)
-class SpringParams:
+class MsdParams:
     """Per-frame spring constants: stiffness ``k``, mass ``m``, damping ``d`` (fraction of velocity lost per frame).
 
     ``solver``: ``per_frame`` (the paper's recurrence, constants per frame as tuned
@@ -82,7 +82,7 @@ class SpringParams:
     tolerance: float = param(1e-3, unit="channel units", low=0.0, high=1000.0, low_open=True, option=True,
                              help="keys: sparse, largest error")
 
-    def resolved(self) -> SpringParams:
+    def resolved(self) -> MsdParams:
         """For ``solver: time``, a copy with a missing frequency_hz / damping_ratio taken from k, m, d.
 
         They are the continuous spring with the recurrence's poles at 24 fps
@@ -179,7 +179,7 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return qmul(a.T, b.T).T
 
 
-def _simulate(targets: np.ndarray, params: SpringParams, fps: float, cyclic: bool, exact_curves=None,
+def _simulate(targets: np.ndarray, params: MsdParams, fps: float, cyclic: bool, exact_curves=None,
               frame_start: int = 0):
     """Positions (channels, frames) and, for a loop, velocities (per frame; else None).
 
@@ -252,7 +252,7 @@ def _cascade(curves, targets, quat_groups, params, fps, cyclic):
     return values, velocities
 
 
-def cascade_gain(params: SpringParams, bones: int) -> tuple[float, float] | None:
+def cascade_gain(params: MsdParams, bones: int) -> tuple[float, float] | None:
     """(damping ratio, peak gain of the parent's lag at the last of ``bones``) when a cascade compounds resonance, else None.
 
     A damped spring's response peaks at 1 / (2 zeta sqrt(1 - zeta^2)) for zeta < 1/sqrt(2);
@@ -289,7 +289,7 @@ def chain_window(curves: list[Curve], frame_range: tuple[int, int]) -> tuple[int
     return int(t0), int(t1), True, None
 
 
-def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, params: SpringParams,
+def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, params: MsdParams,
                  fps: float = PAPER_FPS, cyclic: bool = False) -> tuple[list[Curve], dict, list[str]]:
     """Simulate each curve against its sampled target and replace its keys in the range; returns (curves, stats, warnings).
 
@@ -372,15 +372,6 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     return result, stats, warnings
 
 
-def spring_curves(
-    curves: list[Curve], targets: np.ndarray, frame_start: int, params: SpringParams, fps: float = PAPER_FPS,
-    cyclic: bool = False,
-) -> tuple[list[Curve], list[str]]:
-    """``spring_chain`` without the stats: returns the new curves and warnings."""
-    result, _, warnings = spring_chain(curves, targets, frame_start, params, fps, cyclic)
-    return result, warnings
-
-
 def _spring_groups(windows: dict, params) -> list[list[str]]:
     """Chains simulated in one spring call. Independent, dense, non-looping chains over the same frames share one
     call (their statistics are the same: the range), which on a whole rig saves ~100 per-chain calls; every
@@ -423,7 +414,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     return out
 
 
-def _check(params: SpringParams) -> list[tuple[str | None, str]]:
+def _check(params: MsdParams) -> list[tuple[str | None, str]]:
     problem = stability_problem(params.k, params.m, params.d)
     if problem:
         return [(None, f"unstable spring: {problem}")]
@@ -431,7 +422,7 @@ def _check(params: SpringParams) -> list[tuple[str | None, str]]:
             for key in ("frequency_hz", "damping_ratio") if getattr(params, key) is not None and params.solver != "time"]
 
 
-def _warn(params: SpringParams) -> list[str]:
+def _warn(params: MsdParams) -> list[str]:
     if params.solver == "per_frame" and params.d == 0.0:
         return ["damping d = 0 is marginally stable: the spring never settles"]
     if params.solver == "time" and params.damping_ratio == 0.0:
@@ -441,12 +432,12 @@ def _warn(params: SpringParams) -> list[str]:
 
 PASS = PassInfo(
     name="msd",
-    params=SpringParams,
+    params=MsdParams,
     channels=ROTATION_PROPS,
     run=run_pass,
     summary="mass-spring-damper follow-through on the chain's own curves (paper Eq. 4-6)",
     check=_check,
-    resolve=SpringParams.resolved,
+    resolve=MsdParams.resolved,
     warn=_warn,
     size=lambda params, frames, seconds, channels, bones: frames * channels * KEY_VALUES,
 )

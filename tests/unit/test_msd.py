@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from overlap_cli.curves import Curve, new_keys
-from overlap_cli.passes.spring import SpringParams, simulate, spring_curves, stability_problem
+from overlap_cli.passes.msd import MsdParams, simulate, spring_chain, stability_problem
 
 
 def reference_msd(targets, k, m, d):
@@ -60,7 +60,7 @@ def _curve(bone, prop, index, times, values):
 def test_keys_outside_range_stay_and_range_gets_one_key_per_frame():
     c = _curve("b", "rotation_euler", 0, [-5, 1, 50, 300], [0.3, 0.0, 1.0, 2.0])
     targets = np.linspace(0.0, 1.0, 100)[None]
-    (out,), _ = spring_curves([c], targets, 1, SpringParams(0.2, 0.5, 0.15))
+    (out,), _, _ = spring_chain([c], targets, 1, MsdParams(0.2, 0.5, 0.15))
     assert out.key_count == 2 + 100
     assert out.times[0] == -5 and out.values[0] == 0.3
     assert out.times[-1] == 300 and out.values[-1] == 2.0
@@ -74,7 +74,7 @@ def test_quaternions_come_out_unit_and_hemisphere_continuous():
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[30:] *= -1  # a sign flip a naive per-component spring would swing through
     curves = [_curve("b", "rotation_quaternion", i, [1, 60], [0, 0]) for i in range(4)]
-    out, warnings = spring_curves(curves, q.T, 1, SpringParams(0.2, 0.5, 0.15))
+    out, _, warnings = spring_chain(curves, q.T, 1, MsdParams(0.2, 0.5, 0.15))
     values = np.array([c.values for c in out])
     assert not warnings
     assert np.allclose(np.linalg.norm(values, axis=0), 1.0, atol=1e-12)
@@ -84,5 +84,5 @@ def test_euler_targets_are_unwrapped():
     t = np.linspace(0, 4 * np.pi, 200)
     wrapped = (t + np.pi) % (2 * np.pi) - np.pi  # jumps by 2 pi
     c = _curve("b", "rotation_euler", 2, [1, 200], [0, 0])
-    (out,), _ = spring_curves([c], wrapped[None], 1, SpringParams(0.2, 0.5, 0.15))
+    (out,), _, _ = spring_chain([c], wrapped[None], 1, MsdParams(0.2, 0.5, 0.15))
     assert np.max(np.abs(np.diff(out.values))) < 0.5
