@@ -773,6 +773,44 @@ def check(params: DynamicsParams) -> list[tuple[str | None, str]]:
     return problems
 
 
+# The report's per-chain statistics of this pass (passes.CHAIN_STATS, the report schema's dynamicsChain).
+CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
+                              'step_s': {'type': 'number'},
+                              'deviation_deg': {'type': 'object',
+                                                'additionalProperties': {'type': 'object',
+                                                                         'properties': {'max': {'type': 'number'},
+                                                                                        'mean': {'type': 'number'}},
+                                                                         'required': ['max', 'mean']},
+                                                'description': 'per bone: angle to its animated direction, '
+                                                               'degrees'},
+                              'contacts': {'type': 'object',
+                                           'additionalProperties': {'type': 'integer', 'minimum': 0},
+                                           'description': 'per collider group: steps with a push'},
+                              'max_penetration_m': {'type': 'number',
+                                                    'description': 'deepest a tail stays inside a collider after a '
+                                                                   "step's push (m, the armature's space)"},
+                              'contacts_played': {'type': 'object',
+                                                  'additionalProperties': {'type': 'integer', 'minimum': 0},
+                                                  'description': 'per collider group: whole frames at which a '
+                                                                 'joint, as the written keys play, is on or inside '
+                                                                 'one of its colliders'},
+                              'max_penetration_played_m': {'type': 'number',
+                                                           'minimum': 0,
+                                                           'description': 'deepest a tail is inside a collider at '
+                                                                          'a whole frame as the written keys play '
+                                                                          "(m, the armature's space)"},
+                              'seam_error_m': {'type': 'number'},
+                              'warmup_cycles': {'type': 'integer', 'minimum': 0},
+                              'start_state_change_m': {'type': 'number'},
+                              'sparse_max_direction_error_deg': {'type': 'number'}},
+               'required': ['steps',
+                            'step_s',
+                            'deviation_deg',
+                            'contacts',
+                            'max_penetration_m',
+                            'contacts_played',
+                            'max_penetration_played_m']}
+
 PASS = PassInfo(
     name="dynamics",
     params=DynamicsParams,
@@ -783,4 +821,5 @@ PASS = PassInfo(
     # the steps' matrices (S, bones, 4, 4) several times over, and a key per frame per channel
     size=lambda params, frames, seconds, channels, bones: (
         (int(seconds * params.step_hz) + 2) * bones * STEP_VALUES + frames * max(channels, 4 * bones) * KEY_VALUES),
+    order=40,
 )

@@ -430,6 +430,41 @@ def _warn(params: MsdParams) -> list[str]:
     return []
 
 
+# The report's per-chain statistics of this pass (passes.CHAIN_STATS, the report schema's msdChain).
+CHAIN_STATS = {'properties': {'frames': {'type': 'array',
+                                         'items': {'type': 'integer'},
+                                         'minItems': 2,
+                                         'maxItems': 2,
+                                         'description': 'the simulated range, whole frames'},
+                              'cyclic': {'type': 'boolean'},
+                              'lag_frames': {'type': 'object',
+                                             'additionalProperties': {'type': ['number', 'null']},
+                                             'description': "mode: cascade: per bone, lag behind the pass's "
+                                                            'target, frames'},
+                              'seam_error': {'type': 'object',
+                                             'properties': {'value': {'type': 'number'},
+                                                            'velocity_per_frame': {'type': 'number'}},
+                                             'required': ['value', 'velocity_per_frame'],
+                                             'description': 'loops only'},
+                              'sparse': {'type': 'object',
+                                         'properties': {'keys': {'type': 'integer', 'minimum': 0},
+                                                        'dense_keys': {'type': 'integer', 'minimum': 0},
+                                                        'key_ratio': {'type': 'number'},
+                                                        'max_error': {'type': 'number'},
+                                                        'rms_error': {'type': 'number'}},
+                                         'required': ['keys', 'dense_keys', 'key_ratio', 'max_error', 'rms_error'],
+                                         'description': 'keys: sparse only'}},
+               'required': ['frames', 'cyclic']}
+
+
+def _warn_at(params: MsdParams, fps: float) -> list[str]:
+    """The per-frame spring counts frames, and its presets are tuned at 24 fps."""
+    if params.solver == "per_frame" and abs(fps - 24) > 0.01:
+        return [f"the msd spring is per frame and its presets are tuned at 24 fps: at {fps:g} fps its motion "
+                f"is {fps / 24:.3g}x as fast in seconds (solver: time keeps it in seconds)"]
+    return []
+
+
 PASS = PassInfo(
     name="msd",
     params=MsdParams,
@@ -440,4 +475,5 @@ PASS = PassInfo(
     resolve=MsdParams.resolved,
     warn=_warn,
     size=lambda params, frames, seconds, channels, bones: frames * channels * KEY_VALUES,
+    order=30,
 )

@@ -167,10 +167,17 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     return out
 
 
+# The report's per-chain statistics of this pass (passes.CHAIN_STATS, the report schema's offsetChain).
+CHAIN_STATS = {'properties': {'delay_frames': {'type': 'object',
+                                               'additionalProperties': {'type': 'number'},
+                                               'description': 'per bone: its delay, frames'}},
+               'required': []}
+
 PASS = PassInfo(
     name="offset",
     params=OffsetParams,
     channels=TRANSFORM_PROPS,  # the whole bone moves in time, or its parts drift apart
     run=run_pass,
     summary="hierarchical keyframe offset: each bone's keys later by its delay (paper Eq. 1-3)",
+    order=10,
 )

@@ -88,10 +88,25 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     return out
 
 
+# The report's per-chain statistics of this pass (passes.CHAIN_STATS, the report schema's overshootChain).
+CHAIN_STATS = {'properties': {'transitions': {'type': 'integer', 'minimum': 0},
+                              'keys_added': {'type': 'integer', 'minimum': 0},
+                              'compressed': {'type': 'integer', 'minimum': 0},
+                              'transitions_skipped': {'type': 'integer', 'minimum': 0},
+                              'skipped': {'type': 'array', 'items': {'$ref': '#/$defs/frameNote'}},
+                              'past_end': {'type': 'array', 'items': {'$ref': '#/$defs/frameNote'}}},
+               'required': ['transitions',
+                            'keys_added',
+                            'compressed',
+                            'transitions_skipped',
+                            'skipped',
+                            'past_end']}
+
 PASS = PassInfo(
     name="overshoot",
     params=OvershootParams,
     channels=ROTATION_PROPS,
     run=run_pass,
     summary="parametric overshoot: an overshoot and a rebound key after each transition (paper Table 1)",
+    order=20,
 )

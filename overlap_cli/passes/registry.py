@@ -122,6 +122,7 @@ class PassInfo:
     # ``frames`` whole frames (``seconds`` long) on ``channels`` channels of ``bones`` bones (0: it does not grow
     # with the range); the pipeline refuses more than MAX_VALUES before the pass runs.
     size: Callable = lambda params, frames, seconds, channels, bones: 0
+    order: int = 0  # its place in PASSES, ascending (passes/__init__); every pass declares one > 0
 
 
 def params_dict(params: Any, brief: bool = False) -> dict:

@@ -12,6 +12,7 @@ import yaml
 from helpers import chain5_config, run_overlap
 
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+from overlap_cli.passes import PASSES
 
 
 def overlap(*args, cwd=None, timeout=120):
@@ -143,7 +144,7 @@ def test_presets_passes_lists_every_parameter_from_the_pass_table():
     result = overlap("presets", "--passes", "--json")
     assert result.returncode == EXIT_OK
     passes = json.loads(result.stdout)
-    assert list(passes) == ["offset", "overshoot", "msd", "dynamics"]
+    assert list(passes) == list(PASSES)  # every pass, in the table's order
     dynamics = {p["name"]: p for p in passes["dynamics"]["params"]}
     assert dynamics["drag"]["range"] == "0..1" and dynamics["step_hz"]["unit"] == "Hz"
     assert dynamics["keys"]["choices"] == ["dense", "sparse"] and dynamics["gravity_dir"]["default"] == [0, 0, -1]

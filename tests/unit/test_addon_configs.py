@@ -12,6 +12,7 @@ from helpers import BLOCK_BPY
 from overlap_cli.addon import configs
 from overlap_cli.config import load_config
 from overlap_cli.errors import InputError
+from overlap_cli.passes import PASSES
 
 
 def test_the_addon_package_and_its_pure_part_import_without_bpy():
@@ -80,7 +81,7 @@ def test_the_panel_config_reads_back_as_the_panel_said(tmp_path):
         "msd", "hair", 0.3, 0.5, 0.15, "cascade")
 
 
-@pytest.mark.parametrize("pass_name", ["offset", "overshoot", "msd", "dynamics"])
+@pytest.mark.parametrize("pass_name", list(PASSES))
 def test_every_parameter_has_a_tooltip_with_its_unit(pass_name):
     for p in configs.panel_params(pass_name):
         assert p.help and p.help in p.description

@@ -126,7 +126,7 @@ def test_rotation_values_give_back_the_rotation_in_every_mode(mode):
 
 
 def test_every_pass_declares_its_parameters_for_the_config_loader():
-    assert list(PASSES) == ["offset", "overshoot", "msd", "dynamics"]
+    assert {"offset", "overshoot", "msd", "dynamics"} <= set(PASSES)
     for info in PASSES.values():
         assert info.summary and info.channels
         for f in fields(info.params):

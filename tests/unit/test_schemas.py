@@ -17,6 +17,7 @@ from schema_validation import closed, documents, problems
 from overlap_cli import schemas
 from overlap_cli.batch import LINE_SCHEMA, failed_result
 from overlap_cli.passes import PASSES
+from overlap_cli.passes.registry import params_dict
 from overlap_cli.report import SCHEMA as REPORT_SCHEMA
 
 TESTS = Path(__file__).resolve().parents[1]
@@ -39,13 +40,26 @@ def test_the_outputs_name_these_schemas():
     assert '"schema": "overlap.inspect/1"' in source
 
 
-def test_the_schema_lists_every_parameter_of_every_pass():
-    """A pass parameter added to the pass table must be added to the report schema (and the other way)."""
+def test_the_report_schema_has_every_pass_from_the_pass_table_and_its_file_names_none():
+    """The per-pass parts are derived from PASSES (schemas._with_passes): a pass's parameters at their defaults
+    and its declared chain statistics validate, an undeclared parameter does not; the file itself lists no pass."""
     defs = schemas.load("overlap.report/1")["$defs"]
+    assert defs["passEntry"]["properties"]["pass"]["enum"] == list(PASSES)
+    assert [b["if"]["properties"]["pass"]["const"] for b in defs["configPass"]["allOf"]] == list(PASSES)
     for name, info in PASSES.items():
-        assert set(defs[f"{name}Params"]["properties"]) == {f.name for f in fields(info.params)}, name
+        params = jsonschema.Draft202012Validator(closed({**defs[f"{name}Params"], "$defs": defs}))
+        assert params.is_valid(params_dict(info.params())), name
+        assert not params.is_valid({**params_dict(info.params()), "undeclared": 1}), name
         assert defs[f"{name}Params"]["required"] == [f.name for f in fields(info.params)], name
-    assert set(defs["passEntry"]["properties"]["pass"]["enum"]) == set(PASSES)
+        assert set(defs[f"{name}Chain"]["required"]) >= {"keys_before", "keys_after", "bones"}, name
+    text = (Path(schemas.__file__).parent / schemas.FILES["overlap.report/1"]).read_text()
+    assert not [name for name in PASSES if f'"{name}Params"' in text or f'"const": "{name}"' in text]
+
+
+def test_a_parameter_kind_without_a_report_schema_is_refused():
+    assert schemas.param_schema({"kind": "pair"}, 1.0)["anyOf"][1]["maxItems"] == 2
+    with pytest.raises(ValueError, match="'colour'"):
+        schemas.param_schema({"kind": "colour"}, None)
 
 
 def test_published_schemas_accept_new_fields_but_the_tests_do_not():
