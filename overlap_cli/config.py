@@ -11,7 +11,7 @@ import json
 import math
 import os
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +19,11 @@ import yaml
 
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
+from .model import SHAPES, Collider, shape_for
+from .params import range_problem
 from .passes import PASSES
-from .passes.dynamics import Collider, Wind
-from .passes.registry import COLLIDER_RANGES, FRAME_MAX, FRAME_MIN, WIND_RANGES, range_problem
+from .passes.registry import FRAME_MAX, FRAME_MIN
 from .passes.registry import params_dict as _params_dict
-from .passes.registry import plain as _plain
 
 CONFIG_VERSION = 1
 # A wheel carries the bundled presets inside the package (pyproject.toml); the repository and the extension keep
@@ -35,8 +35,7 @@ TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame
             "reference", "presets", "cyclic", "colliders")
 PASS_KEYS = ("pass", "chains", "preset", "channels")
 CHAIN_KEYS = ("bones", "root", "end", "exclude", "armature", "action")
-COLLIDER_KEYS = ("bone", "offset", "radius", "tail", "normal")
-WIND_KEYS = ("dir", "strength", "turbulence", "seed")
+COLLIDER_KEYS = tuple(dict.fromkeys(f.name for shape in SHAPES for f in fields(shape)))  # bone, offset, radius, ...
 
 
 # --------------------------------------------------------------------------- YAML 1.2 with line numbers
@@ -294,7 +293,7 @@ def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict, resolve:
 
 
 def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
-    """One parameter's value, checked against its field's metadata (passes/registry.param)."""
+    """One value, checked against its field's declaration (``params.param``: a pass parameter or a record's field)."""
     meta = spec.metadata
     kind = meta["kind"]
     if value is None and spec.default is None:
@@ -310,8 +309,14 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
         return _string_list(doc, path, value) if value != [] else ()
     if kind == "vector":
         return _direction(doc, path, value)
-    if kind == "mapping":
-        return _wind(doc, path, value)
+    if kind == "point":
+        return _vector(doc, path, value, meta)
+    if kind == "record":
+        return _record(doc, path, value, meta["record"])
+    if kind == "integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise doc.error(path, f"expected a whole number {meta['low']}..{meta['high']}, got {_describe(value)}")
+        return _in_range(doc, path, meta, value)
     if kind == "pair" and isinstance(value, (list, tuple)):
         if len(value) != 2:
             raise doc.error(path, f"expected a number or [root, tip], got {_describe(value)}")
@@ -320,7 +325,7 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
 
 
 def _in_range(doc: _Doc, path: tuple, meta: dict, value: float) -> float:
-    """``value`` within ``meta``'s range (``low``, ``high``, ``low_open``, ``unit``: registry.param's)."""
+    """``value`` within ``meta``'s range (``low``, ``high``, ``low_open``, ``unit``: params.param's)."""
     problem = range_problem(value, meta["low"], meta["high"], meta["low_open"], meta["unit"])
     if problem:
         raise doc.error(path, problem)
@@ -343,26 +348,17 @@ def _direction(doc: _Doc, path: tuple, value: Any) -> tuple[float, float, float]
     return vector
 
 
-def _wind(doc: _Doc, path: tuple, value: Any) -> Wind:
+def _record(doc: _Doc, path: tuple, value: Any, record: type) -> Any:
+    """A mapping of ``record``'s fields (each checked by its declaration), as a ``record``."""
     data = _mapping(doc, path, value)
-    _check_keys(doc, path, data, WIND_KEYS)
-    kwargs: dict[str, Any] = {}
-    if "dir" in data:
-        kwargs["dir"] = _direction(doc, path + ("dir",), data["dir"])
-    for key in ("strength", "turbulence"):
-        if key in data:
-            kwargs[key] = _in_range(doc, path + (key,), WIND_RANGES[key], _number(doc, path + (key,), data[key]))
-    if "seed" in data:
-        seed, bounds = data["seed"], WIND_RANGES["seed"]
-        if isinstance(seed, bool) or not isinstance(seed, int):
-            raise doc.error(path + ("seed",), f"expected a whole number {bounds['low']}..{bounds['high']}, "
-                            f"got {_describe(seed)}")
-        kwargs["seed"] = _in_range(doc, path + ("seed",), bounds, seed)
-    return Wind(**kwargs)
+    spec = {f.name: f for f in fields(record)}
+    _check_keys(doc, path, data, tuple(spec))
+    return record(**{key: _value(doc, path + (key,), spec[key], v) for key, v in data.items()})
 
 
 def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
-    """Top-level ``colliders: {group: [shape, ...]}``; a shape is a sphere, a capsule (``tail``) or a plane (``normal``)."""
+    """Top-level ``colliders: {group: [shape, ...]}``; a shape is a sphere, a capsule (``tail``) or a plane
+    (``normal``): ``model.shape_for``."""
     if value is None:
         return {}
     groups = {}
@@ -370,32 +366,35 @@ def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
         path = ("colliders", name)
         if not isinstance(shapes, list) or not shapes:
             raise doc.error(path, f"expected a non-empty list of collider shapes, got {_describe(shapes)}")
-        built = []
-        for i, shape in enumerate(shapes):
-            where = path + (i,)
-            shape = _mapping(doc, where, shape)
-            _check_keys(doc, where, shape, COLLIDER_KEYS)
-            if "bone" not in shape:
-                raise doc.error(where, "missing 'bone': the bone the shape moves with")
-            if "tail" in shape and "normal" in shape:
-                raise doc.error(where, "give 'tail' (a capsule) or 'normal' (a plane), not both")
-            kwargs: dict[str, Any] = {"bone": _string(doc, where + ("bone",), shape["bone"])}
-            if "offset" in shape:
-                kwargs["offset"] = _vector(doc, where + ("offset",), shape["offset"], COLLIDER_RANGES["offset"])
-            if "normal" in shape:
-                kwargs["normal"] = _direction(doc, where + ("normal",), shape["normal"])
-                if "radius" in shape:
-                    raise doc.error(where + ("radius",), "a plane has no radius (the joints' hit_radius still counts)")
-            else:
-                if "radius" not in shape:
-                    raise doc.error(where, "missing 'radius' (m)")
-                kwargs["radius"] = _in_range(doc, where + ("radius",), COLLIDER_RANGES["radius"],
-                                             _number(doc, where + ("radius",), shape["radius"]))
-                if "tail" in shape:
-                    kwargs["tail"] = _vector(doc, where + ("tail",), shape["tail"], COLLIDER_RANGES["tail"])
-            built.append(Collider(**kwargs))
-        groups[str(name)] = tuple(built)
+        groups[str(name)] = tuple(_collider(doc, path + (i,), shape) for i, shape in enumerate(shapes))
     return groups
+
+
+def _collider(doc: _Doc, where: tuple, value: Any) -> Collider:
+    """One collider shape: its bone, then the fields of its shape (each checked by its declaration)."""
+    data = _mapping(doc, where, value)
+    _check_keys(doc, where, data, COLLIDER_KEYS)
+    if "bone" not in data:
+        raise doc.error(where, "missing 'bone': the bone the shape moves with")
+    keys = [shape.key for shape in SHAPES if shape.key is not None and shape.key in data]
+    if len(keys) > 1:
+        raise doc.error(where, "give " + " or ".join(f"{key!r} (a {shape_for({key}).kind})" for key in keys) + ", not both")
+    shape = shape_for(data)
+    spec = {f.name: f for f in fields(shape)}
+    for key in data:
+        if key not in spec:  # a plane's radius
+            hint = " (the joints' hit_radius still counts)" if key == "radius" else ""
+            raise doc.error(where + (key,), f"a {shape.kind} has no {key}{hint}")
+    kwargs: dict[str, Any] = {"bone": _string(doc, where + ("bone",), data["bone"])}
+    for key, f in spec.items():
+        if key == "bone":
+            continue
+        if key in data:
+            kwargs[key] = _value(doc, where + (key,), f, data[key])
+        elif f.default is MISSING:
+            unit = f.metadata["unit"]
+            raise doc.error(where, f"missing {key!r}" + (f" ({unit})" if unit else ""))
+    return shape(**kwargs)
 
 
 # --------------------------------------------------------------------------- the config
@@ -485,7 +484,7 @@ class Config:
                           if self.reference else None),
             "presets": [str(p) for p in self.preset_dirs],
             "cyclic": self.cyclic,
-            "colliders": {name: [_plain(c) for c in shapes] for name, shapes in self.colliders.items()},
+            "colliders": {name: [c.as_dict() for c in shapes] for name, shapes in self.colliders.items()},
         }
 
 

@@ -12,7 +12,7 @@ preset's or the default is left out, so the config uses the preset's exact value
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
@@ -20,7 +20,6 @@ import yaml
 from ..config import CONFIG_VERSION
 from ..errors import InputError, suggest
 from ..passes import PASSES
-from ..passes.dynamics import Wind
 from ..passes.registry import ParamInfo, describe, plain
 
 
@@ -44,16 +43,18 @@ class PanelParam(ParamInfo):
         return f"{self.name} ({self.unit})" if self.unit else self.name
 
 
-WIND_DEFAULTS = {f.name: plain(f.default) for f in fields(Wind)}
-
-
 def panel_params(pass_name: str) -> list[PanelParam]:
     """Every parameter of ``pass_name`` in the pass table's order."""
     return [PanelParam(**vars(p)) for p in describe(PASSES[pass_name].params)]
 
 
+def record_params(p: ParamInfo) -> list[PanelParam]:
+    """The fields of the record a ``record`` parameter holds (e.g. a wind's), in their declared order."""
+    return [PanelParam(**vars(f)) for f in describe(p.record)]
+
+
 def defaults(pass_name: str) -> dict:
-    """``{parameter: default}`` as plain YAML values (pairs and vectors as lists, ``wind`` None)."""
+    """``{parameter: default}`` as plain YAML values (pairs and vectors as lists, a record None)."""
     return {p.name: p.default for p in panel_params(pass_name)}
 
 

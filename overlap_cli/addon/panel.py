@@ -18,10 +18,9 @@ def param_rows(pass_name: str, group) -> tuple[list[list[tuple[str, bool]]], lis
             row = [(f"use_{p.name}", True), (p.name, getattr(group, f"use_{p.name}"))]
         elif p.kind == "pair":
             row = [(p.name, True), (f"{p.name}_tip", getattr(group, f"{p.name}_taper")), (f"{p.name}_taper", True)]
-        elif p.kind == "mapping":
-            on = group.use_wind
-            rows = [[("use_wind", True)], [("wind_dir", on)], [("wind_strength", on), ("wind_turbulence", on)],
-                    [("wind_seed", on)]]
+        elif p.kind == "record":  # its toggle, then a row per field
+            on = getattr(group, f"use_{p.name}")
+            rows = [[(f"use_{p.name}", True)]] + [[(f"{p.name}_{f.name}", on)] for f in configs.record_params(p)]
             (options if p.option else main).extend(rows)
             continue
         else:

@@ -29,6 +29,7 @@ from . import configs
 
 NONE = "NONE"  # no preset: the pass's defaults
 BIG = 1e9  # an unbounded parameter's limit (Blender needs one)
+INT_MAX = 2**31 - 1  # an IntProperty's largest limit
 
 # Blender keeps pointers into a dynamic enum's item strings: they must outlive the callback (bpy.props docs).
 _items_alive: dict[str, list] = {}
@@ -96,78 +97,86 @@ def _number(p: configs.PanelParam, name: str, default: float, label: str | None 
                          precision=_precision(default))
 
 
+def _property(p: configs.PanelParam):
+    """The property of a value of a single-property kind (a record's fields are of these kinds too)."""
+    if p.kind == "number":
+        return _number(p, p.name, float(p.default if p.default is not None else max(1.0, p.low or 0.0)))
+    if p.kind == "integer":  # Blender's IntProperty holds 32 bits
+        return IntProperty(name=p.label, description=p.description, default=p.default,
+                           min=max(int(p.low), -INT_MAX) if p.low is not None else -INT_MAX,
+                           max=min(int(p.high), INT_MAX) if p.high is not None else INT_MAX)
+    if p.kind == "choice":
+        return EnumProperty(name=p.label, description=p.description, items=[(c, c, "") for c in p.choices],
+                            default=p.default)
+    if p.kind == "bool":
+        return BoolProperty(name=p.label, description=p.description, default=p.default)
+    if p.kind == "vector":
+        return FloatVectorProperty(name=p.label, description=p.description, size=3, default=tuple(p.default))
+    if p.kind == "names":
+        return StringProperty(name=p.label, description=p.description + " (comma-separated)",
+                              default=", ".join(p.default))
+    raise AssertionError(f"parameter kind {p.kind!r} has no panel property")
+
+
 def _annotations(pass_name: str) -> dict:
-    """One property per parameter (pairs: root, tip and whether they differ; optional numbers: a toggle)."""
+    """One property per parameter (pairs: root, tip and whether they differ; optional numbers: a toggle; a record:
+    a toggle and a property per field, ``<parameter>_<field>``)."""
     out = {"preset": EnumProperty(name="Preset", description=f"a {pass_name} preset: sets every parameter below",
                                   items=_preset_items(pass_name), update=_on_preset(pass_name))}
     for p in configs.panel_params(pass_name):
-        if p.kind == "number":
-            default = p.default if p.default is not None else max(1.0, p.low or 0.0)
-            out[p.name] = _number(p, p.name, float(default))
-            if p.optional:
-                out[f"use_{p.name}"] = BoolProperty(name=f"set {p.name}", description=f"give {p.name} (else: "
-                                                    "derived, see its tooltip)", default=False)
-        elif p.kind == "pair":
+        if p.kind == "pair":
             out[p.name] = _number(p, p.name, float(p.default), f"{p.label} root")
             out[f"{p.name}_tip"] = _number(p, p.name, float(p.default), f"{p.label} tip")
             out[f"{p.name}_taper"] = BoolProperty(name="root to tip", default=False,
                                                   description=f"{p.name} goes linearly from root to tip")
-        elif p.kind == "choice":
-            out[p.name] = EnumProperty(name=p.label, description=p.description,
-                                       items=[(c, c, "") for c in p.choices], default=p.default)
-        elif p.kind == "bool":
-            out[p.name] = BoolProperty(name=p.label, description=p.description, default=p.default)
-        elif p.kind == "vector":
-            out[p.name] = FloatVectorProperty(name=p.label, description=p.description, size=3,
-                                              default=tuple(p.default))
-        elif p.kind == "names":
-            out[p.name] = StringProperty(name=p.label, description=p.description + " (comma-separated)",
-                                         default=", ".join(p.default))
-        elif p.kind == "mapping":  # wind: its own fields (passes/dynamics.Wind)
-            wind = configs.WIND_DEFAULTS
-            out["use_wind"] = BoolProperty(name="wind", description=p.description, default=False)
-            out["wind_dir"] = FloatVectorProperty(name="direction", size=3, default=tuple(wind["dir"]),
-                                                  description="world direction of the wind")
-            out["wind_strength"] = FloatProperty(name="strength (m/s)", min=0.0, default=wind["strength"],
-                                                 description="a force like gravity (m/s)")
-            out["wind_turbulence"] = FloatProperty(name="turbulence", min=0.0, default=wind["turbulence"],
-                                                   description="gusts, as a fraction of the strength")
-            out["wind_seed"] = IntProperty(name="seed", min=0, default=wind["seed"],
-                                           description="same seed, same gusts on every machine")
+        elif p.kind == "record":
+            out[f"use_{p.name}"] = BoolProperty(name=p.name, description=p.description, default=False)
+            for f in configs.record_params(p):
+                out[f"{p.name}_{f.name}"] = _property(f)
         else:
-            raise AssertionError(f"parameter kind {p.kind!r} has no panel property")
+            out[p.name] = _property(p)
+            if p.optional:
+                out[f"use_{p.name}"] = BoolProperty(name=f"set {p.name}", description=f"give {p.name} (else: "
+                                                    "derived, see its tooltip)", default=False)
     return out
+
+
+def _held(group, name: str, kind: str):
+    """A single property's value as plain YAML."""
+    if kind == "vector":
+        return list(getattr(group, name))
+    if kind == "names":
+        return [n.strip() for n in getattr(group, name).split(",") if n.strip()]
+    return getattr(group, name)
 
 
 def values(group, pass_name: str) -> dict:
     """Every parameter of ``pass_name`` as the group holds it, as plain YAML values."""
     out = {}
     for p in configs.panel_params(pass_name):
-        if p.kind == "number":
-            out[p.name] = None if p.optional and not getattr(group, f"use_{p.name}") else getattr(group, p.name)
+        if p.optional and not getattr(group, f"use_{p.name}"):
+            out[p.name] = None
         elif p.kind == "pair":
             root, tip = getattr(group, p.name), getattr(group, f"{p.name}_tip")
             out[p.name] = [root, tip] if getattr(group, f"{p.name}_taper") else root
-        elif p.kind == "vector":
-            out[p.name] = list(getattr(group, p.name))
-        elif p.kind == "names":
-            out[p.name] = [n.strip() for n in getattr(group, p.name).split(",") if n.strip()]
-        elif p.kind == "mapping":
-            out[p.name] = ({"dir": list(group.wind_dir), "strength": group.wind_strength,
-                            "turbulence": group.wind_turbulence, "seed": group.wind_seed}
-                           if group.use_wind else None)
+        elif p.kind == "record":
+            out[p.name] = ({f.name: _held(group, f"{p.name}_{f.name}", f.kind) for f in configs.record_params(p)}
+                           if getattr(group, f"use_{p.name}") else None)
         else:
-            out[p.name] = getattr(group, p.name)
+            out[p.name] = _held(group, p.name, p.kind)
     return out
+
+
+def _show(group, name: str, kind: str, value) -> None:
+    setattr(group, name, ", ".join(value) if kind == "names" else value)
 
 
 def set_values(group, pass_name: str, params: dict) -> None:
     """Show ``params`` (every parameter, plain values: ``configs.baseline``) in the group."""
     for p in configs.panel_params(pass_name):
         value = params[p.name]
-        if p.kind == "number":
-            if p.optional:
-                setattr(group, f"use_{p.name}", value is not None)
+        if p.optional:
+            setattr(group, f"use_{p.name}", value is not None)
             if value is not None:
                 setattr(group, p.name, value)
         elif p.kind == "pair":
@@ -176,15 +185,12 @@ def set_values(group, pass_name: str, params: dict) -> None:
             setattr(group, p.name, root)
             setattr(group, f"{p.name}_tip", tip)
             setattr(group, f"{p.name}_taper", taper)
-        elif p.kind == "names":
-            setattr(group, p.name, ", ".join(value))
-        elif p.kind == "mapping":
-            group.use_wind = value is not None
-            wind = {**configs.WIND_DEFAULTS, **(value or {})}
-            group.wind_dir, group.wind_strength = wind["dir"], wind["strength"]
-            group.wind_turbulence, group.wind_seed = wind["turbulence"], wind["seed"]
+        elif p.kind == "record":
+            setattr(group, f"use_{p.name}", value is not None)
+            for f in configs.record_params(p):
+                _show(group, f"{p.name}_{f.name}", f.kind, (value or {}).get(f.name, f.default))
         else:
-            setattr(group, p.name, value)
+            _show(group, p.name, p.kind, value)
 
 
 PARAM_GROUPS = {name: type(f"OVERLAP_PG_{name}", (bpy.types.PropertyGroup,), {"__annotations__": _annotations(name)})

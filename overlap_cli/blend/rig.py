@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from ..errors import InputError, suggest
-from ..passes.dynamics import ChainRest, bone_data_path, mode_channels
+from ..model import ChainRest, bone_data_path, mode_channels
 from ..stdio import held_signals
 from . import compat
 

@@ -37,12 +37,13 @@ local transforms come from Blender's evaluation at every step (``ctx.rig``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
+from ..model import Collider, Wind, bone_data_path, mode_channels
 from ..rotations import (
     angle_of,
     euler_to_matrix,
@@ -68,42 +69,6 @@ KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
-# The channels each rotation mode keys: property and its number of components.
-MODE_CHANNELS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
-
-
-def mode_channels(mode: str) -> tuple[str, int]:
-    return MODE_CHANNELS.get(mode, ("rotation_euler", 3))
-
-
-@dataclass(frozen=True)
-class Collider:
-    """A shape on a bone, in that bone's local space (metres): a sphere ``offset, radius``; a capsule
-    ``offset, tail, radius`` (the segment offset-tail, swept); a plane ``offset, normal`` (the solid side is
-    behind the normal)."""
-
-    bone: str
-    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    radius: float = 0.0
-    tail: tuple[float, float, float] | None = None
-    normal: tuple[float, float, float] | None = None
-
-    @property
-    def kind(self) -> str:
-        return "plane" if self.normal is not None else "capsule" if self.tail is not None else "sphere"
-
-
-@dataclass(frozen=True)
-class Wind:
-    """A force like gravity (m/s per step-second, as gravity): ``strength`` along ``dir``, plus deterministic
-    ``turbulence`` (a fraction of the strength) seeded by ``seed``."""
-
-    dir: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    strength: float = 0.0
-    turbulence: float = 0.0
-    seed: int = 0
-
-
 @dataclass(frozen=True)
 class DynamicsParams:
     """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
@@ -119,7 +84,7 @@ class DynamicsParams:
                           help="steps: Blender evaluates the rig at every step; frames: at whole frames, "
                                "steps between them interpolated (faster when step_hz > fps)")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
-    wind: Wind | None = param(None, kind="mapping", option=True, help="{dir, strength, turbulence, seed}")
+    wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
     tolerance: float = param(0.5, unit="degrees", low=0.0, high=180.0, low_open=True, option=True,
@@ -197,17 +162,6 @@ def interpolate_matrices(matrices: np.ndarray, frames: np.ndarray, at: np.ndarra
 
 # --------------------------------------------------------------------------- the simulation
 @dataclass
-class ChainRest:
-    """A chain's rest data: ``parent`` bone of its root (None: the armature), ``rest[i]`` bone i's rest matrix
-    relative to its parent's (4x4), ``length[i]`` its rest length (bone units), ``modes[i]`` its rotation mode."""
-
-    parent: str | None
-    rest: np.ndarray
-    length: np.ndarray
-    modes: tuple[str, ...]
-
-
-@dataclass
 class SimResult:
     swing: np.ndarray  # (S, C, N, 4) correction of each bone in its animated frame
     tail: np.ndarray  # (S, C, N, 3) world tails
@@ -233,41 +187,9 @@ def _rot4(q: np.ndarray) -> np.ndarray:
     return m
 
 
-def _point(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    return (m[..., :3, :3] @ p[..., None])[..., 0] + m[..., :3, 3]
-
-
-def _collider_geometry(colliders: list[Collider], world: np.ndarray) -> list[tuple]:
-    """Per collider, world-space shape per step: (kind, a (S,3), b (S,3) or normal, radius (S,)). The radius is
-    in the collider bone's space like the offset: scaled by the bone's world scale (the cube root of the volume
-    scale: the scale itself when uniform)."""
-    out = []
-    for k, c in enumerate(colliders):
-        w = world[:, k]
-        a = _point(w, np.asarray(c.offset, float))
-        radius = c.radius * np.cbrt(np.abs(np.linalg.det(w[:, :3, :3])))
-        if c.kind == "capsule":
-            out.append(("capsule", a, _point(w, np.asarray(c.tail, float)), radius))
-        elif c.kind == "plane":
-            out.append(("plane", a, normalize((w[:, :3, :3] @ normalize(c.normal)[:, None])[..., 0]),
-                        np.zeros(len(w))))
-        else:
-            out.append(("sphere", a, None, radius))
-    return out
-
-
-def _signed_distance(kind, a, b, radius, p, hit):
-    """Distance of points ``p`` (C,3) outside the collider (negative inside) and the push direction (``a``, ``b``
-    (3,) and a number ``radius`` at one step, or (F,1,3) and (F,1) against points (F,C,3) at several)."""
-    if kind == "plane":
-        return np.sum((p - a) * b, axis=-1) - hit, np.broadcast_to(b, p.shape)
-    centre = a
-    if kind == "capsule":
-        seg = b - a
-        t = np.clip(np.sum((p - a) * seg, axis=-1) / np.maximum(np.sum(seg * seg, axis=-1), 1e-300), 0.0, 1.0)
-        centre = a + t[..., None] * seg
-    d = p - centre
-    return np.linalg.norm(d, axis=-1) - (radius + hit), normalize(d)
+def placed(colliders: list[Collider], world: np.ndarray) -> list:
+    """Each collider in world space at each step (``Collider.placed``), its bone's matrices ``world (S,K,4,4)``."""
+    return [shape.placed(world[:, k]) for k, shape in enumerate(colliders)]
 
 
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
@@ -315,7 +237,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     scale_col = scale[..., None, :]  # scales the columns of a 3x3
     scale_row = scale[..., :, None]
     external = (gravity[None, :, :, None] * np.asarray(gravity_dir, float) + wind[:, None, None, :]) * dt
-    geometry = _collider_geometry(colliders, collider_world)
+    geometry = placed(colliders, collider_world)
     acting = chain_groups[:, collider_group] if len(colliders) else np.zeros((chains, 0), bool)  # (C, K)
     acting = acting & real.T[:, :, None] if len(colliders) else acting  # (N, C, K): real joints only
     out_local = np.zeros((steps, chains, joints, 3))
@@ -347,17 +269,16 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
                        + external[s, :, i])
             offset = normalize(nxt - head, nonzero=True) * world_length[i]
-            for k, (kind, a, b, radius) in enumerate(geometry):
-                dist, direction = _signed_distance(kind, a[s], None if b is None else b[s], radius[s], head + offset,
-                                                   hit_radius[:, i])
+            for k, shape in enumerate(geometry):
+                dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
                 hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
                     moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
                     offset = normalize(moved - head, nonzero=True) * world_length[i]
                     pushed[:, collider_group[k]] |= hit
             nxt = head + offset
-            for k, (kind, a, b, radius) in enumerate(geometry):  # what is left inside after every push
-                dist, _ = _signed_distance(kind, a[s], None if b is None else b[s], radius[s], nxt, hit_radius[:, i])
+            for k, shape in enumerate(geometry):  # what is left inside after every push
+                dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
@@ -435,11 +356,6 @@ def animated_quaternions(mode: str, values: np.ndarray) -> np.ndarray:
     return matrix_to_quat(euler_to_matrix(values[:, :3], mode))
 
 
-def bone_data_path(bone: str, prop: str) -> str:
-    escaped = bone.replace("\\", "\\\\").replace('"', '\\"')
-    return f'pose.bones["{escaped}"].{prop}'
-
-
 # --------------------------------------------------------------------------- the pass
 def run_pass(spec, ctx) -> dict[str, dict]:
     """Simulate every chain of the pass together and replace its bones' rotation keys over the frame range."""
@@ -457,7 +373,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     colliders, collider_group = [], []
     for g, group in enumerate(groups):
         for shape in ctx.collider_groups[group]:  # in their bones' space: the world matrices scale them
-            colliders.append(_scaled(shape, 1.0 / ctx.rig.metres_per_unit))
+            colliders.append(shape.scaled(1.0 / ctx.rig.metres_per_unit))
             collider_group.append(g)
     chain_bones = {b for c in names for b in ctx.chains[c]}
     for shape in colliders:
@@ -513,8 +429,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
         np.zeros((len(frames_step), 0, 4, 4))
     parent_f = frame_world[:, [world_bones.index(p) for p in parents]]
-    geometry_f = _collider_geometry(colliders, frame_world[:, [world_bones.index(s.bone) for s in colliders]]
-                                    if colliders else np.zeros((len(whole), 0, 4, 4)))
+    geometry_f = placed(colliders, frame_world[:, [world_bones.index(s.bone) for s in colliders]]
+                        if colliders else np.zeros((len(whole), 0, 4, 4)))
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
@@ -677,9 +593,8 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
         tail = world[..., :3, 1] * length[:, i, None] + head
         reach = np.linalg.norm(tail - head, axis=-1, keepdims=True)
         pushed = np.zeros(tail.shape[:2], dtype=bool)
-        for k, (kind, a, b, radius) in enumerate(geometry):
-            dist, direction = _signed_distance(kind, a[:, None], None if b is None else b[:, None], radius[:, None],
-                                               tail, hit_radius[:, i])
+        for k, shape in enumerate(geometry):
+            dist, direction = shape.signed_distance(tail, hit_radius[:, i])
             hit = (dist < 0.0) & acting[i, :, k] & between[:, None]
             if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
@@ -707,9 +622,8 @@ def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_ra
     ``max_penetration_played_m``), and a warning when it plays inside a collider."""
     deepest, where_deepest = 0.0, None
     touching = {group: np.zeros(len(frames), dtype=bool) for group in groups}
-    for k, (kind, a, b, radius) in enumerate(geometry):
-        dist, _ = _signed_distance(kind, a[:, None], None if b is None else b[:, None], radius[:, None], tails,
-                                   hit_radius)
+    for k, shape in enumerate(geometry):
+        dist, _ = shape.signed_distance(tails, hit_radius)
         group = groups[collider_group[k]]
         touching[group] |= (dist < CONTACT_TOLERANCE_M * units).any(axis=1)
         worst = np.unravel_index(int(np.argmin(dist)), dist.shape)
@@ -722,13 +636,6 @@ def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_ra
         warnings.append(f"{label} plays inside collider group {group!r}: bone {bone!r}'s tail {deepest:.3g} m deep "
                         f"at frame {frame:g} (max_penetration_played_m; the steps leave it where a push and the bone's length "
                         "disagree, and between frames nothing is swept)")
-
-
-def _scaled(shape: Collider, factor: float) -> Collider:
-    """A collider with its lengths multiplied by ``factor`` (metres -> the armature's units)."""
-    def times(v):
-        return None if v is None else tuple(factor * x for x in v)
-    return replace(shape, offset=times(shape.offset), radius=shape.radius * factor, tail=times(shape.tail))
 
 
 def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end: int) -> dict[str, np.ndarray]:

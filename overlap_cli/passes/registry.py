@@ -14,72 +14,13 @@ from typing import Any
 
 import numpy as np
 
-# Parameter kinds the config loader knows (config._value).
-KINDS = ("number", "choice", "bool", "pair", "vector", "names", "mapping")
+from ..params import KINDS, number_text, param, range_problem, range_text  # noqa: F401 (a pass declares with param)
 
 # Blender's frame limits (MINAFRAME, MAXFRAME): a config's frame_range lies within them.
 FRAME_MIN, FRAME_MAX = -1048574, 1048574
 # The most float64 values a pass may hold for its frame range (``PassInfo.size``: frames x channels, dynamics'
 # steps x bones, times what each holds), checked before anything is allocated: 2 GB at the peak.
 MAX_VALUES = 250_000_000
-
-# The numbers that are not pass parameters, with their ranges (as ``param``'s): a wind's and a collider's.
-WIND_RANGES = {
-    "strength": {"unit": "m/s", "low": 0.0, "high": 1000.0, "low_open": False},
-    "turbulence": {"unit": "", "low": 0.0, "high": 10.0, "low_open": False},
-    "seed": {"unit": "", "low": 0, "high": 2**32 - 1, "low_open": False},  # numpy's RandomState takes 32 bits
-}
-COLLIDER_RANGES = {
-    "radius": {"unit": "m", "low": 0.0, "high": 1000.0, "low_open": False},
-    "offset": {"unit": "m", "low": -1000.0, "high": 1000.0, "low_open": False},  # each component
-    "tail": {"unit": "m", "low": -1000.0, "high": 1000.0, "low_open": False},
-}
-
-
-def number_text(x: float) -> str:
-    """A bound as text: whole numbers in full (``4294967295``), others short (``1e-06``)."""
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
-
-
-def range_text(low: float | None, high: float | None, low_open: bool = False) -> str:
-    """``0..1``, ``> 0, <= 1000``, ``> 0``, ``>= 0``, ``<= 1`` or nothing."""
-    if low is not None and high is not None:
-        return f"> {number_text(low)}, <= {number_text(high)}" if low_open else f"{number_text(low)}..{number_text(high)}"
-    if low is not None:
-        return f"{'>' if low_open else '>='} {number_text(low)}"
-    return f"<= {number_text(high)}" if high is not None else ""
-
-
-def range_problem(value: float, low: float | None, high: float | None, low_open: bool = False,
-                  unit: str = "") -> str | None:
-    """Why ``value`` is outside the range (one phrase with the value and the range), or None."""
-    unit = " " + unit if unit else ""
-    if low is not None and high is not None and not low_open:
-        if not low <= value <= high:
-            return f"must be between {number_text(low)} and {number_text(high)}{unit} (got {value})"
-        return None
-    whole = f"; range {range_text(low, high, low_open)}{unit}" if low is not None and high is not None else ""
-    if low is not None and not (value > low if low_open else value >= low):
-        return f"must be {'>' if low_open else '>='} {number_text(low)}{unit} (got {value}){whole}"
-    if high is not None and not value <= high:
-        return f"must be <= {number_text(high)}{unit} (got {value}){whole}"
-    return None
-
-
-def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,
-          low_open: bool = False, choices: tuple = (), option: bool = False, help: str = ""):
-    """A pass parameter. ``low``/``high`` bound it (``low_open``: strictly above ``low``; a pair's two numbers each);
-    every number has both, so no value a config gives can overflow a pass. ``option``: beyond the paper (presets
-    list it only when they set it); ``kind`` one of KINDS (``pair``: a number or ``[root, tip]``, linear over the
-    chain; ``vector``: three numbers, a direction: any but the zero vector, normalised by the pass;
-    ``names``: a list of names)."""
-    assert kind in KINDS, kind
-    meta = {"kind": kind, "unit": unit, "low": low, "high": high, "low_open": low_open, "choices": choices,
-            "option": option, "help": help}
-    if isinstance(default, (list, dict)):
-        return field(default_factory=lambda: default, metadata=meta)
-    return field(default=default, metadata=meta)
-
 
 @dataclass
 class PassContext:
@@ -155,6 +96,7 @@ class ParamInfo:
     choices: tuple[str, ...]
     option: bool
     help: str
+    record: type | None = None  # the dataclass a ``record`` holds (its fields: ``describe(record)``)
 
     @property
     def bounds(self) -> str:
@@ -163,11 +105,11 @@ class ParamInfo:
 
 
 def describe(params_cls: type) -> list[ParamInfo]:
-    """Every parameter of a pass's params class, in declaration order."""
+    """Every parameter of a pass's params class (or field of a record it holds), in declaration order."""
     out = []
     for f in fields(params_cls):
         meta = f.metadata
         default = f.default if f.default_factory is MISSING else f.default_factory()
         out.append(ParamInfo(f.name, meta["kind"], plain(default), meta["unit"], meta["low"], meta["high"],
-                             meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"]))
+                             meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"], meta["record"]))
     return out

@@ -35,7 +35,7 @@ def test_every_parameter_shows_with_its_unit_range_and_default(parts, pass_name)
     params = configs.panel_params(pass_name)
     assert [p.name for p in params] == [f.name for f in dataclasses.fields(PASSES[pass_name].params)]
     for p in params:
-        prop = rna["use_wind" if p.kind == "mapping" else p.name]
+        prop = rna[f"use_{p.name}" if p.kind == "record" else p.name]
         if p.kind in ("number", "pair"):
             assert prop.type == "FLOAT"
             assert p.unit in prop.name and p.unit in prop.description
@@ -51,7 +51,7 @@ def test_every_parameter_shows_with_its_unit_range_and_default(parts, pass_name)
     main, options = panel.param_rows(pass_name, group)
     drawn = [name for row in main + options for name, _ in row]
     assert set(drawn) <= set(rna.keys())  # the panel draws only properties that exist
-    assert {p.name for p in params if p.kind != "mapping"} <= set(drawn)  # and every parameter
+    assert {p.name for p in params if p.kind != "record"} <= set(drawn)  # and every parameter
 
 
 def test_a_preset_sets_the_parameters(extension):

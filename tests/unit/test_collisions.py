@@ -10,7 +10,8 @@ import pytest
 
 from overlap_cli.config import load_config
 from overlap_cli.errors import ConfigError
-from overlap_cli.passes.dynamics import Collider, _collider_geometry, _signed_distance, simulate
+from overlap_cli.model import Capsule, PlacedCapsule, PlacedPlane, Plane
+from overlap_cli.passes.dynamics import placed, simulate
 
 
 @pytest.mark.parametrize("point, distance, direction", [
@@ -21,16 +22,17 @@ from overlap_cli.passes.dynamics import Collider, _collider_geometry, _signed_di
 ])
 def test_a_capsule_is_the_points_within_its_radius_of_the_segment(point, distance, direction):
     a, b = np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 2.0])
-    dist, push = _signed_distance("capsule", a, b, 0.5, np.array([point]), 0.0)
+    capsule = PlacedCapsule(a[None], b[None], np.array([0.5]))  # one step
+    dist, push = capsule.signed_distance(np.array([point]), 0.0, step=0)
     assert dist[0] == pytest.approx(distance) and np.allclose(push[0], direction)
-    dist, _ = _signed_distance("capsule", a, b, 0.5, np.array([point]), 0.1)  # a joint radius adds to it
+    dist, _ = capsule.signed_distance(np.array([point]), 0.1, step=0)  # a joint radius adds to it
     assert dist[0] == pytest.approx(distance - 0.1)
 
 
 def test_a_plane_is_solid_behind_its_normal():
     offset, normal = np.array([0.0, 0.0, -0.5]), np.array([0.0, 0.0, 1.0])
     points = np.array([[3.0, 1.0, 1.5], [0.0, 0.0, -0.5], [0.0, -2.0, -1.0]])
-    dist, push = _signed_distance("plane", offset, normal, 0.0, points, 0.1)
+    dist, push = PlacedPlane(offset[None], normal[None]).signed_distance(points, 0.1, step=0)
     assert np.allclose(dist, [1.9, -0.1, -0.6]) and np.allclose(push, normal)
 
 
@@ -39,8 +41,9 @@ def test_a_plane_normal_turns_with_its_bone():
     world = np.tile(np.eye(4), (2, 1, 1, 1))
     world[:, 0, :3, :3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
     world[:, 0, :3, 3] = [0.0, 0.0, -0.5]
-    ((kind, a, normal, _),) = _collider_geometry([Collider(bone="floor", normal=(2.0, 0.0, 0.0))], world)
-    assert kind == "plane" and np.allclose(a, [0.0, 0.0, -0.5]) and np.allclose(normal, [0.0, 0.0, -1.0])
+    (plane,) = placed([Plane(bone="floor", normal=(2.0, 0.0, 0.0))], world)
+    assert isinstance(plane, PlacedPlane)
+    assert np.allclose(plane.point, [0.0, 0.0, -0.5]) and np.allclose(plane.normal, [0.0, 0.0, -1.0])
 
 
 STEPS = 900
@@ -67,7 +70,7 @@ def test_without_a_collider_the_bone_hangs_straight_down():
 def test_a_floor_holds_the_tail_at_its_joint_radius_above_it():
     """Floor at z = -0.5, joint radius 0.1: the tail comes to rest on the 1 m circle where z = -0.4 (a little
     below: each step pushes it out, then back to the bone's length, and gravity pulls it in again)."""
-    floor = Collider(bone="floor", offset=(0.0, 0.0, -0.5), normal=(0.0, 0.0, 1.0))
+    floor = Plane(bone="floor", offset=(0.0, 0.0, -0.5), normal=(0.0, 0.0, 1.0))
     result = one_bone([floor], hit_radius=0.1)
     tail = result.tail[-1, 0, 0]
     assert tail[2] == pytest.approx(-0.4, abs=0.02) and tail[0] == pytest.approx(math.sqrt(1 - 0.16), abs=0.02)
@@ -80,15 +83,15 @@ def test_a_turned_floor_holds_the_tail_the_same():
     world = np.tile(np.eye(4), (STEPS, 1, 1, 1))
     world[:, 0, :3, :3] = [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]  # local +X -> world +Z
     world[:, 0, :3, 3] = [0.0, 0.0, -0.5]
-    turned = one_bone([Collider(bone="floor", normal=(1.0, 0.0, 0.0))], hit_radius=0.1, collider_world=world)
-    floor = one_bone([Collider(bone="floor", offset=(0.0, 0.0, -0.5), normal=(0.0, 0.0, 1.0))], hit_radius=0.1)
+    turned = one_bone([Plane(bone="floor", normal=(1.0, 0.0, 0.0))], hit_radius=0.1, collider_world=world)
+    floor = one_bone([Plane(bone="floor", offset=(0.0, 0.0, -0.5), normal=(0.0, 0.0, 1.0))], hit_radius=0.1)
     assert np.allclose(turned.tail, floor.tail, atol=1e-12)
 
 
 def test_a_capsule_holds_the_tail_on_its_surface():
     """A bar along Y at x = 0.6, z = -0.9 (radius 0.2) lies across the tail's fall: the tail rests on it, 0.2 from
     the bar's axis (a little less, as on the floor), on the 1 m circle."""
-    bar = Collider(bone="bar", offset=(0.6, -1.0, -0.9), tail=(0.6, 1.0, -0.9), radius=0.2)
+    bar = Capsule(bone="bar", offset=(0.6, -1.0, -0.9), tail=(0.6, 1.0, -0.9), radius=0.2)
     result = one_bone([bar])
     tail = result.tail[-1, 0, 0]
     depth = 0.2 - np.hypot(tail[0] - 0.6, tail[2] + 0.9)

@@ -15,7 +15,7 @@ from overlap_cli.curves import (
     parse_bone_path,
     split_segment,
 )
-from overlap_cli.passes.dynamics import bone_data_path
+from overlap_cli.model import bone_data_path
 
 
 def test_a_split_key_gets_aligned_handles_on_the_curve_it_cuts():

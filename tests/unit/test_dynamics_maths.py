@@ -7,8 +7,9 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
+from overlap_cli.model import Sphere, Wind
 from overlap_cli.passes import PASSES
-from overlap_cli.passes.dynamics import Collider, Wind, along_chain, rotation_values, simulate, step_frames, wind_force
+from overlap_cli.passes.dynamics import along_chain, rotation_values, simulate, step_frames, wind_force
 from overlap_cli.passes.registry import KINDS
 from overlap_cli.rotations import (
     EULER_ORDERS,
@@ -78,7 +79,7 @@ def test_gravity_pulls_the_tail_down_and_keeps_each_bone_rigid():
 
 def test_a_sphere_pushes_the_tail_out():
     world = np.tile(np.eye(4), (600, 1, 1, 1))
-    sphere = Collider(bone="x", offset=(0.0, 0.0, -2.25), radius=0.4)  # where the tip would hang
+    sphere = Sphere(bone="x", offset=(0.0, 0.0, -2.25), radius=0.4)  # where the tip would hang
     free = _hanging(600, gravity=3.0, drag=0.3)
     held = _hanging(600, gravity=3.0, drag=0.3, colliders=[sphere], collider_world=world)
     assert held.contacts[0, 0] > 0

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from overlap_cli.passes.dynamics import Wind, rotation_values, step_frames, wind_force
+from overlap_cli.model import Wind
+from overlap_cli.passes.dynamics import rotation_values, step_frames, wind_force
 
 
 @pytest.mark.parametrize("start, end, fps", [(0, 10, 24.0), (3, 17, 25.0), (0, 100, 24.0), (1, 49, 30.0)])
@@ -81,7 +82,7 @@ class StillRig:
         self.size = 0.5 / metres_per_unit  # a bone's length in the rig's units
 
     def chain_rest(self, bones, where):
-        from overlap_cli.passes.dynamics import ChainRest
+        from overlap_cli.model import ChainRest
 
         rest = np.tile(np.eye(4), (2, 1, 1))
         rest[0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]  # bone +Y -> world +X
