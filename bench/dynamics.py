@@ -9,7 +9,7 @@ added (four hair strands on ``head``, two tails on ``hips``), over 250 frames at
 
 - *floor*: ``scene.frame_set(f)`` once per frame over the range: the bare cost of
   Blender evaluating the rig, which any world-space method pays;
-- *overlap*: ``jobs.apply`` with one dynamics pass on the six chains (its
+- *overlap*: ``commands.apply.apply`` with one dynamics pass on the six chains (its
   ``timings_s.process``: read, evaluate, simulate, write-back) in three
   configurations: the defaults (``step_hz: 60``, Blender evaluates the rig at every
   step: 2.5 evaluations a frame at 24 fps), ``evaluate: frames`` (Blender at whole
@@ -46,7 +46,7 @@ import yaml  # noqa: E402
 from baselines import select_for_bake  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.blend.scene import save_blend  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
@@ -98,7 +98,7 @@ def floor(blend: Path, frames: tuple[int, int]) -> float:
 
 def overlap(config: Path) -> dict:
     cfg = load_config(config)
-    report = jobs.apply(cfg, Paths(cfg.input, cfg.output, None))
+    report = apply(cfg, Paths(cfg.input, cfg.output, None))
     t = report["timings_s"]
     split = report["passes"][0]["timings_s"]
     return {"process": t["process"], "evaluate": split["evaluate"], "simulate": split["simulate"],
@@ -178,7 +178,7 @@ def fps_rms(work: Path) -> dict:
             "input": str(blend), "output": str(out), "chains": {"tail": list(scenes.TAIL4)},
             "pipeline": [{"pass": "dynamics", "preset": "tail", "gravity": 1.0}]}))
         cfg = load_config(config)
-        report = jobs.apply(cfg, Paths(cfg.input, cfg.output, None))
+        report = apply(cfg, Paths(cfg.input, cfg.output, None))
         bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
         rig = bpy.data.objects["Rig"]
         rows = []

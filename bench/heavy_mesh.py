@@ -10,7 +10,7 @@ Surface level 1 in the viewport, two shape keys driven by bone rotations): ``MES
 in all. The light shot is the same file with those meshes deleted. In one process, alternating run by run:
 
 - *floor*: ``scene.frame_set(f)`` over the range (what a per-frame add-on pays; with the meshes, the whole scene);
-- *overlap*: ``jobs.apply`` with one dynamics pass on the six chains, defaults (``timings_s.process``), as it
+- *overlap*: ``commands.apply.apply`` with one dynamics pass on the six chains, defaults (``timings_s.process``), as it
   evaluates (only what the armature depends on) and, for comparison, forced to evaluate the whole scene at every
   step as before issue 23 (``_DependencyScene.unsuitable`` patched).
 
@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 from dynamics import build_scene, floor  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.blend import rig as blend_rig  # noqa: E402
 from overlap_cli.blend.scene import save_blend  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
@@ -97,7 +97,7 @@ def overlap(config: Path, whole_scene: bool) -> dict:
     if whole_scene:
         blend_rig._DependencyScene.unsuitable = staticmethod(lambda obj, scene: "forced by the bench")
     try:
-        report = jobs.apply(cfg, Paths(cfg.input, cfg.output, None))
+        report = apply(cfg, Paths(cfg.input, cfg.output, None))
     finally:
         blend_rig._DependencyScene.unsuitable = kept
     split = report["passes"][0]["timings_s"]

@@ -1,14 +1,14 @@
 """Instructions one ``process_open_file`` takes, counted by callgrind: a measure this shared machine cannot blur.
 
     python bench/instructions.py msd offset fast     # the whole-rig runs of the last `bench/run.py`
-    python bench/instructions.py msd --function overlap_cli.jobs:_write_back   # one stage of it
+    python bench/instructions.py msd --function overlap_cli.engine:write_back   # one stage of it
 
 Wall time here swings up to 2x within minutes; instruction counts repeat to 4 digits
 (with ``PYTHONHASHSEED=0``, which this sets). Each count is the main thread's, in the
 second of two runs on a freshly opened file (the first one warms caches and imports).
 ``fast`` counts the FAST-insert add-on loop (``bench/baselines.py``) on the chains of
 the msd run (its first run is overlap's msd, which finds those chains). ``--function module:name`` counts that function's calls instead, summed:
-the name where the caller looks it up (``overlap_cli.jobs:read_curve``), or a method
+the name where the caller looks it up (``overlap_cli.engine:read_curve``), or a method
 (``overlap_cli.curves:Curve.with_keys``); two functions where one calls the other
 cannot both be counted (the inner call restarts the count). ``PYTHONPATH=DIR`` counts
 the overlap_cli in DIR instead (the child runs in a scratch folder, so this checkout
@@ -36,7 +36,8 @@ HERE = Path(__file__).resolve().parent
 CHILD = r'''
 import functools, importlib, os, sys
 from pathlib import Path
-from overlap_cli import allocator, jobs
+from overlap_cli import allocator
+from overlap_cli.commands.apply import process_open_file
 from overlap_cli.config import load_config
 from overlap_cli.paths import Paths
 from overlap_cli.report import new_report
@@ -77,7 +78,7 @@ for run in range(2):
         import baselines, worker
         if chains is None:
             report = new_report("apply", "instructions")
-            jobs.process_open_file(cfg, Paths(Path(blend), Path(out), None), report)
+            process_open_file(cfg, Paths(Path(blend), Path(out), None), report)
             chains = {name: list(c["bones"]) for name, c in report["chains"].items()}
             frame_range = worker.frame_range_of(cfg, report)
             continue
@@ -88,7 +89,7 @@ for run in range(2):
     if kind == "fast":
         baselines.run_naive(fcurves, chains, cfg.pipeline, frame_range, msd=baselines.msd_fast_insert)
     else:
-        jobs.process_open_file(cfg, Paths(Path(blend), Path(out), None), new_report("apply", "instructions"))
+        process_open_file(cfg, Paths(Path(blend), Path(out), None), new_report("apply", "instructions"))
     if counting and not functions:
         os.getpgrp()
 Path("returned.txt").write_text("\n".join(returned))

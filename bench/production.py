@@ -143,14 +143,14 @@ class DenseCurves:
 def _apply(config: dict, work: Path) -> dict:
     import yaml
 
-    from overlap_cli import jobs
+    from overlap_cli.commands.apply import apply
     from overlap_cli.config import load_config
     from overlap_cli.paths import Paths
 
     path = work / "bench.yaml"
     path.write_text(yaml.safe_dump(config))
     cfg = load_config(path)
-    return jobs.apply(cfg, Paths(cfg.input, work / "out.blend", None))
+    return apply(cfg, Paths(cfg.input, work / "out.blend", None))
 
 
 def blender_runs() -> dict:

@@ -111,11 +111,11 @@ def interleaved(cmds: dict[str, tuple[list[str], dict]], runs: int) -> dict:
 
 
 def measure_startup(python: str, env: dict, runs: int) -> dict:
-    """Subprocess wall seconds of an empty Python, ``import bpy`` and ``import overlap_cli.jobs`` (``-P``: not
+    """Subprocess wall seconds of an empty Python, ``import bpy`` and ``import overlap_cli.commands.apply`` (``-P``: not
     the current folder's overlap_cli)."""
     return interleaved({"python_s": ([python, "-P", "-c", "pass"], env),
                         "import_bpy_s": ([python, "-P", "-c", "import bpy"], env),
-                        "import_jobs_s": ([python, "-P", "-c", "import overlap_cli.jobs"], env)}, runs)
+                        "import_jobs_s": ([python, "-P", "-c", "import overlap_cli.commands.apply"], env)}, runs)
 
 
 def overlap_package(python: str, env: dict) -> Path:
@@ -349,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
         results["plots"] = draw(raw, work, results_dir, results["notes"], tag)
     results["targets"] = tables.evaluate_targets(results)
     if not raw["chain5"]["sample_timer"]:
-        results["notes"].append("jobs.sample_curves was not found: the msd pass is not split into sample/simulate")
+        results["notes"].append("engine.sample_curves was not found: the msd pass is not split into sample/simulate")
     results["seconds"] = time.perf_counter() - started
     (results_dir / "results.json").write_text(json.dumps(results, indent=1))
     (results_dir / "results.md").write_text(tables.markdown(results))

@@ -146,7 +146,7 @@ def evaluate_targets(results: dict) -> list[dict]:
             f"{cli['bare_open_save_s']['median']:.3f} s, medians of {cli['overlap_apply_s']['n']} interleaved runs "
             f"(no bytecode: {cli['difference_no_bytecode_s']:+.3f} s)")
     for scene, warm in (results.get("warm") or {}).items():
-        add(f"startup_warm_{scene}_s", f"`jobs.apply` − bare open+save, {scene}, warm (in-process) [s]",
+        add(f"startup_warm_{scene}_s", f"`apply` − bare open+save, {scene}, warm (in-process) [s]",
             warm["difference_s"], TARGETS["startup_over_bare_s"], "<=",
             f"later applies {warm['apply_s']['median']:.3f} s vs bare {warm['bare_open_save_s']['median']:.3f} s, "
             f"medians of {warm['apply_s']['n']}; the first apply in the process {warm['first_apply_s']:.3f} s "
@@ -320,7 +320,7 @@ def startup_section(results: dict) -> list[str]:
              f"(`{(results.get('cli') or {}).get('compileall', 'python -m compileall -q overlap_cli')}`) and "
              "PYTHONDONTWRITEBYTECODE unset, as in a real install; *no bytecode*: a copy without .pyc files and "
              "PYTHONDONTWRITEBYTECODE=1, so every run compiles overlap_cli. Warm: in one process (the scene's "
-             "worker, before anything else), `load_config` + `jobs.apply` (open, process, save, report) against "
+             "worker, before anything else), `load_config` + `commands.apply.apply` (open, process, save, report) against "
              "an in-process `open_mainfile` + `save_as_mainfile`; the first apply of the process is apart from "
              "the later ones. Medians, seconds.", "",
              "| scene | config | cold: overlap apply | cold: bare | **cold − bare** | cold, no bytecode − bare "
@@ -414,8 +414,8 @@ def markdown(results: dict) -> str:
     out += ["## Process start and `import bpy`", "",
             f"- `python -c pass`: {stat_line(start.get('python_s'))}",
             f"- `python -c \"import bpy\"`: {stat_line(start.get('import_bpy_s'))}",
-            f"- `python -c \"import overlap_cli.jobs\"` (bpy + overlap): {stat_line(start.get('import_jobs_s'))}",
-            f"- in-process `overlap_cli.jobs.IMPORT_BPY_S`: {start.get('import_bpy_inprocess_s') and round(start['import_bpy_inprocess_s'], 3)} s",
+            f"- `python -c \"import overlap_cli.commands.apply\"` (bpy + overlap): {stat_line(start.get('import_jobs_s'))}",
+            f"- in-process `overlap_cli.blend.IMPORT_BPY_S`: {start.get('import_bpy_inprocess_s') and round(start['import_bpy_inprocess_s'], 3)} s",
             ""]
     out += startup_section(results)
     diffs = [(r["scene"], r["config"], (r.get("naive") or {}).get("max_abs_diff_vs_ours"),

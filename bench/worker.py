@@ -2,10 +2,10 @@
 
 ``python bench/worker.py JOB.json`` reads a job (scene file, configs, what to run) and
 writes its results to the job's ``out``. overlap runs through its real code path:
-``overlap_cli.jobs.apply`` with a ``Config`` from ``overlap_cli.config.load_config``,
+``overlap_cli.commands.apply.apply`` with a ``Config`` from ``overlap_cli.config.load_config``,
 in this process, so load and save are timed apart from the processing (the
 report's ``timings_s``). The only addition is a timer around the sampler that
-``jobs.apply`` hands to the pipeline (``jobs.sample_curves``), which splits the
+``apply`` hands to the pipeline (``engine.sample_curves``), which splits the
 msd pass into sampling and simulation. Like every ``overlap`` command, the process
 first has malloc keep the memory it frees (``overlap_cli.allocator``), so ours and the
 baselines run under what ``overlap apply`` runs under.
@@ -13,7 +13,7 @@ baselines run under what ``overlap apply`` runs under.
 Every configuration is run once untimed first (warm-up), then ours, the naive
 listing and (MSD configs) the FAST-insert loop alternate run by run, so machine
 noise hits them alike. Before anything else the worker times the warm start-up
-(``measure_warm``): the first ``jobs.apply`` of the process, then later ones against
+(``measure_warm``): the first ``apply`` of the process, then later ones against
 a bare in-process open + save.
 """
 
@@ -33,7 +33,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 _STARTED = time.perf_counter()
-from overlap_cli import jobs  # noqa: E402  (imports bpy; jobs.IMPORT_BPY_S times that alone)
+from overlap_cli import engine  # noqa: E402  (imports bpy; blend.IMPORT_BPY_S times that alone)
+from overlap_cli.blend import IMPORT_BPY_S  # noqa: E402
+from overlap_cli.commands.apply import apply as overlap_apply  # noqa: E402
 
 IMPORT_JOBS_S = time.perf_counter() - _STARTED
 
@@ -54,13 +56,13 @@ def peak_rss_mb() -> float:
 
 
 class SampleTimer:
-    """Time spent in the sampler ``jobs.apply`` passes to the pipeline (msd targets: Blender evaluates the curves)."""
+    """Time spent in the sampler ``apply`` passes to the pipeline (msd targets: Blender evaluates the curves)."""
 
     def __init__(self):
         self.seconds = 0.0
         self.calls = 0
         self.installed = False
-        original = getattr(jobs, "sample_curves", None)
+        original = getattr(engine, "sample_curves", None)
         if original is None:
             return
 
@@ -72,7 +74,7 @@ class SampleTimer:
                 self.seconds += time.perf_counter() - started
                 self.calls += 1
 
-        jobs.sample_curves = timed
+        engine.sample_curves = timed
         self.installed = True
 
     def reset(self) -> None:
@@ -117,11 +119,11 @@ def uses(cfg, name: str) -> bool:
 # ----------------------------------------------------------------------------- one run of each contender
 def run_ours(cfg, blend: Path, out: Path) -> tuple[dict, dict]:
     TIMER.reset()
-    report = jobs.apply(cfg, Paths(blend, out, None))
+    report = overlap_apply(cfg, Paths(blend, out, None))
     t = {k: v for k, v in report["timings_s"].items() if isinstance(v, (int, float))}
     if not uses(cfg, "msd"):
         t["sample"] = 0.0
-    elif "sample" not in t and TIMER.installed and TIMER.calls:  # older jobs.apply: no timings_s.sample
+    elif "sample" not in t and TIMER.installed and TIMER.calls:  # an older overlap: no timings_s.sample
         t["sample"] = TIMER.seconds
     if "sample" in t and "passes" in t:
         t["simulate"] = t["passes"] - t["sample"]  # the passes without the sampling: the passes' own work
@@ -282,7 +284,7 @@ def measure_bake(job: dict, item: dict) -> dict:
 
 # ----------------------------------------------------------------------------- start-up, warm
 def measure_warm(job: dict, item: dict) -> dict:
-    """``overlap apply``'s work in this process, wall seconds: ``load_config`` + ``jobs.apply`` (open, process,
+    """``overlap apply``'s work in this process, wall seconds: ``load_config`` + ``apply`` (open, process,
     save, report) the first time in the process, then ``item["runs"]`` later times alternating with a bare
     ``bpy.ops.wm.open_mainfile`` + ``save_as_mainfile`` of the same file. Run before anything else."""
     blend, tmp = Path(job["blend"]), Path(job["tmp"])
@@ -290,7 +292,7 @@ def measure_warm(job: dict, item: dict) -> dict:
 
     def apply() -> float:
         started = time.perf_counter()
-        jobs.apply(load_config(Path(item["config"])), paths)
+        overlap_apply(load_config(Path(item["config"])), paths)
         return time.perf_counter() - started
 
     def bare() -> float:
@@ -326,11 +328,11 @@ def main() -> None:
     Path(job["tmp"]).mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     out = {"scene": job["scene"], "blend": job["blend"], "blender": bpy.app.version_string,
-           "python": sys.version.split()[0], "overlap_cli": str(Path(jobs.__file__).resolve().parent),
-           "import_bpy_s": jobs.IMPORT_BPY_S, "import_overlap_jobs_s": IMPORT_JOBS_S,
+           "python": sys.version.split()[0], "overlap_cli": str(Path(engine.__file__).resolve().parent),
+           "import_bpy_s": IMPORT_BPY_S, "import_overlap_jobs_s": IMPORT_JOBS_S,
            "sample_timer": TIMER.installed, "keep_freed_memory": kept, "rss_mb": {"after_import": peak_rss_mb()},
            "configs": {}, "bakes": {}, "targets": {}}
-    if job.get("warm"):  # first: the first jobs.apply of the process
+    if job.get("warm"):  # first: the first apply of the process
         out["warm"] = measure_warm(job, job["warm"])
         print(f"[{job['scene']}] warm start-up: done", file=sys.stderr, flush=True)
     for item in job.get("configs", []):

@@ -25,7 +25,8 @@ from .paths import Paths
 Result = dict  # one file's record: schema, input, output, report, status, exit_code, error, keys_before,
 #               keys_after, warnings, seconds (README "Many files")
 LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/batch-1.json
-CHECK_SCHEMA = "overlap.check/1"  # a check job's record: overlap_cli/schemas/check-1.json (also checks.SCHEMA)
+# a check job's record: overlap_cli/schemas/check-1.json (also commands.check.SCHEMA)
+CHECK_SCHEMA = "overlap.check/1"
 
 
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
@@ -41,7 +42,8 @@ def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) 
 
 
 def failed_check(job: dict, exit_code: int, message: str, seconds: float) -> dict:
-    """The check record (``checks.check_file``'s shape) of a file whose check failed: ``message`` says why."""
+    """The check record (``commands.check.check_file``'s shape) of a file whose check failed: ``message`` says
+    why."""
     return {"schema": CHECK_SCHEMA, "input": job["input"], "config": job["config"],
             "config_digest": job["config_digest"], "tool": __version__, "status": "failed", "exit_code": exit_code,
             "message": message, "actions": [], "seconds": seconds}
@@ -211,7 +213,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
 
     ``timeout``: seconds one file's work may take before its worker is stopped (None: no limit; the worker's
     start-up is not counted, and a file whose output was complete when it was stopped is ok); ``discard_edits``:
-    as ``jobs.apply``.
+    as ``commands.apply.apply``.
 
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose unfinished outputs are
     removed, and propagates once every input has had its record: a file finished meanwhile its own, the files
@@ -232,9 +234,9 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
 
 def run_checks(config: Path, preset_dirs: tuple[Path, ...], config_digest: str, inputs: list[Path], workers: int,
                on_record: Callable[[int, dict], None]) -> None:
-    """``checks.check_file`` of each of ``inputs`` on ``workers`` worker processes; ``on_record(i, record)`` is
-    called in this thread for input ``i``, in finishing order (``config_digest``: the config's, for the record of
-    a file whose worker crashed). An interruption gives no record to the files not checked by then."""
+    """``commands.check.check_file`` of each of ``inputs`` on ``workers`` worker processes; ``on_record(i,
+    record)`` is called in this thread for input ``i``, in finishing order (``config_digest``: the config's, for
+    the record of a file whose worker crashed). An interruption gives no record to the files not checked by then."""
     jobs = [{"kind": "check", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
              "config_digest": config_digest, "input": str(path)} for path in inputs]
     by_input: dict[str, list[int]] = {}  # a file given twice is checked twice

@@ -184,9 +184,9 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
                discard_edits: bool = False) -> None:
-    from . import jobs
+    from .commands.apply import apply
 
-    result = jobs.apply(cfg, paths, plot_dir.resolve() if plot_dir else None, discard_edits)
+    result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits)
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -312,9 +312,9 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
     if dst == src and not in_place:
         raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
-    from . import jobs
+    from .commands.reset import reset as reset_file
 
-    result = jobs.reset(src, dst, action_name, discard_edits)
+    result = reset_file(src, dst, action=action_name, discard_edits=discard_edits)
     for warning in result["warnings"]:  # the hand edits --discard-edits threw away, as apply says its warnings
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -331,9 +331,9 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
 @guarded
 def inspect(file, as_json):
     """Show armatures, actions, bone chains and keyed channels of FILE (never changes it)."""
-    from . import jobs
+    from .commands.inspect import inspect as inspect_file
 
-    info = jobs.inspect(file.resolve())
+    info = inspect_file(file.resolve())
     if as_json:
         _print_json(info)
         return
@@ -381,10 +381,11 @@ def eval_(file, reference_action, reference_file, armature, action_name, frame_r
     if frame_range and not (FRAME_MIN <= frame_range[0] and frame_range[1] <= FRAME_MAX):
         raise UsageError(f"frame range {list(frame_range)} reaches beyond Blender's frame limits, {FRAME_MIN} to "
                          f"{FRAME_MAX}", where="--frame-range")
-    from . import jobs
+    from .commands.evaluate import evaluate
 
     reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
-    result = jobs.evaluate(file.resolve(), reference, armature, action_name, tuple(frame_range) if frame_range else None)
+    result = evaluate(file.resolve(), reference, armature=armature, action=action_name,
+                      frame_range=tuple(frame_range) if frame_range else None)
     if as_json:
         _print_json(result)
         return
@@ -480,7 +481,7 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         from . import junit
 
         junit_path = junit.check_target(junit_path)
-    from .checks import LABELS, UP_TO_DATE
+    from .commands.check import LABELS, UP_TO_DATE
 
     started = time.perf_counter()
     finished = {}  # input -> its record, for the JUnit report
@@ -508,13 +509,13 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
 
             run_checks(config.resolve(), preset_dirs, cfg.digest(), inputs, workers, show)
         else:
-            from .checks import check_file
+            from .commands.check import check_file
 
             for index, path in enumerate(inputs):
                 began = time.perf_counter()
                 show(index, {**check_file(cfg, path), "seconds": time.perf_counter() - began})
     except (Interrupted, KeyboardInterrupt):  # every input gets its line: the ones not checked say so
-        from .checks import not_checked_record
+        from .commands.check import not_checked_record
 
         unchecked = [i for i in range(shown, len(inputs)) if i not in waiting]
         for index in unchecked:

@@ -1,7 +1,7 @@
 """A long-lived Blender worker for batches: one job per line on stdin, one JSON result per line back.
 
-A job's ``kind`` is ``apply`` (``jobs.apply``, a batch record back) or ``check`` (``checks.check_file``, its
-check record back).
+A job's ``kind`` is ``apply`` (``commands.apply.apply``, a batch record back) or ``check``
+(``commands.check.check_file``, its check record back).
 
 Started by ``batch.py`` as ``python -m overlap_cli.worker``. Results go to the
 original stdout, after a first ``{"ready": true}`` once bpy is imported;
@@ -9,8 +9,8 @@ everything else that would reach stdout (Blender's messages) is sent to stderr,
 which the parent keeps in a log file. The worker ignores SIGINT (the parent
 decides) and stops cleanly on SIGTERM: the temporary file of the output being
 written is removed by ``save_blend``, a .blend and its report are written both
-or neither (``jobs.apply``), and a job whose report was written when the signal
-came still sends its ok record before the worker exits.
+or neither (``commands.apply.apply``), and a job whose report was written when
+the signal came still sends its ok record before the worker exits.
 
 Fault injection, for the batch tests: ``OVERLAP_FAULT_CRASH=<name>`` makes the
 worker abort, ``OVERLAP_FAULT_HANG=<name>`` hang, on the input whose file name is
@@ -104,9 +104,9 @@ def _serve(protocol) -> None:
     from .allocator import keep_freed_memory
 
     keep_freed_memory()
-    from . import jobs
     from .batch import failed_check, failed_result
-    from .checks import check_file
+    from .commands.apply import apply
+    from .commands.check import check_file
     from .config import load_config
     from .errors import EXIT_BUG, OverlapError
     from .paths import Paths
@@ -125,8 +125,8 @@ def _serve(protocol) -> None:
             if job["kind"] == "check":
                 result = {**check_file(configs[key], Path(job["input"])), "seconds": time.perf_counter() - started}
             else:
-                report = jobs.apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
-                                    discard_edits=job.get("discard_edits", False))
+                report = apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
+                               discard_edits=job.get("discard_edits", False))
                 _inject_fault(job["input"], after=True)
                 result = _ok_record(job, report, time.perf_counter() - started)
         except Stop:  # stopped (--timeout or an interruption): say so only if the output was complete by then

@@ -370,7 +370,7 @@ def record_config(action, digest: str, path: str) -> None:
 
 
 def record_inputs(action, inputs: dict) -> None:
-    """Remember what the run read besides the keys it keeps (``jobs.run_inputs``), for ``overlap check``."""
+    """Remember what the run read besides the keys it keeps (``engine.run_inputs``), for ``overlap check``."""
     action[PROP]["inputs"] = json.dumps(inputs)
 
 
@@ -382,7 +382,7 @@ def recorded_inputs(action) -> dict | None:
 
 def keys_digest(fcurves) -> str:
     """A digest of the key positions of ``fcurves`` as Blender stores them, one curve after another: the
-    channels a run read and left as they were (``jobs.run_inputs``), for ``overlap check``."""
+    channels a run read and left as they were (``engine.run_inputs``), for ``overlap check``."""
     digest = hashlib.sha1()
     for fc in fcurves:
         digest.update(_stored_bytes(read_field(fc, "co"), "co"))

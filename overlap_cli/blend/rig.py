@@ -21,11 +21,18 @@ _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE",
 class RigSamples:
     """``world[e, w]``: world matrix (4x4) of ``world_bones[w]`` at eval frame ``e`` (None: the armature object);
     ``basis[e, b]``: the animated local matrix of chain bone ``b``; ``obj[e]``: the armature object's world
-    matrix."""
+    matrix; ``frames[e]``: the frame (fractional) of row ``e``."""
 
     world: np.ndarray
     basis: np.ndarray
     obj: np.ndarray | None = None
+    frames: np.ndarray | None = None
+
+    def joined(self, other: RigSamples) -> RigSamples:
+        """These rows, then ``other``'s."""
+        return RigSamples(*(None if a is None else np.concatenate([a, b]) for a, b in
+                            ((self.world, other.world), (self.basis, other.basis), (self.obj, other.obj),
+                             (self.frames, other.frames))))
 
 
 class BlenderRig:
@@ -99,34 +106,39 @@ class BlenderRig:
                          if fc.data_path == path)
 
     def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str],
-                 still: frozenset = frozenset()) -> RigSamples:
+                 still: frozenset = frozenset(), more=None) -> RigSamples:
         """Blender's evaluation at each (fractional) frame: ``frame_set`` with a subframe, then read.
 
-        ``still``: chain bones with no curves, whose local matrix is read once. Blender evaluates only what the
-        armature depends on (``_DependencyScene``), or the whole scene when that could differ. The scene's
-        current frame and the armature's active action are put back afterwards.
+        ``still``: chain bones with no curves, whose local matrix is read once. ``more(samples) -> frames``, if
+        given, is asked once after ``frames`` for further frames to evaluate in the same session; their rows
+        follow (``RigSamples.frames`` lists every row's frame). Blender evaluates only what the armature depends
+        on (``_DependencyScene``), or the whole scene when that could differ. The scene's current frame and the
+        armature's active action are put back afterwards.
         """
         scene = bpy.context.scene
         kept = (scene.frame_current, scene.frame_subframe)
         anim = self.obj.animation_data
         playing = (anim.action, compat.slot_identifier(compat.assigned_slot(anim))) if anim else None
         switch = playing != (self.action, compat.slot_identifier(self.slot))
-        object_world = np.empty((len(frames), 4, 4))
-        local = np.tile(np.eye(4), (len(frames), len(world_bones), 1, 1))  # armature space; None: the object
-        basis = np.empty((len(frames), len(chain_bones), 4, 4))
         pose = self.obj.pose.bones
-        for i, b in enumerate(chain_bones):
-            if b in still:
-                basis[:, i] = np.array(pose[b].matrix_basis)
-        scratch = None
-        try:
-            with held_signals():  # (an interruption in here lands once `scratch` is known, for the finally)
-                if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
-                    compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
-                why = _DependencyScene.unsuitable(self.obj, scene)
-                scratch = _DependencyScene(self.obj, scene) if why is None else None
-            self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
-            for e, frame in enumerate(frames):
+        still_basis = {i: np.array(pose[b].matrix_basis) for i, b in enumerate(chain_bones) if b in still}
+        # Each frame reads every pose bone's matrices in one call (foreach_get: Blender's float32, column-major,
+        # so transposed; the same floats as one bone's matrix read at a time, at a fraction of the Python cost).
+        row = {pb.name: r for r, pb in enumerate(pose)}
+        world_at = [w for w, b in enumerate(world_bones) if b is not None]
+        world_rows = [row[world_bones[w]] for w in world_at]
+        moving_at = [i for i in range(len(chain_bones)) if i not in still_basis]
+        moving_rows = [row[chain_bones[i]] for i in moving_at]
+        buffer = np.empty((len(row), 4, 4), dtype=np.float32)
+        flat = buffer.reshape(-1)
+
+        def sample(at) -> RigSamples:
+            object_world = np.empty((len(at), 4, 4))
+            local = np.tile(np.eye(4), (len(at), len(world_bones), 1, 1))  # armature space; None: the object
+            basis = np.empty((len(at), len(chain_bones), 4, 4))
+            for i, matrix in still_basis.items():
+                basis[:, i] = matrix
+            for e, frame in enumerate(at):
                 whole = math.floor(frame)
                 if scratch is None:
                     scene.frame_set(int(whole), subframe=float(frame - whole))
@@ -135,12 +147,26 @@ class BlenderRig:
                     obj = scratch.frame_set(int(whole), float(frame - whole))
                 pose = obj.pose.bones
                 object_world[e] = obj.matrix_world
-                for w, b in enumerate(world_bones):
-                    if b is not None:
-                        local[e, w] = pose[b].matrix
-                for i, b in enumerate(chain_bones):
-                    if b not in still:
-                        basis[e, i] = pose[b].matrix_basis
+                if world_rows:
+                    pose.foreach_get("matrix", flat)
+                    local[e, world_at] = buffer[world_rows].transpose(0, 2, 1)
+                if moving_rows:
+                    pose.foreach_get("matrix_basis", flat)
+                    basis[e, moving_at] = buffer[moving_rows].transpose(0, 2, 1)
+            return RigSamples(object_world[:, None] @ local, basis, object_world, np.asarray(at, dtype=np.float64))
+
+        scratch = None
+        try:
+            with held_signals():  # (an interruption in here lands once `scratch` is known, for the finally)
+                if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
+                    compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
+                why = _DependencyScene.unsuitable(self.obj, scene)
+                scratch = _DependencyScene(self.obj, scene) if why is None else None
+            self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
+            samples = sample(frames)
+            extra = more(samples) if more is not None else ()
+            if len(extra):
+                samples = samples.joined(sample(extra))
             if scratch is not None:
                 self.evaluation["ids"] = scratch.evaluated_ids()
         finally:
@@ -156,7 +182,7 @@ class BlenderRig:
                 else:
                     compat.assign_action(self.obj, *playing)
                 scene.frame_set(kept[0], subframe=kept[1])  # the whole scene, as before: the file as it was
-        return RigSamples(object_world[:, None] @ local, basis, object_world)
+        return samples
 
 
 # What an evaluation in a scene of its own could get wrong, so the whole scene is evaluated instead: physics and

@@ -60,7 +60,7 @@ from ..rotations import (
 from .registry import PassInfo, param
 from .sparse import KEY_MODES, fit_chain
 
-EVALUATIONS = ("steps", "frames")
+EVALUATIONS = ("adaptive", "steps", "frames")
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
@@ -80,9 +80,13 @@ class DynamicsParams:
     gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down), normalised")
     hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, high=100.0, help="joint radius against colliders")
     step_hz: float = param(60.0, unit="Hz", option=True, low=1.0, high=10000.0, help="internal steps per second")
-    evaluate: str = param("steps", kind="choice", choices=EVALUATIONS, option=True,
-                          help="steps: Blender evaluates the rig at every step; frames: at whole frames, "
-                               "steps between them interpolated (faster when step_hz > fps)")
+    evaluate: str = param("adaptive", kind="choice", choices=EVALUATIONS, option=True,
+                          help="adaptive: Blender evaluates the rig at whole frames, and at the steps between them "
+                               "where interpolating could be off by more than evaluate_tolerance; steps: at every "
+                               "step; frames: at whole frames, every step between them interpolated")
+    evaluate_tolerance: float = param(2e-4, unit="m", low=0.0, high=1.0, option=True,
+                                      help="evaluate: adaptive, the most a chain's joints may be estimated off "
+                                           "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
     wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
@@ -158,6 +162,106 @@ def interpolate_matrices(matrices: np.ndarray, frames: np.ndarray, at: np.ndarra
     out[..., :3, 3] = spline(translation)
     out[..., 3, 3] = 1.0
     return out
+
+
+# The most a Catmull-Rom segment is off the motion it interpolates, per unit of its stencil's third difference, when
+# the motion has one kink (a change of velocity) in the stencil: 4/27 of half the change, which is that difference.
+KINK_ERROR = 2.0 / 27.0
+
+
+def interval_errors(matrices: np.ndarray, lever: np.ndarray) -> np.ndarray:
+    """Estimated most a point within ``lever`` of each transform's origin (its own units; ``(K,)``) is off where
+    ``interpolate_matrices`` interpolates ``matrices (F, K, 4, 4)`` known at consecutive whole frames, per frame
+    interval: ``(F - 1, K)``, row k for frames k..k+1, in the transforms' output units.
+
+    A Catmull-Rom segment is estimated at ``KINK_ERROR`` times its stencil's third difference: the
+    translation's, and the (hemisphere-aligned) quaternion's for the turn (twice it, in radians); the
+    linearly interpolated axis scales at an eighth of their larger second difference. A kink in the stencil
+    is not underestimated; smooth motion is overestimated (a cubic's error is a fifth of it).
+    """
+    count = len(matrices)
+    scale = np.linalg.norm(matrices[..., :3, :3], axis=-2)
+    quat = hemisphere_continuous(matrix_to_quat(matrices[..., :3, :3] / np.where(scale > 0, scale, 1.0)[..., None, :]))
+    k = np.arange(count - 1)
+    p0, p1, p2, p3 = np.maximum(k - 1, 0), k, k + 1, np.minimum(k + 2, count - 1)
+
+    def third(v):
+        return np.linalg.norm(v[p3] - 3.0 * v[p2] + 3.0 * v[p1] - v[p0], axis=-1)
+
+    def second(a, b, c):
+        return np.abs(scale[a] - 2.0 * scale[b] + scale[c]).max(axis=-1)
+
+    reach = np.maximum(scale[p1], scale[p2]).max(axis=-1) * lever
+    bent = np.maximum(second(p0, p1, p2), second(p1, p2, p3))
+    return KINK_ERROR * (third(matrices[..., :3, 3]) + 2.0 * third(quat) * reach) + bent / 8.0 * lever
+
+
+def chain_reach(rest) -> np.ndarray:
+    """Per joint of a chain (``ChainRest``), the most the chain from that joint to the tip lies from the joint's
+    head in any pose (bone units): the bones' lengths and the offsets of the heads after it."""
+    offsets = np.linalg.norm(rest.rest[:, :3, 3], axis=-1)
+    return np.cumsum((rest.length + np.append(offsets[1:], 0.0))[::-1])[::-1]
+
+
+def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collider_at: list[int],
+               metres_per_unit: float) -> np.ndarray:
+    """Estimated most each chain's joints are off (metres) where the steps between the whole frames of
+    ``sampled`` (``RigSamples``: ``world`` rows ``parents[c]`` above each chain, ``collider_at[k]`` under each
+    collider; ``basis`` the chains' bones, chain after chain) are interpolated, per frame interval:
+    ``(F - 1, C)``.
+
+    A chain is off by its parent's error over the chain's reach, plus each of its bones' own (over the reach
+    from there, in the parent's scale); and by the most a collider's surface is off (over the shape's extent;
+    a plane's: the distance to the chain's farthest reach).
+    """
+    size = float(np.linalg.norm(sampled.obj[0, :3, :3], axis=0).max())  # the armature object's scale
+    parent = sampled.world[:, parents]
+    parent_scale = np.linalg.norm(parent[..., :3, :3], axis=-2).max(axis=-1)  # (F, C)
+    parent_scale = np.maximum(parent_scale[1:], parent_scale[:-1])
+    reach = [chain_reach(r) for r in rests]
+    root_reach = np.array([np.linalg.norm(r.rest[0, :3, 3]) + x[0] for r, x in zip(rests, reach)])
+    out = interval_errors(parent, root_reach)
+    offset = 0
+    for c, (r, x) in enumerate(zip(rests, reach)):
+        n = len(r.length)
+        out[:, c] += interval_errors(sampled.basis[:, offset:offset + n], x).sum(axis=1) * parent_scale[:, c]
+        offset += n
+    for k, shape in zip(collider_at, colliders):
+        own = sampled.world[:, k]
+        if shape.kind == "plane":
+            apart = np.linalg.norm(parent[..., :3, 3] - own[:, None, :3, 3], axis=-1).max(axis=0)
+            extent = (apart + root_reach * parent_scale.max(axis=0)) / max(
+                float(np.linalg.norm(own[:, :3, :3], axis=-2).min()), 1e-300)
+        else:
+            ends = [shape.offset, getattr(shape, "tail", None) or shape.offset]  # (a sphere has no tail)
+            extent = np.full(len(rests), max(float(np.linalg.norm(e)) for e in ends) + shape.radius)
+        for c in range(len(rests)):
+            out[:, c] = np.maximum(out[:, c], interval_errors(own[:, None], extent[c:c + 1])[:, 0])
+    return out / max(size, 1e-300) * metres_per_unit
+
+
+def adaptive_steps(frames_step: np.ndarray, at: np.ndarray, errors: np.ndarray, tolerance: float) -> np.ndarray:
+    """Which steps Blender evaluates exactly: those between whole frames (``at``, consecutive) in an interval
+    whose estimated error ``errors (F - 1, C)`` exceeds ``tolerance`` for some chain."""
+    between = np.abs(frames_step - np.round(frames_step)) >= 1e-9
+    interval = np.clip(np.floor(frames_step + 1e-9).astype(int) - int(at[0]), 0, len(at) - 2)
+    return between & (errors.max(axis=1, initial=0.0)[interval] > tolerance)
+
+
+def steps_between_frames(sampled, at: np.ndarray, frames_step: np.ndarray, exact: np.ndarray):
+    """``sampled`` (``RigSamples``) as rows at the steps: whole frames ``at`` (consecutive, the first rows),
+    then the steps ``exact`` picks (the following rows, in order); a step at a whole frame is that frame's
+    row, every other one is interpolated (``interpolate_matrices``). Returns ``(world, basis)``."""
+    count = len(at)
+    whole = np.abs(frames_step - np.round(frames_step)) < 1e-9
+    rows = np.searchsorted(at, np.round(frames_step[whole]))
+    out = []
+    for values in (sampled.world, sampled.basis):
+        steps = interpolate_matrices(values[:count], at, frames_step)
+        steps[whole] = values[rows]
+        steps[exact] = values[count:count + int(exact.sum())]
+        out.append(steps)
+    return out[0], out[1]
 
 
 # --------------------------------------------------------------------------- the simulation
@@ -390,23 +494,48 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     keyed = {ctx.state[cid].bone for cid in ctx.state}
     still = frozenset(b for b in flat_bones if b not in keyed)
     began = time.perf_counter()
-    if params.evaluate == "frames":  # Blender at whole frames around the steps; the steps in between interpolated
-        at = np.arange(np.floor(frames_step[0]) - 1, np.ceil(frames_step[-1] - 1e-9) + 2)
-        sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
-        rows = np.searchsorted(at, whole)  # the whole frames, where what plays is measured
-        frame_world, frame_basis = sampled.world[rows], sampled.basis[rows]
-        sampled.world = interpolate_matrices(sampled.world, at, frames_step)
-        sampled.basis = interpolate_matrices(sampled.basis, at, frames_step)
-    else:  # Blender at every step and at every whole frame (what plays is measured there)
+    exact = np.zeros(len(frames_step), dtype=bool)  # steps Blender evaluates (adaptive: beyond the tolerance)
+    if params.evaluate == "steps":  # Blender at every step and at every whole frame (what plays is measured there)
         snapped = np.where(np.abs(frames_step - np.round(frames_step)) < 1e-9, np.round(frames_step), frames_step)
         at = np.union1d(snapped, whole)
         sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
         rows = np.searchsorted(at, whole)
         frame_world, frame_basis = sampled.world[rows], sampled.basis[rows]
         sampled.world, sampled.basis = sampled.world[np.searchsorted(at, snapped)], sampled.basis[np.searchsorted(at, snapped)]
+        interpolated_error = np.zeros(chains)
+    else:  # Blender at whole frames around the steps; the steps in between interpolated, or (adaptive) exact where
+        # the interpolation's estimated error at a chain exceeds the tolerance
+        at = np.arange(np.floor(frames_step[0]) - 1, np.ceil(frames_step[-1] - 1e-9) + 2)
+        estimate = {}
+        parent_rows = [world_bones.index(p) for p in parents]
+        collider_rows = [world_bones.index(s.bone) for s in colliders]
+        metres_per_unit = ctx.rig.metres_per_unit
+
+        def refine(at_frames):  # (RigSamples at the whole frames ``at``) -> the steps to evaluate as well
+            estimate["m"] = tip_errors(at_frames, parent_rows, rests, colliders, collider_rows, metres_per_unit)
+            exact[:] = adaptive_steps(frames_step, at, estimate["m"], params.evaluate_tolerance)
+            return frames_step[exact]
+
+        if params.evaluate == "adaptive":
+            sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still, more=refine)
+        else:
+            sampled = ctx.rig.evaluate(at, world_bones, flat_bones, still)
+            refine(sampled)
+            exact[:] = False
+        rows = np.searchsorted(at, whole)  # the whole frames, where what plays is measured
+        frame_world, frame_basis = sampled.world[rows], sampled.basis[rows]
+        if params.evaluate == "adaptive":
+            sampled.world, sampled.basis = steps_between_frames(sampled, at, frames_step, exact)
+        else:
+            sampled.world = interpolate_matrices(sampled.world, at, frames_step)
+            sampled.basis = interpolate_matrices(sampled.basis, at, frames_step)
+        between = np.abs(frames_step - np.round(frames_step)) >= 1e-9
+        interval = np.clip(np.floor(frames_step + 1e-9).astype(int) - int(at[0]), 0, len(at) - 2)
+        interpolated_error = estimate["m"][interval[between & ~exact]].max(axis=0, initial=0.0)
     object_world = sampled.obj[rows] if sampled.obj is not None else np.tile(np.eye(4), (len(whole), 1, 1))
     ctx.timings["evaluate"] = time.perf_counter() - began
-    ctx.timings["evaluated_frames"] = len(at)
+    ctx.timings["evaluated_frames"] = len(at) + int(exact.sum())
+    ctx.timings["evaluated_subframes"] = int(exact.sum())  # (adaptive) steps between whole frames evaluated
     began = time.perf_counter()
     size = _object_scale(object_world, whole, where, ctx.warnings)
     units = size / ctx.rig.metres_per_unit  # world units per config metre: the unit scale and the object's scale
@@ -468,7 +597,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
-        stats: dict = {"steps": len(frames_step) - 1, "step_s": dt, "deviation_deg": {}, "contacts": {}}
+        stats: dict = {"steps": len(frames_step) - 1, "step_s": dt, "deviation_deg": {}, "contacts": {},
+                       "interpolation_error_m": float(interpolated_error[c])}
         deviation = np.degrees(angle_of(swing_f[:, c, :counts[c]]))  # (F, n)
         chain_values = []
         for i, bone in enumerate(bones):
@@ -706,6 +836,11 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                                                            'description': 'deepest a tail is inside a collider at '
                                                                           'a whole frame as the written keys play '
                                                                           "(m, the armature's space)"},
+                              'interpolation_error_m': {'type': 'number',
+                                                        'minimum': 0,
+                                                        'description': 'estimated most a joint is off exact '
+                                                                       'evaluation at the steps interpolated '
+                                                                       'between whole frames (m; 0: none)'},
                               'seam_error_m': {'type': 'number'},
                               'warmup_cycles': {'type': 'integer', 'minimum': 0},
                               'start_state_change_m': {'type': 'number'},
@@ -716,7 +851,8 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                             'contacts',
                             'max_penetration_m',
                             'contacts_played',
-                            'max_penetration_played_m']}
+                            'max_penetration_played_m',
+                            'interpolation_error_m']}
 
 PASS = PassInfo(
     name="dynamics",
@@ -725,6 +861,8 @@ PASS = PassInfo(
     run=run_pass,
     summary="world-space spring chains driven by the body's motion (VRMC_springBone 1.0), colliders, wind",
     check=check,
+    reads_world=True,
+    world_bones=lambda params, collider_groups: [s.bone for g in params.colliders for s in collider_groups[g]],
     # the steps' matrices (S, bones, 4, 4) several times over, and a key per frame per channel
     size=lambda params, frames, seconds, channels, bones: (
         (int(seconds * params.step_hz) + 2) * bones * STEP_VALUES + frames * max(channels, 4 * bones) * KEY_VALUES),

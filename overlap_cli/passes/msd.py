@@ -474,6 +474,7 @@ PASS = PassInfo(
     check=_check,
     resolve=MsdParams.resolved,
     warn=_warn,
+    warn_at=_warn_at,
     size=lambda params, frames, seconds, channels, bones: frames * channels * KEY_VALUES,
     order=30,
 )

@@ -49,7 +49,7 @@ class PassContext:
 class PassInfo:
     """One pass. ``run(spec, ctx) -> {chain: stats}``; ``check(params) -> [(param or None, message)]`` for rules
     across parameters; ``resolve(params)`` derives values (may raise ValueError); ``warn(params) -> [message]``;
-    ``size``: see below."""
+    ``size``, ``reads_world``, ``world_bones``, ``warn_at``: see below."""
 
     name: str
     params: type
@@ -63,6 +63,13 @@ class PassInfo:
     # ``frames`` whole frames (``seconds`` long) on ``channels`` channels of ``bones`` bones (0: it does not grow
     # with the range); the pipeline refuses more than MAX_VALUES before the pass runs.
     size: Callable = lambda params, frames, seconds, channels, bones: 0
+    # The pass follows the armature as Blender plays it (``PassContext.rig``): its chains need no keys of their
+    # own and are found among every bone, and no earlier pass may change a bone it follows.
+    reads_world: bool = False
+    # world_bones(params, collider_groups) -> the bones such a pass follows besides its chains' (a collider's).
+    world_bones: Callable = lambda params, collider_groups: ()
+    # warn_at(params, fps) -> [message]: what running at the scene's frame rate ``fps`` (frames/s) gives to warn.
+    warn_at: Callable = lambda params, fps: []
     order: int = 0  # its place in PASSES, ascending (passes/__init__); every pass declares one > 0
 
 

@@ -18,8 +18,9 @@ import pytest
 bpy = pytest.importorskip("bpy")
 import scenes  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli import engine  # noqa: E402
 from overlap_cli.blend import rig as blend_rig  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 from overlap_cli.stdio import Interrupted, raise_interrupted  # noqa: E402
@@ -182,7 +183,7 @@ def whole_scene(monkeypatch):
 def _evaluate(path, still=frozenset()):
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     rig = blend_rig.BlenderRig(bpy.data.objects["Rig"], bpy.data.actions["Swing"])
-    recorded = jobs.RecordedRig(rig)
+    recorded = engine.RecordedRig(rig)
     samples = recorded.evaluate(FRAMES, WORLD, scenes.TAIL4, still)
     return samples, recorded.digest(), rig.evaluation
 
@@ -381,7 +382,7 @@ def test_saved_output_as_whole_scene_evaluation(tmp_path, make_config, whole_sce
         cfg = load_config(make_config({
             "input": str(path), "output": str(out), "chains": {"tail": scenes.TAIL4},
             "pipeline": [{"pass": "dynamics", "preset": "tail"}]}, name=f"{way}.yaml"))
-        report = jobs.apply(cfg, Paths(cfg.input, cfg.output, None))
+        report = apply(cfg, Paths(cfg.input, cfg.output, None))
         assert report["passes"][0]["timings_s"]["evaluated_frames"] > 0
         outputs[way] = _dump_output(out)
     ours, before = outputs["dependencies"], outputs["scene"]

@@ -18,8 +18,9 @@ import scenes  # noqa: E402
 from helpers import file_curves  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
 from overlap_cli.blend import compat  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
+from overlap_cli.commands.reset import reset as reset_file  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 
@@ -44,7 +45,7 @@ def _config(make_config, blend, out, params=PARAMS, **overrides):
 
 def _apply(config_path):
     cfg = load_config(config_path)
-    return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
 def _played(path, frames) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +181,7 @@ def test_only_the_chain_changes_in_its_own_rotation_modes_and_reset_takes_it_bac
     assert all(np.array_equal(after[k]["co"], _curves(again)[0][k]["co"]) for k in after)
 
     reset = tmp_path / "reset.blend"
-    jobs.reset(out, reset, None)
+    reset_file(out, reset)
     restored, _ = _curves(reset)
     assert set(restored) == set(before)
     for key, keys in before.items():

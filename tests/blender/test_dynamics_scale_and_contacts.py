@@ -22,7 +22,7 @@ import scenes  # noqa: E402
 from helpers import file_curves  # noqa: E402
 from mathutils import Matrix, Vector  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.errors import InputError  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
@@ -81,7 +81,7 @@ def _apply(make_config, blend, out, colliders, params):
         "pipeline": [{"pass": "dynamics", **params, "colliders": list(colliders)}],
     }, name=f"{out.stem}.yaml")
     cfg = load_config(cfg_path)
-    return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
 def played(path, shapes: list[dict], hit_radius, unit: float = 1.0) -> dict:

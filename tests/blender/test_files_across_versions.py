@@ -23,7 +23,9 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from helpers import file_curves, run_overlap  # noqa: E402
 
-from overlap_cli import checks, jobs  # noqa: E402
+from overlap_cli.commands import check as checks  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
+from overlap_cli.commands.reset import reset as reset_file  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 
@@ -65,7 +67,7 @@ def _config(case: str, tmp_path: Path):
 
 def _apply(case: str, source_file: Path, out: Path, tmp_path: Path) -> dict:
     cfg = _config(case, tmp_path)
-    return jobs.apply(cfg, Paths(source_file, out, out.with_suffix(".json")))
+    return apply(cfg, Paths(source_file, out, out.with_suffix(".json")))
 
 
 def _same_curves(a: Path, b: Path, what: str) -> None:
@@ -92,7 +94,7 @@ def test_reset_gives_back_the_older_blenders_input(shots, case, tmp_path):
     source, files = shots
     original, processed = files[case]
     out = tmp_path / "reset.blend"
-    report = jobs.reset(processed, out, None)
+    report = reset_file(processed, out)
     assert list(report["restored"]) == [ACTIONS[case]]
     _same_curves(out, original, f"{source} {case}: reset is not the input")
     _no_overlap_data(out)

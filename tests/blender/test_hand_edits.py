@@ -10,9 +10,10 @@ import yaml
 from click.testing import CliRunner
 from helpers import chain5_config, file_curves
 
-from overlap_cli import jobs
 from overlap_cli.blend import compat
 from overlap_cli.cli import cli
+from overlap_cli.commands.apply import apply
+from overlap_cli.commands.reset import reset as reset_file
 from overlap_cli.config import load_config
 from overlap_cli.errors import EXIT_FAILED, InputError
 from overlap_cli.paths import Paths
@@ -73,7 +74,7 @@ def test_reset_refuses_too_and_a_deleted_channel_is_named(work, processed):
 
 def test_discarding_edits_restores_the_originals_even_of_a_deleted_channel(work, processed):
     _edit(processed, PROCESSED, lambda fcurves, fc: fcurves.remove(fc))
-    report = jobs.reset(processed, work / "r.blend", None, discard_edits=True)
+    report = reset_file(processed, work / "r.blend", discard_edits=True)
     assert any("discarded hand edits" in w for w in report["warnings"])
     original, restored = file_curves(work / "shot.blend"), file_curves(work / "r.blend")
     assert set(original) == set(restored)
@@ -98,12 +99,12 @@ def test_reapply_with_discard_edits_starts_from_the_originals(work, processed):
     _edit(processed, PROCESSED, move_key)
     config = load_config(work / "shot.yaml")
     with pytest.raises(InputError, match="edited since overlap wrote them"):
-        jobs.apply(config, Paths(processed, work / "again.blend", None))
-    report = jobs.apply(config, Paths(processed, work / "again.blend", None), discard_edits=True)
+        apply(config, Paths(processed, work / "again.blend", None))
+    report = apply(config, Paths(processed, work / "again.blend", None), discard_edits=True)
     assert report["reapplied"] and report["discarded_edits"] == [
         'pose.bones["chain.003"].rotation_euler[0] (keys at frames 41)']
     fresh = work / "fresh.blend"  # the same config on the untouched input
-    jobs.apply(config, Paths(work / "shot.blend", fresh, None))
+    apply(config, Paths(work / "shot.blend", fresh, None))
     assert np.array_equal(file_curves(work / "again.blend")[("HeadTurn", *PROCESSED)]["co"],
                           file_curves(fresh)[("HeadTurn", *PROCESSED)]["co"])
 

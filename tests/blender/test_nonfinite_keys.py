@@ -15,8 +15,9 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from helpers import chain5_config, file_curves  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli import engine  # noqa: E402
 from overlap_cli.blend import compat  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.errors import InputError  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
@@ -39,7 +40,7 @@ def _apply(tmp_path, make_config, blend, pipeline):
     out = tmp_path / "out.blend"
     cfg = load_config(make_config(chain5_config(input=str(blend), output=str(out), report=str(tmp_path / "r.json"),
                                                 pipeline=pipeline)))
-    return out, lambda: jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+    return out, lambda: apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
 MSD = [{"pass": "msd", "preset": "hair"}]
@@ -88,7 +89,7 @@ def test_a_result_beyond_what_blender_can_store_is_never_written(chain5_blend, t
     _edit(blend, huge)
     assert all(np.isfinite(v["co"]).all() for v in file_curves(blend).values())
     out, run = _apply(tmp_path, make_config, blend, [{"pass": "overshoot", "strength": 0.5}])
-    # the pass's own guard (pipeline) or the last one before write-back (jobs._check_written): either says why
+    # the pass's own guard (pipeline) or the last one before write-back (engine.check_written): either says why
     with pytest.raises(InputError, match=r"bone 'chain.002' a value (Blender cannot store as a finite number|that is "
                                          r"not finite or beyond a key's float32)"):
         run()
@@ -97,9 +98,7 @@ def test_a_result_beyond_what_blender_can_store_is_never_written(chain5_blend, t
 
 @pytest.mark.parametrize("value", [np.nan, np.inf, 1.0e39, -FLT_MAX])
 def test_the_last_guard_before_write_back_refuses_what_blender_cannot_store(value):
-    """Whatever a pass (or a later change to one) lets through, jobs refuses to write it."""
-    from types import SimpleNamespace
-
+    """Whatever a pass (or a later change to one) lets through, the engine refuses to write it."""
     from overlap_cli.curves import Curve, new_keys
 
     keys = new_keys(np.array([1.0, 10.0, 20.0]), np.array([0.0, value, 0.0]))
@@ -107,8 +106,8 @@ def test_the_last_guard_before_write_back_refuses_what_blender_cannot_store(valu
     fine = Curve('pose.bones["b"].rotation_euler', 1, "b", "rotation_euler",
                  new_keys(np.array([1.0, 2.0]), np.array([0.0, 3.3e38])), recalc_handles=True)
     state = {"a": curve, "b": fine}
-    where = SimpleNamespace(path="shot.yaml")
-    jobs._check_written(where, SimpleNamespace(name="Act"), state, ["b"])  # below FLT_MAX: stored as it is
+    where = "shot.yaml action 'Act'"
+    engine.check_written(state, ["b"], where)  # below FLT_MAX: stored as it is
     with pytest.raises(InputError, match=r"channel a of bone 'b' a value Blender cannot store as a finite number "
                                          r"\(co of the keys at frames 10;"):
-        jobs._check_written(where, SimpleNamespace(name="Act"), state, ["a", "b"])
+        engine.check_written(state, ["a", "b"], where)

@@ -10,10 +10,11 @@ import yaml
 from click.testing import CliRunner
 from helpers import chain5_config, file_curves
 
-from overlap_cli import jobs
 from overlap_cli.blend import backup, compat, scene
 from overlap_cli.blend.fcurves import read_keys
 from overlap_cli.cli import cli
+from overlap_cli.commands.apply import apply
+from overlap_cli.commands.inspect import inspect as inspect_file
 from overlap_cli.config import load_config
 from overlap_cli.curves import KEY_FIELDS
 from overlap_cli.errors import EXIT_FAILED, InputError
@@ -24,7 +25,7 @@ OFFSET = [{"pass": "offset", "falloff": "linear", "base_delay": 2.0}]
 
 def _apply(work, pipeline=OFFSET, **overrides):
     (work / "shot.yaml").write_text(yaml.safe_dump(chain5_config(pipeline=pipeline, **overrides)))
-    return jobs.apply(load_config(work / "shot.yaml"), Paths(work / "shot.blend", work / "out.blend", None))
+    return apply(load_config(work / "shot.yaml"), Paths(work / "shot.blend", work / "out.blend", None))
 
 
 def _fcurves(action):
@@ -40,7 +41,7 @@ def test_the_originals_are_a_hidden_copy_of_the_changed_channels_only(work):
     assert copy.use_fake_user and backup.is_originals(copy) and not backup.is_originals(action)
     assert backup.backup_info(action)["originals"] == ".overlap.HeadTurn"
     assert len(_fcurves(copy)) == changed < len(_fcurves(action))
-    assert ".overlap.HeadTurn" not in [a["name"] for a in jobs.inspect(work / "out.blend")["actions"]]
+    assert ".overlap.HeadTurn" not in [a["name"] for a in inspect_file(work / "out.blend")["actions"]]
     original = file_curves(work / "shot.blend")
     bpy.ops.wm.open_mainfile(filepath=str(work / "out.blend"), load_ui=False)
     for fc in _fcurves(bpy.data.actions[".overlap.HeadTurn"]):
@@ -65,7 +66,7 @@ def test_a_failed_run_leaves_no_copy_behind(work):
     bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
     (work / "shot.yaml").write_text(yaml.safe_dump(chain5_config(pipeline=OFFSET)))
     with pytest.raises(InputError, match="NaN"):
-        jobs.apply(load_config(work / "shot.yaml"), Paths(work / "shot.blend", work / "out.blend", None))
+        apply(load_config(work / "shot.yaml"), Paths(work / "shot.blend", work / "out.blend", None))
     ours = [a for a in bpy.data.actions if a.name.startswith(".overlap")]
     assert ours and all(a.users == 0 for a in ours)  # nothing a save would keep
     assert "HeadTurn" in [a.name for a in scene.actions()] and not any(a in scene.actions() for a in ours)
@@ -143,7 +144,7 @@ def test_a_schema_1_file_still_resets_exactly_and_reapplies(work):
 
     (work / "again.yaml").write_text(yaml.safe_dump(chain5_config(input="old.blend", output="again.blend",
                                                                   pipeline=OFFSET)))
-    report = jobs.apply(load_config(work / "again.yaml"), Paths(work / "old.blend", work / "again.blend", None))
+    report = apply(load_config(work / "again.yaml"), Paths(work / "old.blend", work / "again.blend", None))
     fresh = _apply(work)
     assert report["reapplied"] and report["totals"] == fresh["totals"]
     assert file_curves(work / "again.blend").keys() == file_curves(work / "out.blend").keys()

@@ -17,9 +17,9 @@ from helpers import chain5_config, file_curves
 bpy = pytest.importorskip("bpy")
 import scenes  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
 from overlap_cli.blend import compat  # noqa: E402
 from overlap_cli.cli import cli  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.errors import EXIT_FAILED, EXIT_OK  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
@@ -34,7 +34,7 @@ def _run(*args):
 
 def _apply(config_path):
     cfg = load_config(config_path)
-    return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
 def _fcurves(action):

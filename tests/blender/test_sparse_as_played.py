@@ -19,7 +19,7 @@ bpy = pytest.importorskip("bpy")
 import scenes  # noqa: E402
 from mathutils import Matrix  # noqa: E402
 
-from overlap_cli import jobs  # noqa: E402
+from overlap_cli.commands.apply import apply  # noqa: E402
 from overlap_cli.config import load_config  # noqa: E402
 from overlap_cli.paths import Paths  # noqa: E402
 
@@ -66,7 +66,7 @@ def _apply(make_config, blend, out, keys: str, cyclic: bool = False) -> dict:
                       "tolerance": TOLERANCE, "cyclic": cyclic}],
     }, name=f"{out.stem}.yaml")
     cfg = load_config(path)
-    return jobs.apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))
 
 
 def _directions(path, frames) -> np.ndarray:

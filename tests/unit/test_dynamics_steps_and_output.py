@@ -95,13 +95,15 @@ class StillRig:
     def rotation_value(self, bone):
         return (1.0, 0.0, 0.0, 0.0)
 
-    def evaluate(self, frames, world_bones, chain_bones, still=frozenset()):
+    def evaluate(self, frames, world_bones, chain_bones, still=frozenset(), more=None):
         from types import SimpleNamespace
 
         count = len(frames)
-        return SimpleNamespace(world=np.tile(np.eye(4), (count, len(world_bones), 1, 1)),
-                               basis=np.tile(np.eye(4), (count, len(chain_bones), 1, 1)),
-                               obj=np.tile(np.eye(4), (count, 1, 1)))
+        samples = SimpleNamespace(world=np.tile(np.eye(4), (count, len(world_bones), 1, 1)),
+                                  basis=np.tile(np.eye(4), (count, len(chain_bones), 1, 1)),
+                                  obj=np.tile(np.eye(4), (count, 1, 1)))
+        assert more is None or len(more(samples)) == 0  # a still rig: no step to evaluate besides the frames
+        return samples
 
 
 def run_dynamics(metres_per_unit: float, cyclic: bool):

@@ -1,4 +1,4 @@
-"""``overlap check``: is a file up to date with a config? Talks to Blender only through ``blend/``, like jobs.py.
+"""``overlap check``: is a file up to date with a config? Talks to Blender only through ``blend/``.
 
 A file is up to date when every action the config processes was processed by a compatible overlap, with a
 config that does the same thing (``Config.digest``: same chains, passes and parameters with presets expanded,
@@ -11,14 +11,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import __version__
-from .batch import CHECK_SCHEMA as SCHEMA  # defined where the bpy-free farm side can read it
-from .blend import backup, compat, scene
-from .blend.rig import BlenderRig
-from .chains import resolve_chain
-from .config import Config
-from .curves import channel_id, parse_bone_path
-from .errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
+from .. import __version__, engine
+from ..batch import CHECK_SCHEMA as SCHEMA  # defined where the bpy-free farm side can read it
+from ..blend import BLENDER_VERSION, backup, compat, scene
+from ..blend.rig import BlenderRig
+from ..chains import resolve_chain
+from ..config import Config
+from ..curves import channel_id, parse_bone_path
+from ..errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
+from ..paths import Paths
+from ..report import new_report
+from .apply import process_open_file
 
 # File and action states, least to most severe: a file's status is its worst action's.
 UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED = (
@@ -91,22 +94,22 @@ def _action_state(config: Config, digest: str, target) -> dict:
     edited = backup.edited_channels(action, backup.backup_slot(action))
     if edited:
         entry["edited_channels"] = edited
-        listing = "; ".join(edited[:8]) + (f"; and {len(edited) - 8} more" if len(edited) > 8 else "")
-        state(EDITED, f"{len(edited)} processed channel(s) edited since overlap wrote them: {listing}")
+        state(EDITED, f"{len(edited)} processed channel(s) edited since overlap wrote them: "
+                      f"{engine.edit_listing(edited)}")
     return entry
 
 
 def _inputs_states(config: Config, targets: list, entries: list[dict]) -> None:
     """Add to each up-to-date action's entry whether what its run read besides the keys overlap keeps is still
-    the same (``jobs.run_inputs``): the frame rate, the frame range, and what a dynamics pass read of the rig as
-    Blender plays it (``jobs.RecordedRig``: the body it follows, its colliders, whatever moves them).
+    the same (``engine.run_inputs``): the frame rate, the frame range, and what a world-space pass read of the
+    rig as Blender plays it (``engine.RecordedRig``: the body it follows, its colliders, whatever moves them).
 
     Re-applying starts from the originals, so the rig is asked as a re-apply would ask it: the actions put back
     to their originals in memory first (the file is never written), the last armature first, so an armature sees
-    the ones before it processed and those after it original, as the apply did. Only a dynamics pass needs that:
+    the ones before it processed and those after it original, as the apply did. Only a world-space pass needs that:
     the others' frame range is reckoned from the originals without putting them back (``frame_range_before``).
     """
-    dynamics = {c for p in config.pipeline if p.name == "dynamics" for c in p.chains}
+    in_world = engine.world_chains(config.pipeline)
     records = [backup.recorded_inputs(t.action) if backup.is_processed(t.action) else None for t in targets]
     first = next((i for i, r in enumerate(records) if r and r.get("rig_calls")), len(targets))
     for i in reversed(range(len(targets))):
@@ -122,17 +125,18 @@ def _inputs_states(config: Config, targets: list, entries: list[dict]) -> None:
                 continue  # its originals are gone: nothing to compare (apply says so)
         if entry["status"] != UP_TO_DATE:
             continue
-        why = _changed_inputs(config, target, recorded, restored, sorted(dynamics.intersection(target.chains)))
+        why = _changed_inputs(config, target, recorded=recorded, restored=restored,
+                              simulated=sorted(in_world.intersection(target.chains)))
         if why:
             entry["reasons"] += [f"action {action.name!r}: {reason}: re-apply" for reason in why]
             entry["status"] = EDITED
 
 
-def _changed_inputs(config: Config, target, recorded: dict | None, restored: bool, simulated: list[str]) -> list[str]:
+def _changed_inputs(config: Config, target, *, recorded: dict | None, restored: bool,
+                    simulated: list[str]) -> list[str]:
     """Why re-applying would read something else than the apply did (``_inputs_states``); ``restored``: the action
-    is back to its originals in memory; ``simulated``: its chains a dynamics pass simulates."""
-    from .jobs import RecordedRig
-
+    is back to its originals in memory; ``simulated``: its chains a world-space pass simulates
+    (``engine.world_chains``)."""
     action, why = target.action, []
     if recorded is None:
         if simulated:
@@ -151,10 +155,10 @@ def _changed_inputs(config: Config, target, recorded: dict | None, restored: boo
         why.append(f"its frame range is {frame_range[0]}-{frame_range[1]} now, it was "
                    f"{recorded['frame_range'][0]}-{recorded['frame_range'][1]} when overlap processed it")
     if "read" in recorded:
-        why += _changed_channels(config, target, recorded, restored, simulated)
+        why += _changed_channels(config, target, recorded=recorded, restored=restored, simulated=simulated)
     if recorded.get("rig_calls"):
         try:
-            same = RecordedRig.replay(BlenderRig(target.armature, action, target.slot),
+            same = engine.RecordedRig.replay(BlenderRig(target.armature, action, target.slot),
                                       recorded["rig_calls"]) == recorded["rig_digest"]
         except OverlapError:
             same = False
@@ -165,11 +169,9 @@ def _changed_inputs(config: Config, target, recorded: dict | None, restored: boo
     return why
 
 
-def _changed_channels(config: Config, target, recorded: dict, restored: bool, simulated: list[str]) -> list[str]:
-    """What changed of the channels a run read (``jobs.run_inputs``): its chains' bones as a re-apply resolves them,
-    the keyed channels of those bones, the keys of those overlap left as they were."""
-    from .jobs import considered
-
+def _changed_channels(config: Config, target, *, recorded: dict, restored: bool, simulated: list[str]) -> list[str]:
+    """What changed of the channels a run read (``engine.run_inputs``): its chains' bones as a re-apply resolves
+    them, the keyed channels of those bones, the keys of those overlap left as they were."""
     action, why = target.action, []
     created = set() if restored else backup.created_ids(action)  # the action as its run found it: none of these
     channels = {}
@@ -192,7 +194,7 @@ def _changed_channels(config: Config, target, recorded: dict, restored: bool, si
             why.append(f"chain {name!r} {'is bones ' + ', '.join(now) if now else 'cannot be found'} now, it was "
                        f"{', '.join(bones)} when overlap processed it")
     pipeline = [p for p in config.pipeline if set(p.chains) & set(recorded["chains"])]
-    read = considered(pipeline, recorded["chains"], [(cid, bone, prop) for cid, (_fc, bone, prop) in channels.items()])
+    read = engine.considered(pipeline, recorded["chains"], [(cid, bone, prop) for cid, (_fc, bone, prop) in channels.items()])
     if read != recorded["read"]:
         added, gone = sorted(set(read) - set(recorded["read"])), sorted(set(recorded["read"]) - set(read))
         why.append("its chains' bones have other keyed channels now (" + "; ".join(
@@ -217,7 +219,7 @@ def not_checked_record(config: Config, path: Path) -> dict:
                    message="not checked: the run was interrupted before this file's check ended")
 
 
-def _nothing_to_change(config: Config, path: Path, targets: list, entries: list[dict]) -> None:
+def _nothing_to_change(config: Config, path: Path, *, targets: list, entries: list[dict]) -> None:
     """Make up to date each unprocessed action (not a copy of a processed one) whose apply would change nothing:
     re-applying writes the same, nothing, and apply keeps no record of a run that changed nothing. Found by
     running apply's work on the open file in memory (it is never saved); an apply that would fail or refuse
@@ -226,11 +228,6 @@ def _nothing_to_change(config: Config, path: Path, targets: list, entries: list[
                    and backup.copied_from(t.action) is None]
     if not unprocessed:
         return
-    from .blend import BLENDER_VERSION
-    from .jobs import process_open_file
-    from .paths import Paths
-    from .report import new_report
-
     report = new_report("apply", BLENDER_VERSION)
     try:
         process_open_file(config, Paths(path, path, None), report)
@@ -246,21 +243,19 @@ def _nothing_to_change(config: Config, path: Path, targets: list, entries: list[
 
 def check_file(config: Config, path: Path) -> dict:
     """The check record of one file (README "overlap check"); a file that cannot be read is a ``failed`` record."""
-    from .jobs import _targets  # the same armatures and actions apply would process (and the same errors)
-
     record = _record(config, path)
     try:
         scene.open_blend(path)
         missing = scene.missing_libraries()
         try:
-            targets = _targets(config)
+            targets = engine.targets(config)  # the same armatures and actions apply would process (and errors)
         except InputError as exc:
             if not missing:
                 raise
-            raise InputError(f"{missing[0]}, which may cause: {exc.message}", where=exc.where) from None
+            raise engine.blame_missing_library(exc, missing) from None
         record["actions"] = [_action_state(config, record["config_digest"], t) for t in targets]
         _inputs_states(config, targets, record["actions"])
-        _nothing_to_change(config, path, targets, record["actions"])
+        _nothing_to_change(config, path, targets=targets, entries=record["actions"])
     except OverlapError as exc:
         message = str(exc)
         if message.startswith(f"{path}: "):
