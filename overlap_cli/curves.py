@@ -266,6 +266,30 @@ def select_keys(keys: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.n
     return {name: arr[mask] for name, arr in keys.items()}
 
 
+# Blender merges two keys of a curve less than this many frames apart whenever it recalculates the curve's
+# handles (``FCurve.update``; BEZT_BINARYSEARCH_THRESH), keeping one key's frame and the other's value.
+KEY_MERGE_FRAMES = float(np.float32(0.01))  # compared in float32, as Blender stores and compares frames
+
+
+def without_close_keys(keys: Mapping[str, np.ndarray]) -> tuple[Mapping[str, np.ndarray], np.ndarray]:
+    """``keys`` (sorted by frame) less each key under KEY_MERGE_FRAMES from the key kept before it, so that Blender
+    keeps every key it is given; of two such keys the one at a whole frame stays (a pass's value for the frame that
+    plays), else the earlier. Returns the keys and the frames left out (the same ``keys`` when none is)."""
+    times = keys["co"][:, 0].astype(np.float32).astype(np.float64)  # the frames as stored
+    if len(times) < 2 or not (np.diff(times) < KEY_MERGE_FRAMES).any():
+        return keys, times[:0]
+    keep = np.ones(len(times), dtype=bool)
+    last = 0
+    for i in range(1, len(times)):
+        if times[i] - times[last] >= KEY_MERGE_FRAMES:
+            last = i
+        elif times[i].is_integer() and not times[last].is_integer():
+            keep[last], last = False, i
+        else:
+            keep[i] = False
+    return select_keys(keys, keep), times[~keep]
+
+
 def split_segment(keys: dict[str, np.ndarray], j: int, frame: float) -> dict[str, np.ndarray]:
     """Insert a key at ``frame`` (strictly inside segment ``j`` -> ``j+1``) without changing the curve's shape.
 

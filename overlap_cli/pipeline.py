@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import PassSpec
-from .curves import Curve
+from .curves import KEY_MERGE_FRAMES, Curve, without_close_keys
 from .errors import InputError
 from .passes import PASSES
 from .passes.registry import FRAME_MAX, FRAME_MIN, MAX_VALUES, PassContext
@@ -68,6 +68,7 @@ def run_pipeline(
         existing = dict(state)
         extra, trouble = _run_guarded(spec, ctx)
         _check_finite(spec, state, existing)
+        _drop_close_keys(spec, state, existing, result.warnings)
         result.warnings += ctx.warnings
         if trouble:
             result.warnings.append(f"{spec.where} ({spec.name}): the computation overflowed or divided by zero "
@@ -156,6 +157,23 @@ def _check_finite(spec: PassSpec, state: dict[str, Curve], existing: dict[str, C
             raise InputError(f"{spec.name} gave {cid} of bone {state[cid].bone!r} a value that is not finite "
                              f"or beyond a key's float32 (±3.4e38) ({name}): the parameters are too extreme for "
                              "this shot; nothing was written", where=spec.where)
+
+
+def _drop_close_keys(spec: PassSpec, state: dict[str, Curve], existing: dict[str, Curve], warnings: list[str]) -> None:
+    """Leave out of the curves the pass changed and Blender will recalculate the keys it would merge on writing
+    (``curves.without_close_keys``), so that what is counted, scored and written is what the file holds."""
+    dropped = {}
+    for cid, curve in state.items():
+        if existing.get(cid) is not curve and curve.recalc_handles:
+            keys, frames = without_close_keys(curve.keys)
+            if len(frames):
+                state[cid], dropped[cid] = curve.with_keys(keys), frames
+    if dropped:
+        cid, frames = next(iter(dropped.items()))
+        count = sum(len(f) for f in dropped.values())
+        warnings.append(f"{spec.where} ({spec.name}): {count} key(s) on {len(dropped)} channel(s) fell less than "
+                        f"{KEY_MERGE_FRAMES:.2f} frames from another key and were left out, as Blender would merge "
+                        f"them (e.g. {cid} of bone {state[cid].bone!r} at frame {frames[0]:g})")
 
 
 def _select(state: dict[str, Curve], chains: dict[str, list[str]], spec: PassSpec) -> dict[str, list[list[str]]]:

@@ -252,6 +252,9 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None, s
             points.foreach_set(name, stored[name] if stored and name in stored else _as_stored(keys[name], name))
     if recalc_handles:
         fcurve.update()
+        if len(points) != count:  # the pipeline leaves out the keys Blender merges (curves.without_close_keys)
+            raise RuntimeError(f"Blender merged keys of {fcurve.data_path}[{fcurve.array_index}] on writing: "
+                               f"{count} given, {len(points)} kept")
     return _frozen(names).difference(kept) if kept else _frozen(names)
 
 

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 import yaml
 from click.testing import CliRunner
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from test_apply_reset import assert_same, snapshot
 
@@ -38,11 +38,20 @@ def scene(draw):
     return bones, pipeline
 
 
-# Seeded, as the generated shots are in `make test` (a fixed set of examples in CI): an open counter-example found
-# by random runs (offset then msd on all-CONSTANT zero curves: the report counts one key more than the file holds)
-# is in the issue notes, to be fixed and kept here as an @example.
+# The counter-example random runs found: overshoot then msd, a key 1/128 frame past the frame range beside msd's key
+# at its end, which Blender merged on writing (the report counted one key more than the file held).
+COUNTER_EXAMPLE = (
+    [([1.0, 2.28125, 4.0625, 5.15625, 7.109375, 8.65625, 10.015625, 12.0078125], [0.0] * 7 + [1.0])]
+    + [(list(map(float, range(1, n + 1))), [0.0] * n) for n in (6, 3, 8, 3)],
+    [{"pass": "overshoot", "preset": "hard"}, {"pass": "msd", "preset": "hair"}],
+)
+
+
+# Seeded, as the generated shots are in `make test` (a fixed set of examples in CI).
 @settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(scene())
+@example(([(np.array(t), v, ["CONSTANT"] * len(t), ["FREE"] * len(t)) for t, v in COUNTER_EXAMPLE[0]],
+          COUNTER_EXAMPLE[1]))
 def test_reset_after_any_pipeline_is_identity_and_counts_match(work, case):
     bones, pipeline = case
     bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)

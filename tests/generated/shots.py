@@ -98,8 +98,10 @@ def _frames(draw, end: int, low: int = 2, high: int = 5) -> list[float]:
     count = draw(st.integers(low, high))
     picks = draw(st.lists(st.integers(1, end), min_size=count, max_size=count, unique=True))
     frames = sorted(float(f) for f in picks)
-    if draw(st.booleans()):  # sometimes a fractional key
-        frames[-1] = frames[-1] - 0.5 if len(frames) > 1 and frames[-1] - 0.5 > frames[-2] else frames[-1]
+    if draw(st.booleans()):  # sometimes a fractional key: half a frame, or a 1/128 frame beside a whole frame that a
+        # pass keys (Blender merges keys under 0.01 frames apart; tests/unit/test_close_keys.py)
+        moved = frames[-1] + draw(st.sampled_from((-0.5, -1 / 128, 1 / 128)))
+        frames[-1] = moved if len(frames) == 1 or moved > frames[-2] else frames[-1]
     return frames
 
 
