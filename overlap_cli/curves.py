@@ -250,10 +250,6 @@ class Curve:
         return Curve(self.data_path, self.array_index, self.bone, self.prop, keys, recalc, self.extrapolation,
                      self.cyclic)
 
-    def same_keys(self, other: Curve) -> bool:
-        """True when every key attribute is exactly equal."""
-        return all(np.array_equal(self.keys[n], other.keys[n]) for n in KEY_FIELDS)
-
 
 def concat_keys(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     """Join key arrays and sort them by frame (stable, so equal frames keep their order)."""

@@ -138,17 +138,6 @@ def shift_cyclic_curve(curve: Curve, delay: float) -> Curve:
     return curve.with_keys(concat_keys([_shifted(end, -period), moved, end]))
 
 
-def offset_chain(bone_curves: list[list[Curve]], params: OffsetParams) -> tuple[list[list[Curve]], list[float]]:
-    """Shift each bone's curves by its delay. ``bone_curves[i]`` are the curves of chain bone ``i``.
-
-    Returns the new curves (same nesting) and the delay in frames per bone.
-    """
-    delays = chain_delays(len(bone_curves), params)
-    flat = shift_curves([c for curves in bone_curves for c in curves],
-                        [d for curves, d in zip(bone_curves, delays) for _ in curves])
-    return split_flat(flat, [len(curves) for curves in bone_curves], 1), delays
-
-
 def run_pass(spec, ctx) -> dict[str, dict]:
     """Shift each chain's bones later by their delays (every chain's curves in one ``shift_curves``: a bone is in
     one chain of a pass); stats: the delay of each bone in frames."""

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from overlap_cli.config import PassSpec
 from overlap_cli.curves import KEY_MERGE_FRAMES, Curve, new_keys, without_close_keys
 from overlap_cli.pipeline import run_pipeline
-from overlap_cli.config import PassSpec
 
 
 def _times(keys) -> list[float]:

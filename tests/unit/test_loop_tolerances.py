@@ -9,8 +9,8 @@ import numpy as np
 from unit_scenes import euler_curve
 
 from overlap_cli.passes.dynamics import simulate_loop
-from overlap_cli.passes.offset import is_seamless
 from overlap_cli.passes.msd import chain_window
+from overlap_cli.passes.offset import is_seamless
 
 
 def test_the_shortest_loop_the_msd_window_takes_is_two_frames():

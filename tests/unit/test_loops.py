@@ -4,14 +4,14 @@ import json
 
 import numpy as np
 import pytest
-from unit_scenes import PAPER_MSD, euler_curve, evaluate, smooth
+from unit_scenes import PAPER_MSD, euler_curve, evaluate, keys_equal, smooth
 
 from overlap_cli.config import PassSpec
 from overlap_cli.curves import HANDLE_ALIGNED, INTERP_CONSTANT, INTERP_LINEAR, Curve, new_keys, split_segment
 from overlap_cli.metrics import seam_error
-from overlap_cli.passes.offset import OffsetParams, offset_chain, shift_curve, shift_cyclic_curve
-from overlap_cli.passes.solvers import per_frame_step, run
 from overlap_cli.passes.msd import MsdParams, chain_window, simulate, spring_chain
+from overlap_cli.passes.offset import OffsetParams, shift_curve, shift_cyclic_curve
+from overlap_cli.passes.solvers import per_frame_step, run
 from overlap_cli.pipeline import run_pipeline
 
 # A walk-cycle-like loop: 24 frames (1..25), a swing with an uneven rhythm; first key == last key.
@@ -61,17 +61,20 @@ def test_offset_by_whole_periods_changes_nothing():
     assert shift_cyclic_curve(original, 48.0) is original
 
 
-def test_offset_chain_wraps_only_cyclic_curves():
-    loop, plain = loop_curve(bone="a"), euler_curve("a", times=(1, 25), values=(0.0, 1.0))
-    (_, [loop_out, plain_out]), delays = offset_chain([[loop], [loop, plain]], OffsetParams(3.0))
-    assert delays == [0.0, 3.0]
-    assert (loop_out.times[0], loop_out.times[-1]) == (1.0, 25.0)
-    assert plain_out.same_keys(shift_curve(plain, 3.0))
+def test_offset_wraps_only_cyclic_curves():
+    loop, plain = loop_curve(bone="b"), euler_curve("b", index=1, times=(1, 25), values=(0.0, 1.0))
+    spec = PassSpec(0, "offset", OffsetParams(3.0), ("c",), ("rotation_euler",))
+    curves = {c.channel_id: c for c in (loop_curve(bone="a"), loop, plain)}
+    state, (result,) = run_pipeline(curves, {"c": ["a", "b"]}, (spec,), (1, 25), lambda *a: None)
+    assert result.chains["c"]["delay_frames"] == {"a": 0.0, "b": 3.0}
+    loop_out = state[loop.channel_id]
+    assert (loop_out.times[0], loop_out.times[-1]) == (1.0, 25.0)  # wrapped around the loop
+    assert keys_equal(state[plain.channel_id], shift_curve(plain, 3.0))  # shifted plainly
 
 
 def test_a_loop_whose_ends_differ_is_shifted_plainly_with_a_warning():
     broken = loop_curve(values=[0.3, 0.5, -0.2, -0.5, 0.1])
-    assert shift_cyclic_curve(broken, 2.0).same_keys(shift_curve(broken, 2.0))
+    assert keys_equal(shift_cyclic_curve(broken, 2.0), shift_curve(broken, 2.0))
     spec = PassSpec(0, "offset", OffsetParams(2.0), ("c",), ("rotation_euler",))
     curves = {c.channel_id: c for c in (broken, loop_curve(bone="c"))}
     _, (result,) = run_pipeline(curves, {"c": ["c", "b"]}, (spec,), (1, 25), lambda *a: None)

@@ -1,8 +1,11 @@
 import numpy as np
 import pytest
+from unit_scenes import keys_equal
 
+from overlap_cli.config import PassSpec
 from overlap_cli.curves import KEY_FIELDS, Curve, new_keys
-from overlap_cli.passes.offset import OffsetParams, delay_frames, offset_chain, shift_curve
+from overlap_cli.passes.offset import OffsetParams, delay_frames, shift_curve
+from overlap_cli.pipeline import run_pipeline
 
 
 def curve(times, values, bone="b"):
@@ -45,15 +48,17 @@ def test_shift_does_not_mutate_input():
     assert np.array_equal(c.keys["co"], before)
 
 
-def test_offset_chain_shifts_each_bone_by_its_delay():
-    bones = [[curve([1, 10], [0, 1], f"b{i}")] for i in range(5)]
-    out, delays = offset_chain(bones, OffsetParams(base_delay=1.5, falloff="linear"))
-    assert delays == [0.0, 1.5, 3.0, 4.5, 6.0]
-    for i, curves in enumerate(out):
-        assert curves[0].times.tolist() == [1 + 1.5 * i, 10 + 1.5 * i]
+def test_the_pass_shifts_each_bone_by_its_delay():
+    bones = [f"b{i}" for i in range(5)]
+    curves = {c.channel_id: c for c in (curve([1, 10], [0, 1], b) for b in bones)}
+    spec = PassSpec(0, "offset", OffsetParams(base_delay=1.5, falloff="linear"), ("c",), ("rotation_euler",))
+    state, (result,) = run_pipeline(curves, {"c": bones}, (spec,), (1, 10), lambda *a: None)
+    assert list(result.chains["c"]["delay_frames"].values()) == [0.0, 1.5, 3.0, 4.5, 6.0]
+    for i, cid in enumerate(curves):
+        assert state[cid].times.tolist() == [1 + 1.5 * i, 10 + 1.5 * i]
 
 
 def test_shift_then_inverse_is_identity():
     c = curve([1, 7.25, 30], [0.0, 2.0, -1.0])
     back = shift_curve(shift_curve(c, 0.75), -0.75)
-    assert back.same_keys(c)
+    assert keys_equal(back, c)

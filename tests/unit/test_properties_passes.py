@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from overlap_cli.curves import KEY_FIELDS, Curve, new_keys
+from overlap_cli.passes.msd import simulate, stability_problem
 from overlap_cli.passes.offset import shift_curve
 from overlap_cli.passes.overshoot import OvershootParams, overshoot_curve
-from overlap_cli.passes.msd import simulate, stability_problem
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 

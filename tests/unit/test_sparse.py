@@ -5,8 +5,8 @@ import pytest
 from unit_scenes import PAPER_MSD, euler_curve, evaluate, scenario_targets
 
 from overlap_cli.curves import HANDLE_ALIGNED, INTERP_BEZIER, bezier_at
-from overlap_cli.passes.sparse import extrema, fit_frames, hermite, sparse_keys
 from overlap_cli.passes.msd import MsdParams, simulate, spring_chain
+from overlap_cli.passes.sparse import extrema, fit_frames, hermite, sparse_keys
 
 # The paper's msd scenarios (Table 3): relaxed fingers with each preset, impact reaction with body.
 PAPER_RUNS = [("Fingers", p) for p in sorted(PAPER_MSD)] + [("Impact", "body")]

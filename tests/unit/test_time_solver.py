@@ -7,6 +7,7 @@ import pytest
 from unit_scenes import PAPER_MSD, SCENARIOS, euler_curve, scenario_targets
 
 from overlap_cli.config import PassSpec
+from overlap_cli.passes.msd import MsdParams, simulate, spring_chain
 from overlap_cli.passes.solvers import (
     expm,
     frame_slopes,
@@ -16,7 +17,6 @@ from overlap_cli.passes.solvers import (
     time_constants,
     time_step,
 )
-from overlap_cli.passes.msd import MsdParams, simulate, spring_chain
 from overlap_cli.pipeline import run_pipeline
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from overlap_cli.config import load_presets
-from overlap_cli.curves import INTERP_BEZIER, INTERP_CONSTANT, Curve, new_keys
+from overlap_cli.curves import INTERP_BEZIER, INTERP_CONSTANT, KEY_FIELDS, Curve, new_keys
 
 SCENES = Path(__file__).resolve().parents[2] / "examples" / "scenes.py"
 SCENE_FPS = 24.0  # the scenes' key frames are at 24 fps
@@ -47,6 +47,11 @@ def scenario_targets(name: str, fps: float) -> np.ndarray:
     count = int(np.floor(key_s[-1] * fps + 1e-9)) + 1
     t = np.arange(count) / fps
     return np.array([smooth(key_s, row, t) for row in rows])
+
+
+def keys_equal(a: Curve, b: Curve) -> bool:
+    """Every key attribute of ``a`` and ``b`` exactly equal."""
+    return all(np.array_equal(a.keys[n], b.keys[n]) for n in KEY_FIELDS)
 
 
 def euler_curve(bone: str, index: int = 0, times=(1.0, 2.0), values=(0.0, 0.0), cyclic: bool = False) -> Curve:
