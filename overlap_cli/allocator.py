@@ -3,9 +3,8 @@
 A whole rig's arrays are megabytes each (558 channels x 250 frames of float64 is
 1.1 MB), made and dropped several times per file. glibc's malloc serves such sizes
 with fresh pages (mmap, or heap growth after it trimmed the top), and the kernel then
-faults in every 4 kB page on first touch: ~1,600 faults per whole-rig msd run, at
-~1.6 us each on these machines (a 1.1 MB copy: 0.50 ms with its faults, 0.06 ms
-without). Kept, the pages are reused without a fault.
+faults in every 4 kB page on first touch, over a thousand times per whole-rig msd run
+(bench/README.md, "Figures behind the code"). Kept, the pages are reused without a fault.
 
 For processes that run overlap's jobs and exit (the CLI, batch workers, the
 benchmark), not a Blender session: there memory would stay with Blender.

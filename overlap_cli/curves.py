@@ -94,8 +94,8 @@ def new_keys(times, values, key_type: int = KEYTYPE_KEYFRAME) -> dict[str, np.nd
 def new_keys_per_frame(times, values: np.ndarray) -> list[dict[str, np.ndarray]]:
     """``new_keys(times, row)`` for each row of ``values`` (curves, frames), built in one go for a whole rig.
 
-    The provisional handles are read-only views of the positions, not copies (a whole rig's copies cost
-    ~1.3 ms): they are on the key, as ``new_keys``' are, and a pass that wants others assigns new arrays.
+    The provisional handles are read-only views of the positions, not copies (a whole rig's copies show in its
+    time): they are on the key, as ``new_keys``' are, and a pass that wants others assigns new arrays.
     """
     co = np.empty((*values.shape, 2))
     co[..., 0], co[..., 1] = times, values
@@ -222,7 +222,7 @@ class Curve:
 
     def __init__(self, data_path: str, array_index: int, bone: str, prop: str, keys: Mapping[str, np.ndarray],
                  recalc_handles: bool = False, extrapolation: str = "CONSTANT", cyclic: bool = False):
-        # One dict update, not the frozen dataclass's object.__setattr__ per field: 0.95 us instead of 1.7 us, and a
+        # One dict update, not the frozen dataclass's object.__setattr__ per field (about half the cost), and a
         # whole rig builds a Curve per channel per stage (it stays frozen: assigning a field raises)
         self.__dict__.update(data_path=data_path, array_index=array_index, bone=bone, prop=prop, keys=keys,
                              recalc_handles=recalc_handles, extrapolation=extrapolation, cyclic=cyclic)
@@ -246,7 +246,7 @@ class Curve:
     def with_keys(self, keys: dict[str, np.ndarray], *, recalc_handles: bool | None = None) -> Curve:
         """A copy with new key arrays (the original is left untouched)."""
         recalc = self.recalc_handles if recalc_handles is None else recalc_handles
-        # not dataclasses.replace, which costs a whole rig's msd ~3 ms
+        # not dataclasses.replace, whose cost shows in a whole rig's msd
         return Curve(self.data_path, self.array_index, self.bone, self.prop, keys, recalc, self.extrapolation,
                      self.cyclic)
 

@@ -1,8 +1,11 @@
 """One error root for everything a user can get wrong.
 
-``cli.py`` is the only place that catches these; it prints ``str(error)`` as one
-line and exits with ``error.exit_code``. Anything else is a bug and keeps its
-traceback.
+The command line (``cli.py``'s ``guarded``) prints ``str(error)`` as one line and exits
+with ``error.exit_code``; the batch worker, ``overlap check`` and the panel's operators
+turn one into a record or a report line the same way. Elsewhere one is caught only to
+add what the raiser could not know (the file, a missing library that may be the cause,
+whether the open file had already changed) and raised again. Anything else is a bug
+and keeps its traceback.
 """
 
 from __future__ import annotations

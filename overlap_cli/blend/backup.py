@@ -16,7 +16,7 @@ another ID), and the pointer follows renames and survives saving and loading (``
 action removes the overlap data its copies carry, so nothing of overlap stays in the file: a copy's keys are never
 touched. Not told apart: a schema 1
 backup, and a copy whose originals were removed from a session (the panel's ``purge_discarded``): both count as
-the action's own, as before.
+the action's own, not a copy.
 """
 
 from __future__ import annotations

@@ -23,8 +23,9 @@ from . import compat
 
 # Key attributes Blender keeps as 32-bit floats. They go through float32 buffers, which
 # foreach_get/foreach_set copy as one block; with a float64 buffer Blender converts value
-# by value (3-4x slower). float32 -> float64 is exact, and float64 -> float32 rounds the
-# way Blender's own per-value conversion does, so the keys are bit-identical either way.
+# by value, several times slower (bench/README.md, "Figures behind the code"). float32 ->
+# float64 is exact, and float64 -> float32 rounds the way Blender's own per-value
+# conversion does, so the keys are bit-identical either way.
 FLOAT32_FIELDS = frozenset(name for name, (_w, dtype) in KEY_FIELDS.items() if dtype == np.float64)
 # What decides how a curve plays back: all a scratch curve needs for sampling.
 PLAYBACK_FIELDS = ("co", "handle_left", "handle_right", "interpolation", "handle_left_type", "handle_right_type",
@@ -99,7 +100,7 @@ DISCARDED = "overlap_discarded"  # ID property of an action overlap no longer ne
 def discard_action(action) -> None:
     """Leave a temporary ``action`` to be dropped instead of removing it: with no users and no fake user, saving
     leaves it out of the file. Removing an ID makes Blender rebuild the scene's whole dependency graph at its
-    next update (about 20 ms on the rigify rig, more on a full shot), and the save pays for it."""
+    next update, and the save pays for it (bench/README.md, "Figures behind the code")."""
     action.use_fake_user = False
     action[DISCARDED] = True
 
@@ -292,8 +293,8 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
     exactly as they will be in the file) and sampled in C with convert_to_samples.
     With ``source`` (the action the curves come from) the scratch F-Curves are those
     of a copy of it, stripped of their modifiers: making F-Curves has Blender rebuild
-    the scene's dependency graph at its next update (the save pays ~20 ms on the
-    rigify rig), copying an action does not. Curves it lacks, or a second curve on
+    the scene's dependency graph at its next update (the save pays for it), copying an
+    action does not. Curves it lacks, or a second curve on
     one channel, get F-Curves of a scratch action. Both are discarded afterwards.
     """
     points = np.empty((len(curves), (end - start + 1) * 2), dtype=np.float32)  # each row one curve's samples

@@ -29,8 +29,8 @@ turn in 6 frames). Single-axis motion is where it shows most: the tangent-space
 spring is then exactly the scalar spring on the angle (what an Euler channel
 does), the componentwise one is not. A tangent-space spring is nonlinear: it
 needs its own integrator (exact steps in a chart moved every frame, with the
-velocity carried over by the exp map's Jacobian) and an iterated loop start, so it
-is left as a follow-up (an opt-in, so that the default does not change).
+velocity carried over by the exp map's Jacobian) and an iterated loop start; it
+is not built (it would be an opt-in, so that the default does not change).
 """
 
 from __future__ import annotations
@@ -132,10 +132,11 @@ def simulate(targets: np.ndarray, k: float, m: float, d: float) -> np.ndarray:
     """Run the recurrence on ``targets`` of shape (channels, frames); returns p of the same shape.
 
     A chain's few channels are one matrix product with the cached response
-    (``_response``): the per-frame loop costs about 1 ms for 5 channels as for 500,
-    the product about 50 us. Many channels, long ranges and non-finite targets run
-    the loop (vectorised over channels; it runs over frames because each frame
-    depends on the one before). Both agree to rounding (1e-15 relative).
+    (``_response``): the per-frame loop's cost is nearly the same for 5 channels as
+    for 500, and a product is some twenty times cheaper (bench/README.md, "Figures
+    behind the code"). Many channels, long ranges and non-finite targets run the loop
+    (vectorised over channels; it runs over frames because each frame depends on the
+    one before). Both agree to rounding (1e-15 relative).
     """
     targets = np.asarray(targets, dtype=np.float64)
     kappa, keep = k / m, 1.0 - d
@@ -338,7 +339,7 @@ def spring_chain(curves: list[Curve], targets: np.ndarray, frame_start: int, par
     count = targets.shape[1]
     frames = frame_start + np.arange(count, dtype=np.float64)
     stats: dict = {"frames": [frame_start, frame_start + count - 1], "cyclic": cyclic}
-    if params.mode == "cascade":  # the lag down the chain is what a cascade is for; on a whole rig it costs ~20 ms
+    if params.mode == "cascade":  # the lag down the chain is what a cascade is for (measured only there)
         lags = lag_frames(values, targets)
         bone_lags = defaultdict(list)
         for c, curve in enumerate(curves):
