@@ -29,6 +29,13 @@ LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/b
 CHECK_SCHEMA = "overlap.check/1"
 
 
+def ok_result(job: dict, report: dict, seconds: float) -> Result:
+    """The record of a file processed: its report's key totals and warnings."""
+    return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok", "exit_code": 0,
+            "error": None, "keys_before": report["totals"]["keys_before"],
+            "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"], "seconds": seconds}
+
+
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
     """The record of a file that failed: every field of an ok one, ``error`` one line starting with the input path.
 

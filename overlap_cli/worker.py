@@ -94,17 +94,11 @@ def _finished_report(job: dict, before: tuple[int, int] | None) -> dict | None:
         return None
 
 
-def _ok_record(job: dict, report: dict, seconds: float) -> dict:
-    return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok", "exit_code": 0,
-            "error": None, "keys_before": report["totals"]["keys_before"],
-            "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"], "seconds": seconds}
-
-
 def _serve(protocol) -> None:
     from .allocator import keep_freed_memory
 
     keep_freed_memory()
-    from .batch import failed_check, failed_result
+    from .batch import failed_check, failed_result, ok_result
     from .commands.apply import apply
     from .commands.check import check_file
     from .config import load_config
@@ -128,11 +122,11 @@ def _serve(protocol) -> None:
                 report = apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
                                discard_edits=job.get("discard_edits", False))
                 _inject_fault(job["input"], after=True)
-                result = _ok_record(job, report, time.perf_counter() - started)
+                result = ok_result(job, report, time.perf_counter() - started)
         except Stop:  # stopped (--timeout or an interruption): say so only if the output was complete by then
             report = _finished_report(job, report_before)
             if report is not None:
-                _send(protocol, _ok_record(job, report, time.perf_counter() - started))
+                _send(protocol, ok_result(job, report, time.perf_counter() - started))
             raise
         except Exception as exc:  # an OverlapError is the file's; anything else a bug (traceback in the log)
             code, message = (exc.exit_code, str(exc)) if isinstance(exc, OverlapError) else (

@@ -15,6 +15,7 @@ from ..curves import (
     KEY_FIELDS,
     Curve,
     LazyKeys,
+    channel_id,
     is_shared,
     parse_bone_path,
     split_flat,
@@ -254,7 +255,7 @@ def write_keys(fcurve, keys, recalc_handles: bool, fields=None, previous=None, s
     if recalc_handles:
         fcurve.update()
         if len(points) != count:  # the pipeline leaves out the keys Blender merges (curves.without_close_keys)
-            raise RuntimeError(f"Blender merged keys of {fcurve.data_path}[{fcurve.array_index}] on writing: "
+            raise RuntimeError(f"Blender merged keys of {channel_id(fcurve.data_path, fcurve.array_index)} on writing: "
                                f"{count} given, {len(points)} kept")
     return _frozen(names).difference(kept) if kept else _frozen(names)
 

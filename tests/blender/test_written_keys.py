@@ -1,4 +1,5 @@
-"""Checks the suite lacked (issue 10, item 7), each on a real .blend through real bpy."""
+"""What the written file holds, each on a real .blend through real bpy: quaternions kept continuous, curve flags
+reset restores, the 24 fps warning, the easing defaults of new keys, msd as Blender plays it, overshoot's frames."""
 
 from __future__ import annotations
 
