@@ -3,40 +3,10 @@
 from __future__ import annotations
 
 import fnmatch
-from dataclasses import dataclass
 
 from .config import ChainSpec
 from .errors import InputError, suggest
-
-
-@dataclass(frozen=True)
-class Skeleton:
-    """An armature's bone hierarchy. ``bones`` in the armature's order; ``parents[name]`` is None for roots."""
-
-    bones: tuple[str, ...]
-    parents: dict[str, str | None]
-
-    def children(self, name: str) -> list[str]:
-        return [b for b in self.bones if self.parents[b] == name]
-
-    def unbranched_runs(self, min_length: int = 2) -> list[list[str]]:
-        """Maximal runs of bones where each has exactly one child: candidate chains."""
-        kids = {b: [] for b in self.bones}
-        for b in self.bones:
-            parent = self.parents[b]
-            if parent is not None:
-                kids[parent].append(b)
-        runs = []
-        for b in self.bones:
-            parent = self.parents[b]
-            if parent is not None and len(kids[parent]) == 1:
-                continue  # b continues its parent's run
-            run = [b]
-            while len(kids[run[-1]]) == 1:
-                run.append(kids[run[-1]][0])
-            if len(run) >= min_length:
-                runs.append(run)
-        return runs
+from .model import Skeleton
 
 
 def resolve_chain(spec: ChainSpec, skeleton: Skeleton, keyed: set[str], armature: str = "") -> list[str]:

@@ -1,5 +1,6 @@
-"""What the passes and the Blender adapters both speak of: a chain's rest data, the wind, the collider shapes, and
-how a bone's rotation channel is named. Pure; imports nothing of ``passes/`` or ``blend/``, which both import it.
+"""What the passes and the Blender adapters both speak of: an armature's bone hierarchy, a chain's rest data, the
+wind, the collider shapes, and how a bone's rotation channel is named. Pure; imports nothing of ``passes/`` or
+``blend/``, which both import it.
 
 Every length a config gives (a collider's offset, tail and radius; the wind's strength) is in metres; each
 collider shape scales itself to the armature's units (``scaled``) and places itself in world space at each step
@@ -30,6 +31,36 @@ def bone_data_path(bone: str, prop: str) -> str:
     """The RNA path of a pose bone's property, the bone's name escaped as Blender escapes it (quote, backslash)."""
     escaped = bone.replace("\\", "\\\\").replace('"', '\\"')
     return f'pose.bones["{escaped}"].{prop}'
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """An armature's bone hierarchy. ``bones`` in the armature's order; ``parents[name]`` is None for roots."""
+
+    bones: tuple[str, ...]
+    parents: dict[str, str | None]
+
+    def children(self, name: str) -> list[str]:
+        return [b for b in self.bones if self.parents[b] == name]
+
+    def unbranched_runs(self, min_length: int = 2) -> list[list[str]]:
+        """Maximal runs of bones where each has exactly one child: candidate chains."""
+        kids = {b: [] for b in self.bones}
+        for b in self.bones:
+            parent = self.parents[b]
+            if parent is not None:
+                kids[parent].append(b)
+        runs = []
+        for b in self.bones:
+            parent = self.parents[b]
+            if parent is not None and len(kids[parent]) == 1:
+                continue  # b continues its parent's run
+            run = [b]
+            while len(kids[run[-1]]) == 1:
+                run.append(kids[run[-1]][0])
+            if len(run) >= min_length:
+                runs.append(run)
+        return runs
 
 
 @dataclass

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import bpy
 
-from ..chains import Skeleton
 from ..curves import parse_bone_path
 from ..errors import InputError, OutputError, suggest
 from ..files import blend_is_complete, commit, temp_path_for
+from ..model import Skeleton
 from ..stdio import captured_blender_output
 from . import backup, compat
 from .fcurves import DISCARDED

@@ -1,8 +1,9 @@
 import pytest
 
-from overlap_cli.chains import Skeleton, resolve_chain
+from overlap_cli.chains import resolve_chain
 from overlap_cli.config import ChainSpec
 from overlap_cli.errors import InputError
+from overlap_cli.model import Skeleton
 
 # spine > spine.001 > MCH-neck > neck > head ; spine.001 also forks to shoulder.L > arm.L
 PARENTS = {"spine": None, "spine.001": "spine", "MCH-neck": "spine.001", "neck": "MCH-neck", "head": "neck",
