@@ -15,6 +15,7 @@ import yaml
 from bpy.props import BoolProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
+from ..blend.compat import selected_bones
 from ..config import Reference, Yaml12Loader, config_from_mapping, load_config
 from ..errors import InputError, OverlapError, UsageError
 from ..report import write_report
@@ -29,13 +30,6 @@ def _armature(context):
         what = f"{ob.name!r} is a {ob.type.lower()}" if ob is not None else "nothing is active"
         raise InputError(f"the active object must be an armature ({what})", where="overlap")
     return ob
-
-
-def _selected_bones(ob) -> list[str]:
-    """The selected bones of ``ob`` in the armature's order."""
-    if "select" in bpy.types.PoseBone.bl_rna.properties:  # Blender >= 5.0: selection is on the pose bone
-        return [pb.name for pb in ob.pose.bones if pb.select]
-    return [b.name for b in ob.data.bones if b.select]
 
 
 def _path(text: str) -> Path:
@@ -60,7 +54,7 @@ def panel_config(context) -> dict:
         chain = configs.config_chain(raw, settings.chain, str(_path(settings.config_path)))
     else:
         parents = {b.name: (b.parent.name if b.parent else None) for b in ob.data.bones}
-        chain = configs.chain_from_selection(_selected_bones(ob), parents, f"armature {ob.name!r}")
+        chain = configs.chain_from_selection(selected_bones(ob), parents, f"armature {ob.name!r}")
     pass_name = settings.pass_name
     group = getattr(settings, f"params_{pass_name}")
     dirs = props.preset_dirs(settings)

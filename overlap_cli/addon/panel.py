@@ -7,6 +7,7 @@ against a reference action with the MSDeval it gives.
 
 import bpy
 
+from ..blend import compat
 from . import configs, operators
 
 
@@ -41,7 +42,7 @@ def _draw_rows(layout, group, rows) -> None:
 def _chain_preview(ob) -> str:
     parents = {b.name: (b.parent.name if b.parent else None) for b in ob.data.bones}
     try:
-        return " > ".join(configs.chain_from_selection(operators._selected_bones(ob), parents, ob.name))
+        return " > ".join(configs.chain_from_selection(compat.selected_bones(ob), parents, ob.name))
     except Exception as exc:  # a user error, shown as the preview
         return getattr(exc, "message", str(exc))
 

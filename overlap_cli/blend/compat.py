@@ -166,6 +166,14 @@ def assign_action(obj, action, slot_identifier_: str | None = None) -> None:
 
 
 
+def selected_bones(ob) -> list[str]:
+    """The selected bones of armature object ``ob``, in the armature's order (Blender >= 5.0 keeps the selection on
+    the pose bone, older ones on the bone)."""
+    if "select" in bpy.types.PoseBone.bl_rna.properties:
+        return [pb.name for pb in ob.pose.bones if pb.select]
+    return [b.name for b in ob.data.bones if b.select]
+
+
 class ChannelWriter:
     """Creates grouped F-Curves on the slot ``obj`` plays: ``action.fcurves`` or the slot's channelbag."""
 
