@@ -4,6 +4,7 @@
 - Blender >= 4.4: actions are layered; F-Curves live in a channelbag per slot
   (layers -> strips -> channelbags). 4.4/4.5 still offer ``Action.fcurves`` as a
   proxy for the first slot; 5.0 removed it.
+- Blender >= 5.0: a bone's selection is on the pose bone (``selected_bones``).
 """
 
 from __future__ import annotations
