@@ -8,7 +8,7 @@ from .errors import EXIT_INTERRUPTED
 from .stdio import SIGNALS, Interrupted, held_signals, raise_interrupted
 
 # First thing: from here to the exit, SIGINT and SIGTERM end the run with 130 (README "Exit codes"), also while
-# the CLI is still being imported (~0.2 s, before a command installs its own handler) and after it returned.
+# the CLI is still being imported (tens of ms, before a command installs its own handler) and after it returned.
 # Until main() is inside its ``try`` a signal is only noted: raised between the console script's call and that
 # ``try``, it would end the run in a traceback (exit 1).
 _early: list[int] = []
@@ -41,7 +41,7 @@ def main() -> None:
 
 def _run() -> int:
     try:
-        with held_signals():  # C extensions (numpy) turn an exception raised in their import into an ImportError
+        with held_signals():  # C extensions turn an exception raised in their import into an ImportError (cli.py)
             from .cli import cli
 
         # A farm's log capture reads a pipe: each file's line must reach it when that file is done, not at exit.

@@ -1,7 +1,9 @@
 """Command line: parse, call, print. The only place that turns OverlapError into an exit code.
 
-Blender is imported only by the commands that open .blend files, so ``--help``
-and ``overlap presets`` start instantly.
+Each command imports what it uses when it runs: the config loader (with numpy, PyYAML and the pass table) and
+Blender are not imported for ``--help``, and Blender only by the commands that open .blend files. Those imports
+hold SIGINT/SIGTERM (``held_signals``): a C extension (numpy) turns an exception raised in its import into an
+ImportError, which would end the run as a bug instead of exit code 130.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ import click
 
 from . import __version__
 from .allocator import keep_freed_memory
-from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
 from .shard import parse_shard
@@ -124,6 +125,9 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
           in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    with held_signals():
+        from .config import load_config
+
     cfg = load_config(config, preset_dirs)
     # The mode, not the number of files, decides the output: FILE arguments or --inputs-from are a batch
     # (one line or JSON line per file) even for one file or none, so a farm's log reads the same every time.
@@ -184,7 +188,8 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
                discard_edits: bool = False) -> None:
-    from .commands.apply import apply
+    with held_signals():
+        from .commands.apply import apply
 
     result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits)
     for warning in result["warnings"]:
@@ -312,7 +317,8 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
     if dst == src and not in_place:
         raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
-    from .commands.reset import reset as reset_file
+    with held_signals():
+        from .commands.reset import reset as reset_file
 
     result = reset_file(src, dst, action=action_name, discard_edits=discard_edits)
     for warning in result["warnings"]:  # the hand edits --discard-edits threw away, as apply says its warnings
@@ -331,7 +337,8 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
 @guarded
 def inspect(file, as_json):
     """Show armatures, actions, bone chains and keyed channels of FILE (never changes it)."""
-    from .commands.inspect import inspect as inspect_file
+    with held_signals():
+        from .commands.inspect import inspect as inspect_file
 
     info = inspect_file(file.resolve())
     if as_json:
@@ -371,17 +378,18 @@ def inspect(file, as_json):
 @guarded
 def eval_(file, reference_action, reference_file, armature, action_name, frame_range, as_json):
     """Score FILE with MSDeval against a reference action (paper Eq. 7), without changing it."""
-    from .config import Reference
+    with held_signals():
+        from .config import Reference
+        from .passes.registry import FRAME_MAX, FRAME_MIN
 
     if frame_range and frame_range[1] <= frame_range[0]:
         raise UsageError(f"empty or reversed frame range {list(frame_range)}: end must be after start",
                          where="--frame-range")
-    from .passes.registry import FRAME_MAX, FRAME_MIN
-
     if frame_range and not (FRAME_MIN <= frame_range[0] and frame_range[1] <= FRAME_MAX):
         raise UsageError(f"frame range {list(frame_range)} reaches beyond Blender's frame limits, {FRAME_MIN} to "
                          f"{FRAME_MAX}", where="--frame-range")
-    from .commands.evaluate import evaluate
+    with held_signals():
+        from .commands.evaluate import evaluate
 
     reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
     result = evaluate(file.resolve(), reference, armature=armature, action=action_name,
@@ -416,6 +424,9 @@ def presets(preset_dirs, as_json, passes):
     if passes:
         _print_passes(as_json)
         return
+    with held_signals():
+        from .config import load_presets
+
     found = load_presets(tuple(p.resolve() for p in preset_dirs))
     rows = [{"pass": p.pass_name, "name": p.name, "params": p.params, "description": p.description,
              "source": str(p.source)} for p in found.values()]
@@ -429,8 +440,9 @@ def presets(preset_dirs, as_json, passes):
 
 
 def _print_passes(as_json: bool) -> None:
-    from .passes import PASSES
-    from .passes.registry import describe
+    with held_signals():
+        from .passes import PASSES
+        from .passes.registry import describe
 
     listing = {}
     for info in PASSES.values():
@@ -474,6 +486,9 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
     """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    with held_signals():
+        from .config import load_config
+
     cfg = load_config(config, preset_dirs)
     inputs = [p.resolve() for p in list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()]
                                                   if inputs_from else [])]
@@ -481,7 +496,8 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         from . import junit
 
         junit_path = junit.check_target(junit_path)
-    from .commands.check import LABELS, UP_TO_DATE
+    with held_signals():
+        from .commands.check import LABELS, UP_TO_DATE
 
     started = time.perf_counter()
     finished = {}  # input -> its record, for the JUnit report

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .config import Config
 from .errors import UsageError
+
+if TYPE_CHECKING:  # annotations only: the CLI imports this module for ``--help`` (DEFAULT_TEMPLATE), without config
+    from .config import Config
 
 DEFAULT_TEMPLATE = "{stem}.overlap.blend"
 

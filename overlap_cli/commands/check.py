@@ -21,7 +21,6 @@ from ..curves import channel_id, parse_bone_path
 from ..errors import EXIT_FAILED, EXIT_OK, InputError, OverlapError
 from ..paths import Paths
 from ..report import new_report
-from .apply import process_open_file
 
 # File and action states, least to most severe: a file's status is its worst action's.
 UP_TO_DATE, EDITED, OTHER_CONFIG, NOT_PROCESSED, INCOMPATIBLE, FAILED = (
@@ -228,6 +227,8 @@ def _nothing_to_change(config: Config, path: Path, *, targets: list, entries: li
                    and backup.copied_from(t.action) is None]
     if not unprocessed:
         return
+    from .apply import process_open_file  # here: checking a processed file needs none of apply's work
+
     report = new_report("apply", BLENDER_VERSION)
     try:
         process_open_file(config, Paths(path, path, None), report)
