@@ -5,8 +5,11 @@ Runs the paper's Table 3 scenarios (the configs in ``examples/paper/``) on the
 conventional NLA bake on the same scenes, a whole-rig MSD and offset run,
 process-start / ``import bpy`` timings and the ``overlap apply`` start-up (cold: a
 process each, with overlap_cli's bytecode compiled first; warm: in the workers) on
-both scenes, then writes ``results.json`` and ``results.md`` (and curve PNGs in
-``bench/out/``). See ``bench/README.md``.
+both scenes and the start-up of ``overlap --help``, ``presets`` and ``check`` of an
+up-to-date file, then writes ``results.json`` and ``results.md`` (and curve PNGs in
+``bench/out/``). ``--startup`` measures only the start-ups (``startup.json``,
+``startup.md``); ``--baseline-src DIR`` times another overlap_cli tree's commands in
+the same interleaved rounds (before / after). See ``bench/README.md``.
 
 Every Blender measurement runs in a child process (``worker.py``, one per scene) of
 the interpreter running this script, so ``$(BIN)/python bench/run.py`` measures
@@ -146,20 +149,52 @@ def bytecode_envs(python: str, env: dict, package: Path, tmp: Path) -> dict:
             "no_bytecode_copy": str(copy)}
 
 
+def baseline_env(python: str, envs: dict, baseline: Path) -> dict:
+    """The "with bytecode" environment with another tree's overlap_cli first on PYTHONPATH (compiled first):
+    ``baseline`` holds ``overlap_cli/`` and ``presets/``, as ``--overlap-src``'s folder."""
+    env = envs["bytecode"]
+    compile_cmd = [python, "-m", "compileall", "-q", str(baseline / "overlap_cli")]
+    if subprocess.call(compile_cmd, env=env, cwd=ROOT) != 0:
+        raise SystemExit(f"bench: {shlex.join(compile_cmd)} failed")
+    return dict(env, PYTHONPATH=os.pathsep.join([str(baseline), *filter(None, [env.get("PYTHONPATH")])]))
+
+
 def measure_cli(python: str, envs: dict, scene: str, config: Path, blend: Path, tmp: Path, runs: int) -> dict:
     """Cold start-up on one scene, wall seconds: ``overlap apply CONFIG`` in a fresh process, with and without
-    overlap_cli's bytecode, vs a fresh bare ``import bpy`` + open + save of the same file, interleaved."""
+    overlap_cli's bytecode (and the ``baseline`` tree's, when given), vs a fresh bare ``import bpy`` + open + save
+    of the same file, interleaved."""
     out_blend, bare_blend = tmp / f"cli-{scene}.blend", tmp / f"bare-{scene}.blend"
     ours = overlap_command(python) + ["apply", str(config), "-i", str(blend), "-o", str(out_blend),
                                       "--report", str(tmp / f"cli-{scene}.report.json"), "-q"]
     bare = [python, "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={str(blend)!r}); "
                           f"bpy.ops.wm.save_as_mainfile(filepath={str(bare_blend)!r})"]
-    result = interleaved({"overlap_apply_s": (ours, envs["bytecode"]), "bare_open_save_s": (bare, envs["bytecode"]),
-                          "overlap_apply_no_bytecode_s": (ours, envs["no_bytecode"])}, runs)
+    cmds = {"overlap_apply_s": (ours, envs["bytecode"]), "bare_open_save_s": (bare, envs["bytecode"]),
+            "overlap_apply_no_bytecode_s": (ours, envs["no_bytecode"])}
+    if "baseline" in envs:
+        cmds["overlap_apply_baseline_s"] = (ours, envs["baseline"])
+    result = interleaved(cmds, runs)
     bare_s = tables.median(result["bare_open_save_s"])
-    result.update(config=str(config), overlap_command=shlex.join(ours), bare_command=shlex.join(bare),
-                  difference_s=tables.median(result["overlap_apply_s"]) - bare_s,
+    result.update(config=str(config), blend=str(blend), output=str(out_blend), overlap_command=shlex.join(ours),
+                  bare_command=shlex.join(bare), difference_s=tables.median(result["overlap_apply_s"]) - bare_s,
                   difference_no_bytecode_s=tables.median(result["overlap_apply_no_bytecode_s"]) - bare_s)
+    if "baseline" in envs:
+        result["difference_baseline_s"] = tables.median(result["overlap_apply_baseline_s"]) - bare_s
+    return result
+
+
+def measure_commands(python: str, envs: dict, config: Path, up_to_date: Path, runs: int) -> dict:
+    """Cold wall seconds of ``overlap --help``, ``overlap presets`` and ``overlap check CONFIG FILE`` of a file
+    ``up_to_date`` with ``config`` (and the ``baseline`` tree's, when given) beside ``python -P -c pass``,
+    interleaved: what a command costs before it does its work."""
+    overlap = overlap_command(python)
+    commands = {"help": ["--help"], "presets": ["presets"], "check": ["check", str(config), str(up_to_date)]}
+    cmds = {"python_s": ([python, "-P", "-c", "pass"], envs["bytecode"])}
+    for name, args in commands.items():
+        cmds[f"{name}_s"] = (overlap + args, envs["bytecode"])
+        if "baseline" in envs:
+            cmds[f"{name}_baseline_s"] = (overlap + args, envs["baseline"])
+    result = interleaved(cmds, runs)
+    result["commands"] = {name: shlex.join(overlap + args) for name, args in commands.items()}
     return result
 
 
@@ -211,6 +246,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=Path, help="scratch and picture folder (default bench/out/)")
     parser.add_argument("--overlap-src", type=Path,
                         help="run the workers against the overlap_cli package in this folder (A/B a patch)")
+    parser.add_argument("--startup", action="store_true",
+                        help="only the cold start-ups (apply vs bare bpy open+save, --help, presets, check): "
+                        "startup.json and startup.md")
+    parser.add_argument("--baseline-src", type=Path,
+                        help="also time the start-ups of the overlap_cli package in this folder, in the same rounds "
+                        "(before / after)")
     args = parser.parse_args(argv)
 
     quick = args.quick
@@ -252,8 +293,12 @@ def main(argv: list[str] | None = None) -> int:
     package = overlap_package(python, env)
     log(f"precompiling {package}")
     envs = bytecode_envs(python, env, package, tmp)
+    if args.baseline_src:
+        envs["baseline"] = baseline_env(python, envs, args.baseline_src.resolve())
     log("process start and import bpy")
     startup = measure_startup(python, envs["bytecode"], plan.cli_runs)
+    if args.startup:
+        return startup_only(python, envs, plan, argv, data, tmp, startup, results_dir, started, version)
 
     # ---- the 5-bone chain: the paper's configs as they are
     chain5_blend = data / "chain5.blend"
@@ -300,9 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         cli_cases["rigify"] = (rig_cli_config, rig_blend)
 
     log("overlap apply wall time vs bare bpy open+save (cold: one process each)")
-    cli = {"compileall": envs["compileall"], "no_bytecode_copy": envs["no_bytecode_copy"],
-           "scenes": {scene: measure_cli(python, envs, scene, config, blend, tmp, plan.cli_runs)
-                      for scene, (config, blend) in cli_cases.items()}}
+    cli = cold_startup(python, envs, cli_cases, tmp, plan.cli_runs)
     warm = {scene: tables.warm_summary(r["warm"]) for scene, r in raw.items() if r.get("warm")}
 
     # ---- aggregate
@@ -358,6 +401,45 @@ def main(argv: list[str] | None = None) -> int:
         state = {True: "met", False: "MISSED", None: "not measured"}[t["met"]]
         log(f"  target {t['name']}: {state} ({t['measured']:.3g} vs {t['target']})" if t["measured"] is not None
             else f"  target {t['name']}: {state}")
+    return 0
+
+
+def cold_startup(python: str, envs: dict, cases: dict, tmp: Path, runs: int) -> dict:
+    """``measure_cli`` on each scene of ``cases`` ({scene: (config, blend)}), then ``measure_commands`` with the
+    first scene's apply output (up to date with its config)."""
+    scenes_ = {scene: measure_cli(python, envs, scene, config, blend, tmp, runs) for scene, (config, blend) in cases.items()}
+    first = next(iter(scenes_.values()))
+    log("overlap --help, presets, check of an up-to-date file (cold)")
+    return {"compileall": envs["compileall"], "no_bytecode_copy": envs["no_bytecode_copy"],
+            "baseline_src": envs["baseline"]["PYTHONPATH"].split(os.pathsep)[0] if "baseline" in envs else None,
+            "scenes": scenes_,
+            "commands": measure_commands(python, envs, Path(first["config"]), Path(first["output"]), runs)}
+
+
+def startup_only(python: str, envs: dict, plan: scenarios.Plan, argv: list[str] | None, data: Path, tmp: Path, startup: dict,
+                 results_dir: Path, started: float, version: str) -> int:
+    """``--startup``: the cold start-ups alone, on the scenes built in ``data``; writes startup.json and startup.md."""
+    cases = {"chain5": (CHAIN5_CLI_CONFIG, data / "chain5.blend")}
+    if plan.rigify:
+        cases["rigify"] = (scenarios.write_config(scenarios.rigify_config(RIGIFY_CLI_CONFIG),
+                                                  tmp / f"rigify_{RIGIFY_CLI_CONFIG}.yaml"), data / "rigify.blend")
+    log("overlap apply wall time vs bare bpy open+save (cold: one process each)")
+    results = {
+        "schema": SCHEMA,
+        "created": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "command": shlex.join([Path(python).name, "bench/run.py", *(argv if argv is not None else sys.argv[1:])]),
+        "environment": {"blender": version, "python": platform.python_version(), "executable": python,
+                        "cpus": os.cpu_count(), "platform": platform.platform(),
+                        "overlap_cli": str(overlap_package(python, envs["bytecode"]))},
+        "plan": {"cli_runs": plan.cli_runs, "rigify": plan.rigify},
+        "startup": startup,
+        "cli": cold_startup(python, envs, cases, tmp, plan.cli_runs),
+    }
+    results["targets"] = tables.evaluate_targets(results)
+    results["seconds"] = time.perf_counter() - started
+    (results_dir / "startup.json").write_text(json.dumps(results, indent=1))
+    (results_dir / "startup.md").write_text(tables.startup_markdown(results))
+    log(f"wrote {results_dir / 'startup.json'} and startup.md in {results['seconds']:.0f} s")
     return 0
 
 

@@ -144,7 +144,9 @@ def evaluate_targets(results: dict) -> list[dict]:
             cli["difference_s"], TARGETS["startup_over_bare_s"], "<=",
             f"a process each: overlap apply {cli['overlap_apply_s']['median']:.3f} s vs bare "
             f"{cli['bare_open_save_s']['median']:.3f} s, medians of {cli['overlap_apply_s']['n']} interleaved runs "
-            f"(no bytecode: {cli['difference_no_bytecode_s']:+.3f} s)")
+            f"(no bytecode: {cli['difference_no_bytecode_s']:+.3f} s"
+            + (f"; baseline tree: {cli['difference_baseline_s']:+.3f} s" if "difference_baseline_s" in cli else "")
+            + ")")
     for scene, warm in (results.get("warm") or {}).items():
         add(f"startup_warm_{scene}_s", f"`apply` − bare open+save, {scene}, warm (in-process) [s]",
             warm["difference_s"], TARGETS["startup_over_bare_s"], "<=",
@@ -307,6 +309,58 @@ def stat_line(s: dict | None, unit: str = "s") -> str:
     return f"median {s['median']:.3f} {unit} (mean {s['mean']:.3f} ± {s['sd']:.3f}, n={s['n']})"
 
 
+def verdict(difference: float, limit: float = TARGETS["startup_over_bare_s"]) -> str:
+    """``met`` or ``missed: +0.213 s`` for a start-up difference against its limit (seconds)."""
+    return "met" if difference <= limit else f"missed: {difference:+.3f} s"
+
+
+def before_after_lines(cli: dict) -> list[str]:
+    """With ``--baseline-src``: each cold start-up of the baseline tree (before) and this one (after), same rounds."""
+    scenes, commands = cli.get("scenes") or {}, cli.get("commands") or {}
+    if not cli.get("baseline_src"):
+        return []
+    limit = TARGETS["startup_over_bare_s"]
+    lines = [f"### Before / after: `{cli['baseline_src']}` (before) against this tree (after), same interleaved rounds",
+             "", f"`overlap apply` − bare `import bpy` + open + save, cold, with bytecode (target ≤ {limit:g} s). Medians, "
+             "seconds; *after / before* of the whole commands' wall time.", "",
+             "| scene | bare | before: apply | **before − bare** | after: apply | **after − bare** | after / before "
+             f"| ≤ {limit:g} s |", "|---|---|---|---|---|---|---|---|"]
+    for scene, c in scenes.items():
+        before, after, bare = (median(c[k]) for k in ("overlap_apply_baseline_s", "overlap_apply_s", "bare_open_save_s"))
+        lines.append(f"| {scene} | {bare:.3f} | {before:.3f} | **{before - bare:+.3f}** | {after:.3f} | "
+                     f"**{after - bare:+.3f}** | {after / before:.2f} | {verdict(after - bare)} |")
+    if commands:
+        python = median(commands["python_s"])
+        lines += ["", f"Commands that open no file or only read one, beside `python -P -c pass` ({python:.3f} s): "
+                  "*− python* is what overlap adds to a bare interpreter.", "",
+                  "| command | before | before − python | after | after − python | after / before |",
+                  "|---|---|---|---|---|---|"]
+        for name, shown in commands["commands"].items():
+            before, after = median(commands[f"{name}_baseline_s"]), median(commands[f"{name}_s"])
+            lines.append(f"| `{_short(shown)}` | {before:.3f} | {before - python:+.3f} | {after:.3f} | "
+                         f"{after - python:+.3f} | {after / before:.2f} |")
+    return lines + [""]
+
+
+def _short(command: str) -> str:
+    """A command line with its folders left out (``overlap check chain5_offset.yaml cli-chain5.blend``)."""
+    return " ".join(Path(w).name if "/" in w else w for w in command.split()).replace("python -m overlap_cli", "overlap")
+
+
+def commands_lines(cli: dict) -> list[str]:
+    """The cold start-up of ``--help``, ``presets`` and ``check`` of an up-to-date file (``measure_commands``)."""
+    commands = cli.get("commands")
+    if not commands:
+        return []
+    python = median(commands["python_s"])
+    lines = ["Commands, cold (a process each, with bytecode, interleaved with `python -P -c pass`, "
+             f"{python:.3f} s): `check` of the first scene's apply output, which is up to date. Medians, seconds.", "",
+             "| command | wall | − python |", "|---|---|---|"]
+    lines += [f"| `{_short(shown)}` | {median(commands[f'{name}_s']):.3f} | {median(commands[f'{name}_s']) - python:+.3f} |"
+              for name, shown in commands["commands"].items()]
+    return lines + [""]
+
+
 def startup_section(results: dict) -> list[str]:
     """Cold (a process per run) and warm (in the worker) ``overlap apply`` against bare bpy open + save."""
     cold = (results.get("cli") or {}).get("scenes") or {}
@@ -334,10 +388,28 @@ def startup_section(results: dict) -> list[str]:
         cells += ([f"{w['first_apply_s']:.3f}", f"{median(w['apply_s']):.3f}", f"{median(w['bare_open_save_s']):.3f}",
                    f"**{w['difference_s']:+.3f}**"] if w else ["–"] * 4)
         lines.append(f"| {scene} | `{config}` | " + " | ".join(cells) + " |")
-    failed = {f"{scene} {key}": sorted(set(codes)) for scene, c in cold.items()
-              for key, codes in c["exit_codes"].items() if set(codes) != {0}}
+    cli = results.get("cli") or {}
+    runs = {**{f"{scene} {key}": codes for scene, c in cold.items() for key, codes in c["exit_codes"].items()},
+            **{key: codes for key, codes in (cli.get("commands") or {}).get("exit_codes", {}).items()}}
+    failed = {key: sorted(set(codes)) for key, codes in runs.items() if set(codes) != {0}}
     lines.append("" if not failed else f"\n**Non-zero exit codes**: {failed}")
-    return lines + [""]
+    return lines + [""] + commands_lines(cli) + before_after_lines(cli)
+
+
+def startup_markdown(results: dict) -> str:
+    """startup.md: ``run.py --startup``'s targets and cold start-ups."""
+    env, start = results["environment"], results.get("startup") or {}
+    return "\n".join([
+        "# overlap benchmark — start-up", "",
+        f"Blender {env['blender']} (pip bpy), Python {env['python']}, {env['cpus']} CPUs, {env['platform']}; "
+        f"{results['created']}; `{results['command']}`; overlap_cli from `{env['overlap_cli']}`. "
+        f"{results['plan']['cli_runs']} interleaved rounds after one untimed round.", "",
+        "## Targets", "", targets_table(results["targets"]), "",
+        "## Process start and `import bpy`", "",
+        f"- `python -c pass`: {stat_line(start.get('python_s'))}",
+        f"- `python -c \"import bpy\"`: {stat_line(start.get('import_bpy_s'))}",
+        f"- `python -c \"import overlap_cli.commands.apply\"` (bpy + overlap): {stat_line(start.get('import_jobs_s'))}",
+        "", *startup_section(results)])
 
 
 def insert_scaling_lines(rows: list[dict] | None) -> list[str]:

@@ -66,6 +66,9 @@ def test_quick_bench_writes_results(tmp_path):
     cold = results["cli"]["scenes"]["chain5"]  # no rigify in --quick
     for key in ("overlap_apply_s", "bare_open_save_s", "overlap_apply_no_bytecode_s"):
         assert cold[key]["median"] > 0 and set(cold["exit_codes"][key]) == {0}, key
+    commands = results["cli"]["commands"]  # --help, presets and check of the apply's (up-to-date) output
+    assert set(commands["commands"]) == {"help", "presets", "check"}
+    assert all(set(codes) == {0} for codes in commands["exit_codes"].values()), commands["exit_codes"]
     warm = results["warm"]["chain5"]
     assert warm["first_apply_s"] > 0 and warm["apply_s"]["median"] > 0 and warm["bare_open_save_s"]["median"] > 0
     assert [r["keys"] for r in results["insert_scaling"]] == [250, 1000]  # Listing 2's insert vs FAST
