@@ -21,18 +21,20 @@ _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE",
 class RigSamples:
     """``world[e, w]``: world matrix (4x4) of ``world_bones[w]`` at eval frame ``e`` (None: the armature object);
     ``basis[e, b]``: the animated local matrix of chain bone ``b``; ``obj[e]``: the armature object's world
-    matrix; ``frames[e]``: the frame (fractional) of row ``e``."""
+    matrix; ``frames[e]``: the frame (fractional) of row ``e``; ``jumps``: the frames at which the animation
+    the armature plays (and what it depends on) may step, from one value to another at once (a constant key)."""
 
     world: np.ndarray
     basis: np.ndarray
     obj: np.ndarray | None = None
     frames: np.ndarray | None = None
+    jumps: np.ndarray | None = None
 
     def joined(self, other: RigSamples) -> RigSamples:
         """These rows, then ``other``'s."""
         return RigSamples(*(None if a is None else np.concatenate([a, b]) for a, b in
                             ((self.world, other.world), (self.basis, other.basis), (self.obj, other.obj),
-                             (self.frames, other.frames))))
+                             (self.frames, other.frames))), jumps=self.jumps)
 
 
 class BlenderRig:
@@ -111,7 +113,8 @@ class BlenderRig:
 
         ``still``: chain bones with no curves, whose local matrix is read once. ``more(samples) -> frames``, if
         given, is asked once after ``frames`` for further frames to evaluate in the same session; their rows
-        follow (``RigSamples.frames`` lists every row's frame). Blender evaluates only what the armature depends
+        follow (``RigSamples.frames`` lists every row's frame; ``jumps`` the steps of constant keys within
+        ``frames``' span, for ``more`` to know where whole frames cannot tell). Blender evaluates only what the armature depends
         on (``_DependencyScene``), or the whole scene when that could differ. The scene's current frame and the
         armature's active action are put back afterwards.
         """
@@ -164,6 +167,7 @@ class BlenderRig:
                 scratch = _DependencyScene(self.obj, scene) if why is None else None
             self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
             samples = sample(frames)
+            samples.jumps = self._jumps(float(np.min(frames)), float(np.max(frames)))
             extra = more(samples) if more is not None else ()
             if len(extra):
                 samples = samples.joined(sample(extra))
@@ -183,6 +187,25 @@ class BlenderRig:
                     compat.assign_action(self.obj, *playing)
                 scene.frame_set(kept[0], subframe=kept[1])  # the whole scene, as before: the file as it was
         return samples
+
+
+    def _jumps(self, first: float, last: float) -> np.ndarray:
+        """The frames within ``first .. last`` at which an F-Curve of the action the armature plays, or of the
+        active action of an ID it depends on (``_dependencies``), steps: a key with constant interpolation
+        followed by a key of another value (which holds from its own frame on)."""
+        sources = [compat.action_fcurves(self.action, self.slot)]
+        for ident in _dependencies(self.obj)[1:]:
+            anim = getattr(ident, "animation_data", None)
+            if anim is not None and anim.action is not None:
+                sources.append(compat.action_fcurves(anim.action, compat.assigned_slot(anim)))
+        out = set()
+        for fcurves in sources:
+            for fc in fcurves:
+                points = fc.keyframe_points
+                for a, b in zip(points, points[1:]):
+                    if a.interpolation == "CONSTANT" and b.co[1] != a.co[1] and first <= b.co[0] <= last:
+                        out.add(float(b.co[0]))
+        return np.array(sorted(out), dtype=np.float64)
 
 
 # What an evaluation in a scene of its own could get wrong, so the whole scene is evaluated instead: physics and

@@ -165,35 +165,66 @@ def interpolate_matrices(matrices: np.ndarray, frames: np.ndarray, at: np.ndarra
 
 
 # The most a Catmull-Rom segment is off the motion it interpolates, per unit of its stencil's third difference, when
-# the motion has one kink (a change of velocity) in the stencil: 4/27 of half the change, which is that difference.
+# the motion has one kink (a change of velocity) at a whole frame of the stencil: 4/27 of half the change, which is
+# that difference.
 KINK_ERROR = 2.0 / 27.0
+# A kink between two whole frames leaves its own segment's third difference as small as nothing (halfway) but those
+# of the segments either side differ by the change of velocity: the segment is off by at most 3/16 of that change.
+OFF_FRAME_KINK_ERROR = 3.0 / 16.0
 
 
-def interval_errors(matrices: np.ndarray, lever: np.ndarray) -> np.ndarray:
+def interval_errors(matrices: np.ndarray, lever: np.ndarray, jumps: np.ndarray | None = None) -> np.ndarray:
     """Estimated most a point within ``lever`` of each transform's origin (its own units; ``(K,)``) is off where
     ``interpolate_matrices`` interpolates ``matrices (F, K, 4, 4)`` known at consecutive whole frames, per frame
-    interval: ``(F - 1, K)``, row k for frames k..k+1, in the transforms' output units.
+    interval: ``(F - 1, K)``, row k for frames k..k+1, in the transforms' output units. ``jumps`` ``(F - 1,)``
+    marks the intervals in which the motion may jump (a constant key's step): there the change across the
+    interval counts in full, as the interpolation is anywhere between the values either side.
 
-    A Catmull-Rom segment is estimated at ``KINK_ERROR`` times its stencil's third difference: the
-    translation's, and the (hemisphere-aligned) quaternion's for the turn (twice it, in radians); the
-    linearly interpolated axis scales at an eighth of their larger second difference. A kink in the stencil
-    is not underestimated; smooth motion is overestimated (a cubic's error is a fifth of it).
+    Translation and (hemisphere-aligned) quaternion, the turn twice the quaternion's change over the lever (a
+    chord of the point's path): ``KINK_ERROR`` times the segment's stencil's third difference plus
+    ``OFF_FRAME_KINK_ERROR`` times how much the third differences of the segments either side differ; the
+    linearly interpolated axis scales at an eighth of their larger second difference. A kink anywhere in time,
+    the next one three frames or more away, is not underestimated (closer kinks, or motion that changes and
+    comes back within a frame, cannot be told from smooth motion by whole frames); smooth motion is
+    overestimated (a cubic's error is a fifth of the first term).
     """
     count = len(matrices)
     scale = np.linalg.norm(matrices[..., :3, :3], axis=-2)
     quat = hemisphere_continuous(matrix_to_quat(matrices[..., :3, :3] / np.where(scale > 0, scale, 1.0)[..., None, :]))
     k = np.arange(count - 1)
     p0, p1, p2, p3 = np.maximum(k - 1, 0), k, k + 1, np.minimum(k + 2, count - 1)
+    full = max(count - 3, 1)  # the segments with a whole stencil, 1 .. count - 3 (the ends are not interpolated)
+    before, after = np.clip(k - 1, 1, full), np.clip(k + 1, 1, full)
 
-    def third(v):
-        return np.linalg.norm(v[p3] - 3.0 * v[p2] + 3.0 * v[p1] - v[p0], axis=-1)
+    def off(v):  # the segment's estimate, in v's units
+        third = v[p3] - 3.0 * v[p2] + 3.0 * v[p1] - v[p0]
+        out = KINK_ERROR * np.linalg.norm(third, axis=-1) + OFF_FRAME_KINK_ERROR * np.linalg.norm(
+            third[after] - third[before], axis=-1)
+        if jumps is not None:
+            out = out + np.where(jumps.reshape((-1,) + (1,) * (out.ndim - 1)),
+                                 np.linalg.norm(v[p2] - v[p1], axis=-1), 0.0)
+        return out
 
     def second(a, b, c):
         return np.abs(scale[a] - 2.0 * scale[b] + scale[c]).max(axis=-1)
 
     reach = np.maximum(scale[p1], scale[p2]).max(axis=-1) * lever
     bent = np.maximum(second(p0, p1, p2), second(p1, p2, p3))
-    return KINK_ERROR * (third(matrices[..., :3, 3]) + 2.0 * third(quat) * reach) + bent / 8.0 * lever
+    if jumps is not None:
+        bent = np.where(jumps[:, None], np.maximum(bent, 8.0 * np.abs(scale[p2] - scale[p1]).max(axis=-1)), bent)
+    return off(matrices[..., :3, 3]) + 2.0 * off(quat) * reach + bent / 8.0 * lever
+
+
+def jump_intervals(frames: np.ndarray, jumps) -> np.ndarray | None:
+    """Which intervals between consecutive whole ``frames`` (``(F - 1,)``) hold one of the frames ``jumps`` at
+    which the animation may step (a constant key: the new value from its frame on, so a step at frame t lies
+    after t - 1, a whole frame's in the interval before it). None without jumps."""
+    if jumps is None or not len(jumps):
+        return None
+    index = np.ceil(np.asarray(jumps, dtype=np.float64) - 1e-9).astype(int) - 1 - int(round(frames[0]))
+    out = np.zeros(len(frames) - 1, dtype=bool)
+    out[index[(index >= 0) & (index < len(out))]] = True
+    return out
 
 
 def chain_reach(rest) -> np.ndarray:
@@ -215,16 +246,18 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
     a plane's: the distance to the chain's farthest reach).
     """
     size = float(np.linalg.norm(sampled.obj[0, :3, :3], axis=0).max())  # the armature object's scale
+    frames = sampled.frames if getattr(sampled, "frames", None) is not None else np.arange(len(sampled.world))
+    jumps = jump_intervals(frames, getattr(sampled, "jumps", None))
     parent = sampled.world[:, parents]
     parent_scale = np.linalg.norm(parent[..., :3, :3], axis=-2).max(axis=-1)  # (F, C)
     parent_scale = np.maximum(parent_scale[1:], parent_scale[:-1])
     reach = [chain_reach(r) for r in rests]
     root_reach = np.array([np.linalg.norm(r.rest[0, :3, 3]) + x[0] for r, x in zip(rests, reach)])
-    out = interval_errors(parent, root_reach)
+    out = interval_errors(parent, root_reach, jumps)
     offset = 0
     for c, (r, x) in enumerate(zip(rests, reach)):
         n = len(r.length)
-        out[:, c] += interval_errors(sampled.basis[:, offset:offset + n], x).sum(axis=1) * parent_scale[:, c]
+        out[:, c] += interval_errors(sampled.basis[:, offset:offset + n], x, jumps).sum(axis=1) * parent_scale[:, c]
         offset += n
     for k, shape in zip(collider_at, colliders):
         own = sampled.world[:, k]
@@ -236,7 +269,7 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
             ends = [shape.offset, getattr(shape, "tail", None) or shape.offset]  # (a sphere has no tail)
             extent = np.full(len(rests), max(float(np.linalg.norm(e)) for e in ends) + shape.radius)
         for c in range(len(rests)):
-            out[:, c] = np.maximum(out[:, c], interval_errors(own[:, None], extent[c:c + 1])[:, 0])
+            out[:, c] = np.maximum(out[:, c], interval_errors(own[:, None], extent[c:c + 1], jumps)[:, 0])
     return out / max(size, 1e-300) * metres_per_unit
 
 
