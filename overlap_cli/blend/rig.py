@@ -198,13 +198,20 @@ class BlenderRig:
             anim = getattr(ident, "animation_data", None)
             if anim is not None and anim.action is not None:
                 sources.append(compat.action_fcurves(anim.action, compat.assigned_slot(anim)))
+        constant = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["CONSTANT"].value
         out = set()
         for fcurves in sources:
             for fc in fcurves:
                 points = fc.keyframe_points
-                for a, b in zip(points, points[1:]):
-                    if a.interpolation == "CONSTANT" and b.co[1] != a.co[1] and first <= b.co[0] <= last:
-                        out.add(float(b.co[0]))
+                count = len(points)
+                if count < 2:
+                    continue
+                kinds, co = np.empty(count, dtype=np.int32), np.empty(2 * count, dtype=np.float64)
+                points.foreach_get("interpolation", kinds)  # (the enum as its items' values)
+                points.foreach_get("co", co)
+                frame, value = co[0::2], co[1::2]
+                steps = (kinds[:-1] == constant) & (value[1:] != value[:-1])
+                out.update(float(f) for f in frame[1:][steps] if first <= f <= last)
         return np.array(sorted(out), dtype=np.float64)
 
 

@@ -84,7 +84,7 @@ class DynamicsParams:
                           help="adaptive: Blender evaluates the rig at whole frames, and at the steps between them "
                                "where interpolating could be off by more than evaluate_tolerance; steps: at every "
                                "step; frames: at whole frames, every step between them interpolated")
-    evaluate_tolerance: float = param(2e-4, unit="m", low=0.0, high=1.0, option=True,
+    evaluate_tolerance: float = param(1e-3, unit="m", low=0.0, high=1.0, option=True,
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")

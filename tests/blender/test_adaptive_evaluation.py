@@ -174,7 +174,8 @@ def test_a_body_whose_motion_changes_at_once_gets_steps_evaluated(runs, shot):
     assert evaluated > 0
     if shot in ("kinked", "stepped"):
         assert evaluated < steps / 2  # only around the changes
-    assert pass_["chains"]["tail"]["interpolation_error_m"] <= 2e-4  # the estimate where it interpolated
+    tolerance = dynamics.DynamicsParams().evaluate_tolerance
+    assert pass_["chains"]["tail"]["interpolation_error_m"] <= tolerance  # the estimate where it interpolated
 
 
 @pytest.mark.parametrize("shot", list(SHOTS))
