@@ -2,6 +2,7 @@
 
     python bench/dynamics.py                 # writes bench/dynamics.{json,md}
     python bench/dynamics.py --quick --results /tmp/d    # smoke run: short shots, 1 round
+    python bench/dynamics.py --table         # bench/dynamics.md again from bench/dynamics.json
 
 Three shots, each measured in rounds that alternate its rows, in one process (medians of the rounds; ratios
 are of medians of the same run: the machine is shared, absolute times swing between runs, ratios less):
@@ -339,7 +340,7 @@ def production_shot(work: Path, frames: int, rounds: int, params: dict) -> dict:
 
 
 def target(what: str, limit: str, measured: float, met: bool, unit: str = "x") -> dict:
-    shown = f"{measured:.2f}x" if unit == "x" else f"{measured * 1e3:.3f} mm"
+    shown = f"{measured:.2f}x" if unit == "x" else f"{measured * 1e3:.3g} mm"
     return {"what": what, "target": limit, "measured": shown, "met": bool(met),
             "status": "met" if met else f"missed: {shown}"}
 
@@ -404,14 +405,22 @@ def markdown(results: dict) -> str:
                      f"{v['evaluated_frames']:.0f} | {v['evaluated_subframes']:.0f} | {v['interpolation_error_m']:.2g} | "
                      f"{shown} |")
     lines.append(f"| peers' way (per-frame spring, then `nla.bake`) | {m['peers']['total']:.3f} | | | | | | |")
+    d, frames = m["default"], r["frames"][1]
+    lines += ["", f"Where the defaults' {d['process']:.3f} s go: Blender's {d['evaluated_frames']:.0f} evaluations "
+              f"{d['evaluate']:.3f} s ({d['evaluate'] / d['evaluated_frames'] * 1e3:.2f} ms each, with the scratch "
+              f"scene's set-up; the floor: {m['floor']['s'] / frames * 1e3:.2f} ms a frame), the spring, blending and "
+              f"keys {d['simulate']:.3f} s ({d['simulate'] / m['floor']['s']:.2f}x the floor by itself), reading and "
+              f"writing the rest."]
     cm = c["medians"]
     lines += ["", f"5-bone chain, {c['frames'][1]} frames, dynamics on 4 keyed bones under the keyed root (s, median):",
-              "", "| row | process | evaluated frames | of which between frames |", "|---|---|---|---|",
-              f"| floor: `frame_set` per frame | {cm['floor']['s']:.4f} | {c['frames'][1]} | |"]
+              "", "| row | process | evaluate | simulate | evaluated frames | of which between frames |",
+              "|---|---|---|---|---|---|",
+              f"| floor: `frame_set` per frame | {cm['floor']['s']:.4f} | | | {c['frames'][1]} | |"]
     for variant in ("default", "steps"):
         v = cm[variant]
         lines.append(f"| overlap, {'**defaults**' if variant == 'default' else 'evaluate: steps'} | "
-                     f"{v['process']:.4f} | {v['evaluated_frames']:.0f} | {v['evaluated_subframes']:.0f} |")
+                     f"{v['process']:.4f} | {v['evaluate']:.4f} | {v['simulate']:.4f} | {v['evaluated_frames']:.0f} | "
+                     f"{v['evaluated_subframes']:.0f} |")
     if p is not None:
         pm = p["medians"]
         per100 = 100.0 / p["frames"][1]
@@ -436,7 +445,14 @@ def main() -> None:
     parser.add_argument("--no-production", action="store_true")
     parser.add_argument("--quick", action="store_true", help="40 frames (production 20), 1 round")
     parser.add_argument("--results", type=Path, default=ROOT / "bench")
+    parser.add_argument("--table", action="store_true", help="only write dynamics.md again from dynamics.json")
     args = parser.parse_args()
+    if args.table:
+        results = json.loads((args.results / "dynamics.json").read_text())
+        results["targets"] = targets_of(results["rigify"], results["chain5"], results["production"],
+                                        results["fps_rms_m"])
+        (args.results / "dynamics.md").write_text(markdown(results))
+        return
     if args.quick:
         args.runs, args.frames, args.production_frames = 1, 40, 20
     args.results.mkdir(parents=True, exist_ok=True)

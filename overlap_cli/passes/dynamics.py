@@ -243,7 +243,8 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
 
     A chain is off by its parent's error over the chain's reach, plus each of its bones' own (over the reach
     from there, in the parent's scale); and by the most a collider's surface is off (over the shape's extent;
-    a plane's: the distance to the chain's farthest reach).
+    a plane's: the distance to the chain's farthest reach). In the intervals holding one of ``sampled.jumps``
+    (the frames a constant key steps at), the change across the interval counts in full (``interval_errors``).
     """
     size = float(np.linalg.norm(sampled.obj[0, :3, :3], axis=0).max())  # the armature object's scale
     frames = sampled.frames if getattr(sampled, "frames", None) is not None else np.arange(len(sampled.world))

@@ -148,3 +148,21 @@ def test_adaptive_steps_are_the_steps_inside_the_intervals_over_the_tolerance():
     exact = adaptive_steps(frames_step, at, errors, 2e-4)
     whole = np.abs(frames_step - np.round(frames_step)) < 1e-9
     assert (exact == ~whole).all()
+
+
+def test_kinks_three_frames_apart_or_more_are_not_underestimated():
+    """Random piecewise-linear motions (seeded): kinks anywhere in time, at least three frames apart."""
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        kinks = 2.0 + np.cumsum(rng.uniform(3.0, 6.0, 5))
+        slopes = rng.normal(size=6)
+
+        def motion(t, kinks=kinks, slopes=slopes):
+            t = np.asarray(t, dtype=np.float64)
+            return slopes[0] * t + sum((b - a) * np.maximum(0.0, t - k)
+                                       for k, a, b in zip(kinks, slopes[:-1], slopes[1:]))
+
+        frames = np.arange(0.0, np.ceil(kinks[-1]) + 5.0)
+        estimate = interval_errors(translations(motion(frames)), np.zeros(1))[:, 0]
+        real = true_errors(motion, frames)
+        assert (estimate[1:-1] >= real[1:-1] - 1e-12).all()
