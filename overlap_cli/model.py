@@ -172,7 +172,69 @@ def shape_for(keys) -> type[Collider]:
 
 # World-space shapes, one step per row of their arrays. ``signed_distance(points, hit, step)``: how far ``points``
 # (C,3) are outside the shape grown by ``hit`` (negative inside), and the unit direction that pushes them out; at
-# one ``step``, or with ``step=None`` at every step against points ``(S, C, 3)``.
+# one ``step``, or with ``step=None`` at every step against points ``(S, C, 3)``. For continuous collision each
+# also gives ``first_contact(a, b, hit, step)``: the earliest fraction t in [0, 1] of the straight path
+# ``a + t (b - a)`` (the joint's motion relative to the shape, in the shape's place at the step) at which the
+# point enters the grown shape (0: ``a`` is inside already; inf: it never goes inside, a graze included), the
+# quadratic (a plane: the sign change) solved; and ``project_out(points, head, reach, hit, step)``: the point at
+# distance ``reach`` from ``head`` nearest each point and outside the grown shape (the point itself when it is
+# outside; when no such point exists, the one least inside).
+GRID = 16  # a capsule's projection: segment points tried before the search narrows
+TINY = 1e-300  # a denominator's floor: a zero-length path or segment divides by it, not by zero
+
+
+def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.sum(u * v, axis=-1)
+
+
+def _sphere_entry(m: np.ndarray, d: np.ndarray, radius) -> np.ndarray:
+    """Earliest t in [0, 1] at which ``m + t d`` (relative to a ball's centre) is strictly inside the ball of
+    ``radius``: 0 when ``m`` is, inf when the path never is (it passes by, grazes, starts on the surface and
+    leaves, or stops short)."""
+    dd, md, cc = _dot(d, d), _dot(m, d), _dot(m, m) - radius * radius
+    disc = md * md - dd * cc
+    t = (-md - np.sqrt(np.maximum(disc, 0.0))) / np.maximum(dd, TINY)
+    enters = (disc > 0.0) & (md < 0.0) & (t < 1.0)
+    return np.where(cc < 0.0, 0.0, np.where(enters, np.maximum(t, 0.0), np.inf))
+
+
+def _keep_below(points: np.ndarray, head: np.ndarray, reach, axis: np.ndarray, height, onto: bool = False
+                ) -> np.ndarray:
+    """On the sphere of ``reach`` about ``head``, the point nearest each of ``points`` whose height
+    ``(p - head) . axis`` (``axis`` unit) is at most ``height``: the point itself when it is below, else the
+    point on the circle at that height (``height`` below ``-reach``: the sphere's lowest point). ``onto``: the
+    point on the circle, below or not."""
+    rel = points - head
+    above = (_dot(rel, axis) > height) | onto
+    level = np.clip(height, -reach, reach)
+    across = rel - _dot(rel, axis)[..., None] * axis
+    size = np.sqrt(_dot(across, across))
+    helper = np.where((np.abs(axis[..., :1]) < 0.9), [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    fallback = np.cross(axis, helper)  # straight above: any way across
+    across = np.where((size > 1e-12 * np.maximum(reach, TINY))[..., None], across, fallback)
+    across = across / np.maximum(np.sqrt(_dot(across, across)), TINY)[..., None]
+    circle = head + level[..., None] * axis + np.sqrt(np.maximum(reach * reach - level * level, 0.0))[..., None] * across
+    return np.where(above[..., None], circle, points)
+
+
+def _out_of_ball(points, head, reach, centre, radius, onto: bool = False) -> np.ndarray:
+    """``project_out`` for a ball: outside it means a height along head -> centre at most
+    ``(d^2 + reach^2 - radius^2) / 2d``, ``d`` the distance from the head to the centre. ``onto``: the nearest
+    point of the circle where the ball meets the reach, inside or not."""
+    towards = centre - head
+    d = np.maximum(np.sqrt(_dot(towards, towards)), 1e-12 * reach + TINY)  # (the head at the centre: any way out)
+    axis = towards / d[..., None]
+    inside = _dot(points - centre, points - centre) < radius * radius
+    height = (d * d + reach * reach - radius * radius) / (2.0 * d)
+    return np.where((inside | onto)[..., None], _keep_below(points, head, reach, axis, height, onto), points)
+
+
+def _nearest_on_segment(points, a, b) -> np.ndarray:
+    seg = b - a
+    t = np.clip(_dot(points - a, seg) / np.maximum(_dot(seg, seg), TINY), 0.0, 1.0)
+    return a + t[..., None] * seg
+
+
 @dataclass
 class PlacedSphere:
     centre: np.ndarray  # (S, 3)
@@ -182,6 +244,12 @@ class PlacedSphere:
         d = points - _per_step(self.centre, step)
         return np.linalg.norm(d, axis=-1) - (_per_step(self.radius, step) + hit), normalize(d)
 
+    def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        return _sphere_entry(a - _per_step(self.centre, step), b - a, _per_step(self.radius, step) + hit)
+
+    def project_out(self, points, head, reach, hit, step: int | None = None) -> np.ndarray:
+        return _out_of_ball(points, head, reach, _per_step(self.centre, step), _per_step(self.radius, step) + hit)
+
 
 @dataclass
 class PlacedCapsule:
@@ -190,11 +258,61 @@ class PlacedCapsule:
     radius: np.ndarray  # (S,)
 
     def signed_distance(self, points: np.ndarray, hit, step: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        a, b = _per_step(self.a, step), _per_step(self.b, step)
-        seg = b - a  # from the nearest point of the segment
-        t = np.clip(np.sum((points - a) * seg, axis=-1) / np.maximum(np.sum(seg * seg, axis=-1), 1e-300), 0.0, 1.0)
-        d = points - (a + t[..., None] * seg)
+        d = points - _nearest_on_segment(points, _per_step(self.a, step), _per_step(self.b, step))
         return np.linalg.norm(d, axis=-1) - (_per_step(self.radius, step) + hit), normalize(d)
+
+    def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        """The earliest entry into the side (the infinite cylinder's, where it lies along the segment) or either
+        round cap (a ball at each end: the flat ends of the finite cylinder lie inside them)."""
+        end0, end1 = _per_step(self.a, step), _per_step(self.b, step)
+        radius = _per_step(self.radius, step) + hit
+        seg = end1 - end0
+        size = np.sqrt(_dot(seg, seg))
+        axis = seg / np.maximum(size, TINY)[..., None]
+        m, d = a - end0, b - a
+        m_across = m - _dot(m, axis)[..., None] * axis
+        d_across = d - _dot(d, axis)[..., None] * axis
+        side = _sphere_entry(m_across, d_across, radius)  # the infinite cylinder, seen along its axis
+        along = _dot(m + np.where(np.isfinite(side), side, 0.0)[..., None] * d, axis)
+        side = np.where((along >= 0.0) & (along <= size) & (size > 0.0), side, np.inf)
+        caps = np.minimum(_sphere_entry(m, d, radius), _sphere_entry(a - end1, d, radius))
+        inside = self.signed_distance(a, hit, step)[0] < 0.0
+        return np.where(inside, 0.0, np.minimum(side, caps))
+
+    def project_out(self, points, head, reach, hit, step: int | None = None, rounds: int = 24) -> np.ndarray:
+        """Outside the capsule means outside each ball about a point of its segment, so the nearest point outside
+        is at least as far as the nearest point outside any one ball: the ball for which that is farthest (a
+        golden-section search along the segment, its ends included) gives it, where that point is outside
+        the others; what is left inside goes out of the ball about the segment's point nearest it."""
+        end0, end1 = _per_step(self.a, step), _per_step(self.b, step)
+        radius = _per_step(self.radius, step) + hit
+        inside = self.signed_distance(points, hit, step)[0] < 0.0
+        if not np.any(inside):
+            return points
+
+        def out_of(u):
+            return _out_of_ball(points, head, reach, end0 + u[..., None] * (end1 - end0), radius, onto=True)
+
+        def far(u):  # how far the nearest point outside ball u is (0: the point is outside it)
+            away = points - end0 - u[..., None] * (end1 - end0)
+            moved = out_of(u) - points
+            return np.where(_dot(away, away) < radius * radius, _dot(moved, moved), 0.0)
+
+        grid = np.linspace(0.0, 1.0, GRID + 1)
+        scores = np.stack([far(np.full(points.shape[:-1], u)) for u in grid])
+        best = grid[np.argmax(scores, axis=0)]
+        lo, hi = np.clip(best - 1.0 / GRID, 0.0, 1.0), np.clip(best + 1.0 / GRID, 0.0, 1.0)
+        ratio = (np.sqrt(5.0) - 1.0) / 2.0
+        for _ in range(rounds):  # within the best cell's neighbours
+            m1, m2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+            left = far(m1) > far(m2)
+            lo, hi = np.where(left, lo, m1), np.where(left, m2, hi)
+        refined = 0.5 * (lo + hi)
+        best = np.where(far(refined) > far(best), refined, best)
+        moved = out_of(best)
+        for _ in range(6):  # where a neighbouring ball still holds it
+            moved = _out_of_ball(moved, head, reach, _nearest_on_segment(moved, end0, end1), radius)
+        return np.where(inside[..., None], moved, points)
 
 
 @dataclass
@@ -205,3 +323,12 @@ class PlacedPlane:
     def signed_distance(self, points: np.ndarray, hit, step: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         point, normal = _per_step(self.point, step), _per_step(self.normal, step)
         return np.sum((points - point) * normal, axis=-1) - hit, np.broadcast_to(normal, points.shape)
+
+    def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        start, end = self.signed_distance(a, hit, step)[0], self.signed_distance(b, hit, step)[0]
+        crossing = start / np.maximum(start - end, TINY)
+        return np.where(start < 0.0, 0.0, np.where(end < 0.0, np.clip(crossing, 0.0, 1.0), np.inf))
+
+    def project_out(self, points, head, reach, hit, step: int | None = None) -> np.ndarray:
+        point, normal = _per_step(self.point, step), _per_step(self.normal, step)
+        return _keep_below(points, head, reach, -normal, _dot(head - point, normal) - hit)

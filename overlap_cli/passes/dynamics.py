@@ -61,6 +61,8 @@ from .registry import PassInfo, param
 from .sparse import KEY_MODES, fit_chain
 
 EVALUATIONS = ("adaptive", "steps", "frames")
+COLLISIONS = ("vrm", "swept")
+SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
@@ -69,6 +71,7 @@ KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
+LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
 @dataclass(frozen=True)
 class DynamicsParams:
     """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
@@ -88,6 +91,20 @@ class DynamicsParams:
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
+    collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
+                           help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
+                                "can stay inside, and pass through a collider at speed); swept: continuous, the "
+                                "joint's path over each step against the collider's motion, resolved at the first "
+                                "contact: no joint ends a step or a whole frame inside, or passes through")
+    angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
+                                       help="most a joint swings from its animated direction (a cone; 180: none)")
+    stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
+                                   help="the joint may lengthen along the bone, to (1 + stretch) times its length, "
+                                        "keeping that fraction of the change per step (the length pulls back; "
+                                        "0: rigid)")
+    pin: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
+                               help="weight of the joint's animated pose: its swing is scaled by 1 - pin each step "
+                                    "(1: the keys win)")
     wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
@@ -311,8 +328,73 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     return m
 
 
+def _toward(direction: np.ndarray, axis: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Unit ``direction`` (C,3) turned toward unit ``axis`` (C,3), in their plane, until it is at most ``limit``
+    (C,) radians from it (unchanged when it is already). Straight opposite the axis: turned about X or Z."""
+    cos = np.clip(np.sum(direction * axis, axis=-1), -1.0, 1.0)
+    over = np.arccos(cos) > limit
+    if not over.any():
+        return direction
+    across = direction - cos[:, None] * axis
+    size = np.sqrt(np.sum(across * across, axis=-1))
+    helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    fallback = np.cross(axis, helper)
+    across = np.where((size > 1e-12)[:, None], across, fallback)
+    across = across / np.sqrt(np.sum(across * across, axis=-1, keepdims=True))
+    turned = np.cos(limit)[:, None] * axis + np.sin(limit)[:, None] * across
+    return np.where(over[:, None], turned, direction)
+
+
+def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
+    """Continuous collision of one joint of every chain at ``step``. The joint's path over the step, relative to
+    collider k, is the straight line from ``start[k]`` (its previous tail carried by the collider's motion over
+    the step, so in the collider's place at the step) to ``got`` (the spec's result). Where that path enters a
+    collider (``first_contact``) or ends inside one, the joint goes instead along the path it wanted (to
+    ``wanted``, its tail before any push) up to the first contact with any collider, slides on from there with
+    the rest of that motion less its part into the surface, and goes to the distance ``reach`` from ``head``
+    outside every collider (``project_out``, twice round them: a push out of one may go into another). So it
+    never passes through a collider (its free path ends at the first contact, the rest runs along the surface)
+    and never ends inside one where any point at its reach is outside; where the spec's result does neither it is
+    kept. ``start`` None: the first step, no path, the end alone. ``acting (C,K)``; ``hit (C,)``. A resolved
+    joint sits ``SKIN`` of its length outside the surface, and a path entering less deep than that is not a
+    contact. Returns the tail (C,3) and which colliders resolved it (C,K)."""
+    chains, count = len(head), len(geometry)
+    skin, grace = hit + SKIN * reach[:, 0], hit - SKIN * reach[:, 0]
+    begins = start is None
+    if begins:
+        start = [got] * count
+
+    def contacts(point):
+        return np.stack([np.where(acting[:, k], shape.first_contact(point if begins else start[k], point, grace,
+                                                                    step), np.inf)
+                         for k, shape in enumerate(geometry)])  # (K, C)
+
+    resolved = np.zeros((chains, count), dtype=bool)
+    flagged = np.isfinite(contacts(got)).any(axis=0)
+    if not flagged.any():
+        return got, resolved
+    times = contacts(wanted)  # along the motion the joint wanted
+    hit_any = flagged & np.isfinite(times).any(axis=0)
+    first = np.argmin(times, axis=0)
+    rows = np.arange(chains)
+    t = np.where(hit_any, times[first, rows], 1.0)
+    origin = wanted if begins else np.stack(start)[first, rows]
+    contact = origin + t[:, None] * (wanted - origin)
+    normal = np.stack([shape.signed_distance(contact, hit, step)[1] for shape in geometry])[first, rows]
+    rest = (1.0 - t)[:, None] * (wanted - origin)
+    slide = contact + rest + ((skin - grace)[:, None] - np.minimum(np.sum(rest * normal, axis=-1), 0.0)[:, None]
+                              ) * normal
+    point = np.where(hit_any[:, None], head + normalize(slide - head, nonzero=True) * reach, wanted)
+    for _ in range(2):
+        for k, shape in enumerate(geometry):
+            point = np.where(acting[:, k, None], shape.project_out(point, head, reach[:, 0], skin, step), point)
+    resolved[rows, first] = hit_any
+    return np.where(flagged[:, None], point, got), resolved
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
-             colliders: list[Collider], collider_world, collider_group, chain_groups, state=None) -> SimResult:
+             colliders: list[Collider], collider_world, collider_group, chain_groups, state=None, *,
+             swept: bool = False, angle_limit=None, stretch=None, pin=None) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
 
     ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
@@ -321,6 +403,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     ``wind (S,3)``; ``collider_world (S,K,4,4)``, ``collider_group (K,)`` its group
     index, ``chain_groups (C,G)`` which groups act on which chain. Step 0 is the
     animated pose at rest (``state=None``) or the given ``(tail, prev_tail)``.
+
+    Each joint's update, in order: integration (and the length: rigid, or with ``stretch (C,N)`` in 0..1 the
+    distance ``L + stretch (r - L)`` kept within ``L .. (1 + stretch) L``, ``r`` the integrated one, ``L`` the
+    rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
+    the animated direction kept within it); ``pin (C,N)`` (the swing's angle scaled by ``1 - pin``). None:
+    off (rigid, no limit, no pin), the spec's update exactly.
 
     Everything that does not depend on the spring's state is computed for all
     steps at once; the loop over steps and joints (the spec's order: each joint
@@ -358,6 +446,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
                       and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
     parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
+    stretching = stretch is not None and bool(np.any(stretch > 0.0))
+    limiting = angle_limit is not None and bool(np.any(angle_limit < np.pi))
+    pinning = pin is not None and bool(np.any(pin > 0.0))
+    swept = swept and len(colliders) > 0
+    if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
+        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
@@ -372,21 +466,45 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 before = tail[:, i]
                 nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
                        + external[s, :, i])
-            offset = normalize(nxt - head, nonzero=True) * world_length[i]
+            reach = world_length[i]
+            if stretching and stretch[:, i].any():  # lengthen toward the integrated distance, the rest as target
+                apart = np.sqrt(np.sum((nxt - head) ** 2, axis=1, keepdims=True))
+                give = stretch[:, i, None]
+                reach = np.clip(reach + give * (apart - reach), reach, (1.0 + give) * reach)
+            offset = normalize(nxt - head, nonzero=True) * reach
+            wanted = head + offset
             for k, shape in enumerate(geometry):
                 dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
                 hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
                     moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
-                    offset = normalize(moved - head, nonzero=True) * world_length[i]
+                    offset = normalize(moved - head, nonzero=True) * reach
                     pushed[:, collider_group[k]] |= hit
+            if swept:
+                got = head + offset
+                start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
+                                             + carry[s - 1, k, :3, 3] for k in range(len(geometry))]
+                got, resolved = _sweep(geometry, acting[i], s, head, reach, start, wanted, got, hit_radius[:, i])
+                offset = got - head
+                for k in range(len(geometry)):
+                    pushed[:, collider_group[k]] |= resolved[:, k]
+            if limiting or pinning:
+                axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
+                direction = offset / reach
+                if limiting:
+                    direction = _toward(direction, axis, angle_limit[:, i])
+                if pinning:
+                    angle = np.arccos(np.clip(np.sum(direction * axis, axis=1), -1.0, 1.0))
+                    direction = _toward(direction, axis, (1.0 - pin[:, i]) * angle)
+                offset = direction * reach
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
+            moved0 = s == 0 and state is None and swept and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
-                if s == 0 and state is None:
+                if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
                     local = normalize((offset[:, None, :] @ f_r)[:, 0, :], nonzero=True)
@@ -394,7 +512,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 p_r = f_r @ turn
             else:
                 f_inv = rigid_rt[s, :, i] @ p_inv
-                if s == 0 and state is None:
+                if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn
                 else:
                     local = normalize((f_inv @ offset[:, :, None])[:, :, 0], nonzero=True)
@@ -545,14 +663,15 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     length = np.zeros((chains, joints))
     basis = np.tile(np.eye(4), (len(frames_step), chains, joints, 1, 1))
     basis_f = np.tile(np.eye(4), (len(whole), chains, joints, 1, 1))  # at the whole frames
-    per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius")}
+    per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius",
+                                                               "angle_limit", "stretch", "pin")}
     offset = 0
     for c, (r, n) in enumerate(zip(rests, counts)):
         rest[c, :n], length[c, :n] = r.rest, r.length
         basis[:, c, :n] = sampled.basis[:, offset:offset + n]
         basis_f[:, c, :n] = frame_basis[:, offset:offset + n]
-        for name, table in per_joint.items():  # each a length (per second) but drag
-            table[c, :n] = along_chain(getattr(params, name), n) * (1.0 if name == "drag" else units)
+        for name, table in per_joint.items():  # lengths (per second) scale with the armature; the others do not
+            table[c, :n] = along_chain(getattr(params, name), n) * (units if name in LENGTHS else 1.0)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
@@ -569,7 +688,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
                         per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], gravity_dir, wind, dt,
                         colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
-                        state)
+                        state, swept=params.collision == "swept", angle_limit=np.radians(per_joint["angle_limit"]),
+                        stretch=per_joint["stretch"], pin=per_joint["pin"])
 
     _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
                   ctx.warnings, size)
@@ -591,9 +711,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
     acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
     between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
+    swept = params.collision == "swept"
+    if swept:  # and every frame's, onto the colliders' surfaces as Blender places them there
+        between = np.ones(len(whole), dtype=bool)
     if colliders and between.any():
         swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
-                                  acting, between)
+                                  acting, between, swept)
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -706,10 +829,12 @@ def _pose_tails(parent_world, rest, basis, length, rotation) -> np.ndarray:
     return tails
 
 
-def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between) -> np.ndarray:
+def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between,
+                    swept: bool = False) -> np.ndarray:
     """The swings at whole frames ``swing_f (F,C,N,4)`` with, at the frames ``between`` two steps, each joint's
-    tail pushed out of the colliders there as a step does (push, then back to the bone's length), root first,
-    so each joint sees its parent's new pose: the key at such a frame is the collision-resolved pose there.
+    tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
+    the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
+    parent's new pose: the key at such a frame is the collision-resolved pose there.
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
     rigid = rest[None] @ moving
@@ -726,7 +851,14 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
         for k, shape in enumerate(geometry):
             dist, direction = shape.signed_distance(tail, hit_radius[:, i])
             hit = (dist < 0.0) & acting[i, :, k] & between[:, None]
-            if hit.any():
+            if hit.any() and swept:
+                skin = hit_radius[:, i] + SKIN * reach[..., 0]
+                for _ in range(2):  # the other colliders' pushes may move it back into this one
+                    for j, other in enumerate(geometry):
+                        moved = other.project_out(tail, head, reach[..., 0], skin)
+                        tail = np.where((acting[i, :, j] & between[:, None])[..., None], moved, tail)
+                pushed |= hit
+            elif hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
         if pushed.any():
