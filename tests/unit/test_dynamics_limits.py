@@ -1,0 +1,136 @@
+"""Limits and pins of the dynamics pass (issue 24 item 4): ``angle_limit``, ``stretch`` and ``pin`` on one joint
+against a hand integration of the same update written with the bone's angle in its plane of motion (shares no
+code with the pass), a ramp root -> tip, and the defaults leaving the spec's update exactly as it was."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from overlap_cli.config import load_config
+from overlap_cli.errors import ConfigError
+from overlap_cli.model import Sphere
+from overlap_cli.passes.dynamics import simulate
+
+STEPS = 240
+DT = 1.0 / 60.0
+STIFFNESS, DRAG, GRAVITY = 0.5, 0.1, 6.0
+
+
+def simulated(joints: int = 1, **limits):
+    """1 m bones from the origin along +X (their animated direction) under a still parent, gravity pulling them
+    down (-Z): the tails ``(S, N, 3)`` (one joint: ``(S, 3)``); ``limits`` per joint (angle_limit in radians)."""
+    rest = np.tile(np.eye(4), (1, joints, 1, 1))
+    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]  # bone +Y -> world +X
+    rest[0, 1:, 1, 3] = 1.0
+    parent = np.tile(np.eye(4), (STEPS, 1, 1, 1))
+    basis = np.tile(np.eye(4), (STEPS, 1, joints, 1, 1))
+    one = np.ones((1, joints))
+    given = {name: value * one for name, value in limits.items()}
+    tails = simulate(parent, rest, basis, one, STIFFNESS * one, DRAG * one, GRAVITY * one, 0.0 * one, (0, 0, -1),
+                    np.zeros((STEPS, 3)), DT, [], np.zeros((STEPS, 0, 4, 4)), np.zeros(0, dtype=int),
+                    np.ones((1, 0), dtype=bool), **given).tail[:, 0]
+    return tails[:, 0] if joints == 1 else tails
+
+
+def by_hand(angle_limit: float = math.pi, stretch: float = 0.0, pin: float = 0.0) -> np.ndarray:
+    """The same joint integrated in its plane (x, z) with plain floats: Verlet, then the length (rigid, or
+    stretch's share of the change kept, within 1 .. 1 + stretch), the angle from +X clamped to the limit, then
+    scaled by 1 - pin."""
+    tail, prev = (1.0, 0.0), (1.0, 0.0)
+    out = [tail]
+    for _ in range(STEPS - 1):
+        x = tail[0] + (tail[0] - prev[0]) * (1 - DRAG) + STIFFNESS * DT
+        z = tail[1] + (tail[1] - prev[1]) * (1 - DRAG) - GRAVITY * DT
+        r = math.hypot(x, z)
+        length = min(max(1.0 + stretch * (r - 1.0), 1.0), 1.0 + stretch)
+        angle = math.atan2(z, x)
+        angle = max(-angle_limit, min(angle_limit, angle))
+        angle *= 1.0 - pin
+        prev, tail = tail, (length * math.cos(angle), length * math.sin(angle))
+        out.append(tail)
+    return np.array([(x, 0.0, z) for x, z in out])
+
+
+def test_free_the_joint_hangs_far_below_its_animated_direction():
+    tails = simulated()
+    assert np.allclose(tails, by_hand(), atol=1e-12)
+    assert np.degrees(np.arctan2(-tails[:, 2], tails[:, 0])).max() > 60.0
+
+
+def test_an_angle_limit_keeps_the_swing_inside_its_cone():
+    limit = math.radians(30.0)
+    tails = simulated(angle_limit=limit)
+    assert np.allclose(tails, by_hand(angle_limit=limit), atol=1e-12)
+    swing = np.degrees(np.arctan2(-tails[:, 2], tails[:, 0]))
+    assert swing.max() == pytest.approx(30.0, abs=1e-9)  # it reaches the cone and stays on it
+    assert (swing > 29.999).sum() > STEPS / 2
+
+
+@pytest.mark.parametrize("pin", [0.25, 0.5, 0.9])
+def test_a_pin_scales_the_swing_each_step(pin):
+    tails = simulated(pin=pin)
+    assert np.allclose(tails, by_hand(pin=pin), atol=1e-12)
+    free = np.arctan2(-by_hand()[:, 2], by_hand()[:, 0]).max()
+    assert 0.0 < np.arctan2(-tails[:, 2], tails[:, 0]).max() < free
+
+
+def test_a_full_pin_is_the_animated_pose():
+    tails = simulated(pin=1.0)
+    assert np.allclose(tails, [1.0, 0.0, 0.0], atol=1e-15)
+
+
+@pytest.mark.parametrize("stretch", [0.1, 0.3, 1.0])
+def test_stretch_lengthens_the_joint_toward_its_rest_length(stretch):
+    tails = simulated(stretch=stretch)
+    assert np.allclose(tails, by_hand(stretch=stretch), atol=1e-12)
+    length = np.linalg.norm(tails, axis=1)
+    assert length.min() >= 1.0 - 1e-12 and length.max() <= 1.0 + stretch + 1e-12
+    assert length.max() > 1.0 + 0.05 * stretch  # it does lengthen
+
+
+def test_limits_ramp_from_root_to_tip():
+    """A pin ramped [0, 1] over two joints: the root swings freely, the tip keeps its animated direction
+    relative to the root (along it), at every step."""
+    tails = simulated(joints=2, pin=np.array([[0.0, 1.0]]))  # (S, 2, 3)
+    root, tip = tails[:, 0], tails[:, 1]
+    assert np.degrees(np.arctan2(-root[:, 2], root[:, 0])).max() > 30.0
+    assert np.allclose(tip - root, root, atol=1e-9)  # the tip along the root: its own key wins
+
+
+def test_the_defaults_are_the_spec_update_bit_for_bit():
+    """Given explicitly at their defaults (no limit, rigid, unpinned), with a collider and gravity: the same
+    numbers as without them."""
+    rest = np.tile(np.eye(4), (1, 3, 1, 1))
+    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]
+    rest[0, 1:, 1, 3] = 0.4
+    t = np.arange(STEPS) * DT
+    parent = np.tile(np.eye(4), (STEPS, 1, 1, 1))
+    parent[:, 0, 0, 3], parent[:, 0, 2, 3] = 0.5 * np.sin(4 * t), 0.2 * np.sin(7 * t)
+    basis = np.tile(np.eye(4), (STEPS, 1, 3, 1, 1))
+    one = np.ones((1, 3))
+    world = np.tile(np.eye(4), (STEPS, 1, 1, 1))
+    args = (parent, rest, basis, 0.4 * one, 0.5 * one, 0.2 * one, 2.0 * one, 0.02 * one, (0, 0, -1),
+            np.zeros((STEPS, 3)), DT, [Sphere(bone="b", offset=(0.6, 0.0, -0.3), radius=0.2)], world,
+            np.zeros(1, dtype=int), np.ones((1, 1), dtype=bool))
+    plain = simulate(*args)
+    given = simulate(*args, angle_limit=math.pi * one, stretch=0.0 * one, pin=0.0 * one)
+    assert plain.contacts[0, 0] > 0
+    for a, b in zip((plain.tail, plain.swing, plain.contacts, plain.penetration),
+                    (given.tail, given.swing, given.contacts, given.penetration)):
+        assert (a == b).all()
+
+
+def test_the_config_takes_them_as_numbers_or_pairs_within_their_ranges(make_config):
+    head = "version: 1\ninput: shot.blend\nchains:\n  tail: [tail.000, tail.001]\npipeline:\n"
+    config = load_config(make_config(head + "  - {pass: dynamics, angle_limit: [20, 60], stretch: 0.2, pin: [1, 0],"
+                                            " collision: swept}\n"))
+    params = config.pipeline[0].params
+    assert params.angle_limit == (20, 60) and params.stretch == 0.2 and params.pin == (1, 0)
+    assert params.collision == "swept"
+    with pytest.raises(ConfigError, match=r"pipeline\[0\]\.angle_limit: must be between 0 and 180 degrees"):
+        load_config(make_config(head + "  - {pass: dynamics, angle_limit: 200}\n"))
+    with pytest.raises(ConfigError, match=r"pipeline\[0\]\.pin\[1\]: must be between 0 and 1"):
+        load_config(make_config(head + "  - {pass: dynamics, pin: [0, 1.5]}\n"))
