@@ -63,6 +63,7 @@ from .sparse import KEY_MODES, fit_chain
 EVALUATIONS = ("adaptive", "steps", "frames")
 COLLISIONS = ("vrm", "swept")
 SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
+OUTSIDE_ROUNDS = 12  # swept collision: the most times a joint goes round the colliders to get out of all
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
@@ -345,6 +346,18 @@ def _toward(direction: np.ndarray, axis: np.ndarray, limit: np.ndarray) -> np.nd
     return np.where(over[:, None], turned, direction)
 
 
+def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUTSIDE_ROUNDS):
+    """``point`` at ``reach`` from ``head`` out of every acting collider (``project_out``, each in turn, round
+    them again while one still holds it: in a corner a push out of one goes into another); ``acting`` (..., K)."""
+    for _ in range(rounds):
+        for k, shape in enumerate(geometry):
+            point = np.where(acting[..., k, None], shape.project_out(point, head, reach, skin, step), point)
+        if all(not np.any((shape.signed_distance(point, skin, step)[0] < -SKIN * reach) & acting[..., k])
+               for k, shape in enumerate(geometry)):
+            break
+    return point
+
+
 def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     """Continuous collision of one joint of every chain at ``step``. The joint's path over the step, relative to
     collider k, is the straight line from ``start[k]`` (its previous tail carried by the collider's motion over
@@ -384,10 +397,8 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     rest = (1.0 - t)[:, None] * (wanted - origin)
     slide = contact + rest + ((skin - grace)[:, None] - np.minimum(np.sum(rest * normal, axis=-1), 0.0)[:, None]
                               ) * normal
-    point = np.where(hit_any[:, None], head + normalize(slide - head, nonzero=True) * reach, wanted)
-    for _ in range(2):
-        for k, shape in enumerate(geometry):
-            point = np.where(acting[:, k, None], shape.project_out(point, head, reach[:, 0], skin, step), point)
+    point = _outside(geometry, acting, step, head, reach[:, 0],
+                     np.where(hit_any[:, None], head + normalize(slide - head, nonzero=True) * reach, wanted), skin)
     resolved[rows, first] = hit_any
     return np.where(flagged[:, None], point, got), resolved
 
@@ -848,17 +859,16 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
         tail = world[..., :3, 1] * length[:, i, None] + head
         reach = np.linalg.norm(tail - head, axis=-1, keepdims=True)
         pushed = np.zeros(tail.shape[:2], dtype=bool)
-        for k, shape in enumerate(geometry):
+        if swept:
+            for k, shape in enumerate(geometry):
+                pushed |= (shape.signed_distance(tail, hit_radius[:, i])[0] < 0.0) & acting[i, :, k] & between[:, None]
+            if pushed.any():
+                tail = _outside(geometry, acting[i][None] & pushed[..., None], None, head, reach[..., 0], tail,
+                                hit_radius[:, i] + SKIN * reach[..., 0])
+        for k, shape in enumerate(geometry if not swept else ()):
             dist, direction = shape.signed_distance(tail, hit_radius[:, i])
             hit = (dist < 0.0) & acting[i, :, k] & between[:, None]
-            if hit.any() and swept:
-                skin = hit_radius[:, i] + SKIN * reach[..., 0]
-                for _ in range(2):  # the other colliders' pushes may move it back into this one
-                    for j, other in enumerate(geometry):
-                        moved = other.project_out(tail, head, reach[..., 0], skin)
-                        tail = np.where((acting[i, :, j] & between[:, None])[..., None], moved, tail)
-                pushed |= hit
-            elif hit.any():
+            if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
         if pushed.any():

@@ -1,0 +1,136 @@
+"""Swept collision at speed (issue 24 item 1) on a real .blend: a body that spins two turns in half a second and
+jumps, its colliders moving at over 5 m/s, a tail hanging from it. With ``collision: vrm`` (the spec's discrete
+push) the tail plays inside the sphere, the capsule and the floor; with ``collision: swept`` it plays inside none
+of them at any whole frame, and the report says no step ends inside either. What plays is measured by Blender
+playing the written file, with mathutils, sharing no code with overlap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import scenes  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+from overlap_cli.commands.apply import apply  # noqa: E402
+from overlap_cli.config import load_config  # noqa: E402
+from overlap_cli.paths import Paths  # noqa: E402
+
+TAIL = [f"tail.{i:03d}" for i in range(4)]
+FPS = 24
+# (in the body's space: the tail lies on the floor 0.43 m below it, its tip whipping round at 9 to 14 m/s)
+SPHERE = {"bone": "body", "offset": [-0.245, -0.07, -0.42], "radius": 0.12}
+CAPSULE = {"bone": "body", "offset": [-0.07, -0.42, -0.2], "tail": [-0.07, -0.42, -0.5], "radius": 0.07}
+FLOOR = {"bone": "root", "offset": [0.0, 0.0, 0.55], "normal": [0.0, 0.0, 1.0]}
+SHAPES = {"sphere": SPHERE, "capsule": CAPSULE, "floor": FLOOR}
+PARAMS = {"stiffness": [0.6, 0.3], "drag": 0.1, "gravity": 3.0, "hit_radius": 0.02, "step_hz": 60}
+HIT = 0.02
+
+
+def build_spin_and_jump(path):
+    """Armature 'Rig': a still 'root', a 'body' 1 m up that spins two turns about Z in half a second, stops dead,
+    jumps 0.35 m and lands, and turns back; an unkeyed 4-bone tail (0.25 m bones) along -Y behind it."""
+    scenes.reset_scene()
+    scene = bpy.context.scene
+    scene.render.fps = FPS
+    data = bpy.data.armatures.new("Rig")
+    rig = bpy.data.objects.new("Rig", data)
+    scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    root = data.edit_bones.new("root")
+    root.head, root.tail = (0.0, 0.0, 0.0), (0.0, 0.3, 0.0)
+    body = data.edit_bones.new("body")
+    body.head, body.tail, body.parent = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0), root
+    parent = body
+    for i, name in enumerate(TAIL):
+        eb = data.edit_bones.new(name)
+        eb.head, eb.tail = (0.0, -0.25 * i, 1.0), (0.0, -0.25 * (i + 1), 1.0)
+        eb.parent, eb.use_connect = parent, i > 0
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for pb in rig.pose.bones:
+        pb.rotation_mode = "XYZ"
+    turn = [1, 13, 25, 37, 49]
+    jump = [1, 25, 31, 37, 49]
+    scenes.key_channels(rig, "SpinJump", [
+        ("body", "rotation_euler", 2, turn, [0.0, 4.0 * math.pi, 4.0 * math.pi, 3.0 * math.pi, 3.0 * math.pi]),
+        ("body", "location", 2, jump, [0.0, 0.0, 0.35, 0.0, 0.0])])
+    scene.frame_start, scene.frame_end = 1, 49
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+@pytest.fixture(scope="module")
+def spin_blend(tmp_path_factory):
+    return build_spin_and_jump(tmp_path_factory.mktemp("fast") / "spin.blend")
+
+
+def _apply(make_config, blend, out, collision):
+    cfg_path = make_config({
+        "input": str(blend), "output": str(out), "report": str(out.with_suffix(".json")),
+        "chains": {"tail": TAIL},
+        "colliders": {name: [shape] for name, shape in SHAPES.items()},
+        "pipeline": [{"pass": "dynamics", **PARAMS, "collision": collision, "colliders": list(SHAPES)}],
+    }, name=f"{out.stem}.yaml")
+    cfg = load_config(cfg_path)
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))["passes"][0]
+
+
+def _distance(shape: dict, local: Vector) -> float:
+    """Signed distance of a point in the shape's bone space to the shape (metres; negative inside)."""
+    offset = Vector(shape["offset"])
+    if "normal" in shape:
+        return (local - offset).dot(Vector(shape["normal"]).normalized())
+    if "tail" in shape:
+        seg = Vector(shape["tail"]) - offset
+        t = min(max((local - offset).dot(seg) / seg.length_squared, 0.0), 1.0)
+        return (local - (offset + t * seg)).length - shape["radius"]
+    return (local - offset).length - shape["radius"]
+
+
+def played(path) -> dict:
+    """Blender plays ``path``: per shape, the deepest a tail is inside it (grown by the joint radius) and the
+    frames a tail touches it (within 1e-5 m), and the fastest each shape's origin moves (m/s)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    rig = bpy.data.objects["Rig"]
+    depth = dict.fromkeys(SHAPES, -math.inf)
+    touching = {name: 0 for name in SHAPES}
+    speed, last = dict.fromkeys(SHAPES, 0.0), {}
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(frame)
+        tails = [rig.matrix_world @ rig.pose.bones[b].tail for b in TAIL]
+        for name, shape in SHAPES.items():
+            world = rig.matrix_world @ rig.pose.bones[shape["bone"]].matrix
+            centre = world @ Vector(shape["offset"])
+            if name in last:
+                speed[name] = max(speed[name], (centre - last[name]).length * FPS)
+            last[name] = centre
+            inside = max(HIT - _distance(shape, world.inverted() @ t) for t in tails)
+            depth[name] = max(depth[name], inside)
+            touching[name] += inside > -1e-5
+    return {"depth": depth, "touching": touching, "speed": speed}
+
+
+def test_a_spinning_jumping_body_never_plays_through_a_swept_tail(spin_blend, tmp_path, make_config):
+    old = _apply(make_config, spin_blend, tmp_path / "vrm.blend", "vrm")
+    before = played(tmp_path / "vrm.blend")
+    assert min(before["speed"]["sphere"], before["speed"]["capsule"]) > 5.0, before["speed"]  # the body is fast
+    for name in SHAPES:  # the spec's discrete steps let the tail into each collider
+        assert before["depth"][name] > 0.01, (name, before["depth"])
+    assert old["chains"]["tail"]["max_penetration_m"] > 0.01
+
+    new = _apply(make_config, spin_blend, tmp_path / "swept.blend", "swept")
+    stats = new["chains"]["tail"]
+    after = played(tmp_path / "swept.blend")
+    for name in SHAPES:
+        assert after["depth"][name] < 1e-5, (name, after["depth"])  # at every played frame
+        assert stats["contacts"][name] > 0 and after["touching"][name] > 0, (name, stats["contacts"], after)
+    assert stats["max_penetration_m"] < 1e-6  # at every step
+    assert stats["max_penetration_played_m"] == pytest.approx(max(max(after["depth"].values()), 0.0), abs=1e-5)
+    assert stats["contacts_played"] == after["touching"]
+    assert not [w for w in new["warnings"] if "plays inside" in w]
