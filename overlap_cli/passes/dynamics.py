@@ -6,9 +6,13 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
 
     axis      = bone's +Y in its animated frame (parent as simulated, own animated rotation)
     next_tail = tail + (tail - prev_tail) (1 - drag) + axis stiffness dt + gravity_dir gravity dt + wind dt
-    next_tail = head + normalize(next_tail - head) length            # rigid length
+    next_tail = head + normalize(next_tail - head) length            # rigid length (or stretched: stretch)
     each collider: push next_tail out of (shape + hit_radius), then back to the length
+    collision: swept: the path over the step, relative to each collider, resolved at its first contact
+    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
+
+(docs/SPEC.md gives the update exactly, in that order: integration, collision, limits, pins.)
 
 Every length of the config (stiffness and gravity are lengths per second, the
 wind too, hit_radius and the colliders' offsets, tails and radii) is in metres, as
@@ -23,8 +27,9 @@ What plays is measured too: the written keys at each whole frame, posed by forwa
 kinematics on Blender's evaluation of the rig at that frame, against the colliders
 there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
 gets its blended pose pushed out of the colliders, joint by joint as a step does,
-so its key is the collision-resolved pose at that frame (what lies between frames
-is not swept: a collider can still pass between two frames).
+so its key is the collision-resolved pose at that frame (``collision: swept``: every
+whole frame, to the nearest point at the bone's length outside them all; what lies
+between frames, Blender's interpolation of the keys, is not checked).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -75,8 +80,9 @@ UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to t
 LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
 @dataclass(frozen=True)
 class DynamicsParams:
-    """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
-    ``[root, tip]``, linear over bone index / (n - 1)), the step rate, colliders, wind, loop and key output."""
+    """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius``, and the limits and pins
+    ``angle_limit``, ``stretch``, ``pin`` may each be a pair ``[root, tip]``, linear over bone index / (n - 1)),
+    the step rate, colliders and how they collide, wind, loop and key output."""
 
     stiffness: float | tuple = param(1.0, kind="pair", unit="m/s", low=0.0, high=1000.0, help="pull back to the animated direction (spec stiffnessForce)")
     drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
@@ -906,8 +912,8 @@ def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_ra
     if deepest > PLAYED_TOLERANCE_M:
         frame, bone, group = where_deepest
         warnings.append(f"{label} plays inside collider group {group!r}: bone {bone!r}'s tail {deepest:.3g} m deep "
-                        f"at frame {frame:g} (max_penetration_played_m; the steps leave it where a push and the bone's length "
-                        "disagree, and between frames nothing is swept)")
+                        f"at frame {frame:g} (max_penetration_played_m; the spec's steps leave it where a push and the bone's "
+                        "length disagree, or let a fast collider through: collision: swept does neither)")
 
 
 def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end: int) -> dict[str, np.ndarray]:

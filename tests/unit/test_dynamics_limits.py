@@ -134,3 +134,12 @@ def test_the_config_takes_them_as_numbers_or_pairs_within_their_ranges(make_conf
         load_config(make_config(head + "  - {pass: dynamics, angle_limit: 200}\n"))
     with pytest.raises(ConfigError, match=r"pipeline\[0\]\.pin\[1\]: must be between 0 and 1"):
         load_config(make_config(head + "  - {pass: dynamics, pin: [0, 1.5]}\n"))
+
+
+@pytest.mark.parametrize("preset", ["skirt", "long_hair"])
+def test_the_skirt_and_long_hair_presets_use_swept_collision_limits_and_pins(make_config, preset):
+    head = "version: 1\ninput: shot.blend\nchains:\n  tail: [tail.000, tail.001]\npipeline:\n"
+    params = load_config(make_config(head + f"  - {{pass: dynamics, preset: {preset}}}\n")).pipeline[0].params
+    assert params.collision == "swept"
+    assert params.angle_limit[0] < params.angle_limit[1] < 180.0  # firmer at the root
+    assert params.pin[0] > params.pin[1] == 0.0 and params.stretch[0] == 0.0 < params.stretch[1]
