@@ -371,7 +371,7 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     collider (``first_contact``) or ends inside one, the joint goes instead along the path it wanted (to
     ``wanted``, its tail before any push) up to the first contact with any collider, slides on from there with
     the rest of that motion less its part into the surface, and goes to the distance ``reach`` from ``head``
-    outside every collider (``project_out``, twice round them: a push out of one may go into another). So it
+    outside every collider (``_outside``). So it
     never passes through a collider (its free path ends at the first contact, the rest runs along the surface)
     and never ends inside one where any point at its reach is outside; where the spec's result does neither it is
     kept. ``start`` None: the first step, no path, the end alone. ``acting (C,K)``; ``hit (C,)``. A resolved
@@ -463,9 +463,9 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
                       and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
     parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
-    stretching = stretch is not None and bool(np.any(stretch > 0.0))
-    limiting = angle_limit is not None and bool(np.any(angle_limit < np.pi))
-    pinning = pin is not None and bool(np.any(pin > 0.0))
+    stretching = stretch is not None and bool(np.any((stretch > 0.0) & real))
+    limiting = angle_limit is not None and bool(np.any((angle_limit < np.pi) & real))  # (padding joints: 0)
+    pinning = pin is not None and bool(np.any((pin > 0.0) & real))
     swept = swept and len(colliders) > 0
     if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
         carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
@@ -505,15 +505,17 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 offset = got - head
                 for k in range(len(geometry)):
                     pushed[:, collider_group[k]] |= resolved[:, k]
-            if limiting or pinning:
+            limit_i = limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i]))
+            pin_i = pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i]))
+            if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
-                direction = offset / reach
-                if limiting:
-                    direction = _toward(direction, axis, angle_limit[:, i])
-                if pinning:
-                    angle = np.arccos(np.clip(np.sum(direction * axis, axis=1), -1.0, 1.0))
-                    direction = _toward(direction, axis, (1.0 - pin[:, i]) * angle)
-                offset = direction * reach
+                direction = turned = offset / reach
+                if limit_i:
+                    turned = _toward(turned, axis, angle_limit[:, i])
+                if pin_i:
+                    angle = np.arccos(np.clip(np.sum(turned * axis, axis=1), -1.0, 1.0))
+                    turned = _toward(turned, axis, (1.0 - pin[:, i]) * angle)
+                offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)

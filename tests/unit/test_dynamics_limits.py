@@ -101,23 +101,25 @@ def test_limits_ramp_from_root_to_tip():
 
 
 def test_the_defaults_are_the_spec_update_bit_for_bit():
-    """Given explicitly at their defaults (no limit, rigid, unpinned), with a collider and gravity: the same
-    numbers as without them."""
-    rest = np.tile(np.eye(4), (1, 3, 1, 1))
-    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]
-    rest[0, 1:, 1, 3] = 0.4
+    """Given explicitly at their defaults (no limit, rigid, unpinned), as the pass gives them (a shorter chain's
+    padding joint 0 throughout), with a collider and gravity: the same numbers as without them."""
+    rest = np.tile(np.eye(4), (2, 3, 1, 1))
+    rest[:, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]
+    rest[:, 1:, 1, 3] = 0.4
     t = np.arange(STEPS) * DT
-    parent = np.tile(np.eye(4), (STEPS, 1, 1, 1))
-    parent[:, 0, 0, 3], parent[:, 0, 2, 3] = 0.5 * np.sin(4 * t), 0.2 * np.sin(7 * t)
-    basis = np.tile(np.eye(4), (STEPS, 1, 3, 1, 1))
-    one = np.ones((1, 3))
+    parent = np.tile(np.eye(4), (STEPS, 2, 1, 1))
+    parent[:, :, 0, 3], parent[:, :, 2, 3] = 0.5 * np.sin(4 * t)[:, None], 0.2 * np.sin(7 * t)[:, None]
+    basis = np.tile(np.eye(4), (STEPS, 2, 3, 1, 1))
+    one = np.ones((2, 3))
+    length = 0.4 * one
+    length[1, 2] = 0.0  # the second chain has two bones
     world = np.tile(np.eye(4), (STEPS, 1, 1, 1))
-    args = (parent, rest, basis, 0.4 * one, 0.5 * one, 0.2 * one, 2.0 * one, 0.02 * one, (0, 0, -1),
+    args = (parent, rest, basis, length, 0.5 * one, 0.2 * one, 2.0 * one, 0.02 * one, (0, 0, -1),
             np.zeros((STEPS, 3)), DT, [Sphere(bone="b", offset=(0.6, 0.0, -0.3), radius=0.2)], world,
-            np.zeros(1, dtype=int), np.ones((1, 1), dtype=bool))
+            np.zeros(1, dtype=int), np.ones((2, 1), dtype=bool))
     plain = simulate(*args)
-    given = simulate(*args, angle_limit=math.pi * one, stretch=0.0 * one, pin=0.0 * one)
-    assert plain.contacts[0, 0] > 0
+    given = simulate(*args, angle_limit=np.where(length > 0, math.pi, 0.0), stretch=0.0 * one, pin=0.0 * one)
+    assert plain.contacts.min() > 0
     for a, b in zip((plain.tail, plain.swing, plain.contacts, plain.penetration),
                     (given.tail, given.swing, given.contacts, given.penetration)):
         assert (a == b).all()
