@@ -336,20 +336,21 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
 
 
 def _toward(direction: np.ndarray, axis: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    """Unit ``direction`` (C,3) turned toward unit ``axis`` (C,3), in their plane, until it is at most ``limit``
-    (C,) radians from it (unchanged when it is already). Straight opposite the axis: turned about X or Z."""
+    """Unit ``direction`` (..., 3) turned toward unit ``axis`` (..., 3), in their plane, until it is at most
+    ``limit`` (...) radians from it (unchanged when it is already). Straight opposite the axis: turned about X
+    or Z."""
     cos = np.clip(np.sum(direction * axis, axis=-1), -1.0, 1.0)
     over = np.arccos(cos) > limit
     if not over.any():
         return direction
-    across = direction - cos[:, None] * axis
+    across = direction - cos[..., None] * axis
     size = np.sqrt(np.sum(across * across, axis=-1))
-    helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    helper = np.where(np.abs(axis[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
     fallback = np.cross(axis, helper)
-    across = np.where((size > 1e-12)[:, None], across, fallback)
+    across = np.where((size > 1e-12)[..., None], across, fallback)
     across = across / np.sqrt(np.sum(across * across, axis=-1, keepdims=True))
-    turned = np.cos(limit)[:, None] * axis + np.sin(limit)[:, None] * across
-    return np.where(over[:, None], turned, direction)
+    turned = np.cos(limit)[..., None] * axis + np.sin(limit)[..., None] * across
+    return np.where(over[..., None], turned, direction)
 
 
 def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUTSIDE_ROUNDS):
@@ -731,11 +732,15 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
     between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
     swept = params.collision == "swept"
+    why = SPEC_LEAVES if not swept else (  # what can still leave a swept chain inside
+        "keys: sparse fits the keys to its tolerance, not to the colliders" if params.keys == "sparse" else
+        "angle_limit and pin act after the collision and win over it")
     if swept:  # and every frame's, onto the colliders' surfaces as Blender places them there
         between = np.ones(len(whole), dtype=bool)
     if colliders and between.any():
         swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
-                                  acting, between, swept)
+                                  acting, between, swept, np.where(length > 0, np.radians(per_joint["angle_limit"]),
+                                                                   np.pi), per_joint["pin"])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -775,7 +780,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_f[:, c:c + 1, :n], length[c:c + 1, :n],
                             rotation)[:, 0]
         _measure_played(stats, tails, geometry_f, collider_group, groups, per_joint["hit_radius"][c, :n], units,
-                        whole, bones, f"{where}: chain {chain!r}", ctx.warnings)
+                        whole, bones, f"{where}: chain {chain!r}", ctx.warnings, why)
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
         if cyclic:
@@ -849,11 +854,13 @@ def _pose_tails(parent_world, rest, basis, length, rotation) -> np.ndarray:
 
 
 def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between,
-                    swept: bool = False) -> np.ndarray:
+                    swept: bool = False, angle_limit=None, pin=None) -> np.ndarray:
     """The swings at whole frames ``swing_f (F,C,N,4)`` with, at the frames ``between`` two steps, each joint's
     tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
     the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
-    parent's new pose: the key at such a frame is the collision-resolved pose there.
+    parent's new pose: the key at such a frame is the collision-resolved pose there. As in a step, pins and
+    limits win over the push: it turns a joint only ``1 - pin (C,N)`` of the way, and no farther from the
+    animated direction than ``angle_limit (C,N)`` (radians; None: neither).
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
     rigid = rest[None] @ moving
@@ -879,6 +886,15 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
             if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
+        if pushed.any() and pin is not None and np.any(pin[:, i] > 0.0):  # the way back to the blended pose
+            before = normalize(world[..., :3, 1])
+            after = normalize(tail - head)
+            apart = np.arccos(np.clip(np.sum(before * after, axis=-1), -1.0, 1.0))
+            tail = head + _toward(after, before, (1.0 - pin[:, i]) * apart) * reach
+        if pushed.any() and angle_limit is not None and np.any(angle_limit[:, i] < np.pi):
+            axis = normalize(frame[..., :3, 1])  # the joint's animated direction
+            tail = head + _toward(normalize(tail - head), axis, np.broadcast_to(angle_limit[:, i], pushed.shape)
+                                  ) * reach
         if pushed.any():
             local = normalize(np.linalg.solve(frame[..., :3, :3], (tail - head)[..., None])[..., 0])
             out[:, :, i] = np.where(pushed[..., None], swing(Y_AXIS, local), out[:, :, i])
@@ -895,8 +911,12 @@ def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[n
     return out
 
 
+SPEC_LEAVES = ("the spec's steps leave it where a push and the bone's length disagree, or let a fast collider "
+               "through: collision: swept does neither")
+
+
 def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_radius, units: float, frames,
-                    bones, label: str, warnings: list[str]) -> None:
+                    bones, label: str, warnings: list[str], why: str = SPEC_LEAVES) -> None:
     """Contacts and penetration of a chain as it plays, ``tails (F,n,3)`` at the whole ``frames``, into ``stats``
     (``contacts_played.<group>``: frames with a joint on or inside a collider of the group;
     ``max_penetration_played_m``), and a warning when it plays inside a collider."""
@@ -914,8 +934,7 @@ def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_ra
     if deepest > PLAYED_TOLERANCE_M:
         frame, bone, group = where_deepest
         warnings.append(f"{label} plays inside collider group {group!r}: bone {bone!r}'s tail {deepest:.3g} m deep "
-                        f"at frame {frame:g} (max_penetration_played_m; the spec's steps leave it where a push and the bone's "
-                        "length disagree, or let a fast collider through: collision: swept does neither)")
+                        f"at frame {frame:g} (max_penetration_played_m; {why})")
 
 
 def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end: int) -> dict[str, np.ndarray]:

@@ -132,4 +132,4 @@ def test_a_spinning_jumping_body_never_plays_through_a_swept_tail(spin_blend, tm
     assert stats["max_penetration_m"] < 1e-6  # at every step
     assert stats["max_penetration_played_m"] == pytest.approx(max(max(after["depth"].values()), 0.0), abs=1e-5)
     assert stats["contacts_played"] == after["touching"]
-    assert not [w for w in new["warnings"] if "plays inside" in w]
+    assert new["warnings"] == []  # none plays inside, and no floating-point trouble on the way

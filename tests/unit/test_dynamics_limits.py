@@ -145,3 +145,31 @@ def test_the_skirt_and_long_hair_presets_use_swept_collision_limits_and_pins(mak
     assert params.collision == "swept"
     assert params.angle_limit[0] < params.angle_limit[1] < 180.0  # firmer at the root
     assert params.pin[0] > params.pin[1] == 0.0 and params.stretch[0] == 0.0 < params.stretch[1]
+
+
+@pytest.mark.parametrize("swept", [False, True])
+def test_at_a_whole_frame_pins_and_limits_win_over_the_push_as_in_a_step(swept):
+    """One 1 m bone along +X with a ball on its tail: the frame's push turns it out (up, away from the ball
+    below), a full pin keeps the blended pose, a half pin turns it half as far, a 10 degree limit stops it
+    there."""
+    from overlap_cli.passes.dynamics import _resolve_frames, placed
+    from overlap_cli.rotations import angle_of
+
+    rest = np.tile(np.eye(4), (1, 1, 1, 1))
+    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]  # bone +Y -> world +X
+    parent, basis = np.tile(np.eye(4), (1, 1, 1, 1)), np.tile(np.eye(4), (1, 1, 1, 1, 1))
+    swing = np.array([[[[1.0, 0.0, 0.0, 0.0]]]])  # the blended pose: the animated one
+    (ball,) = placed([Sphere(bone="b", offset=(1.0, 0.0, -0.3), radius=0.6)], np.tile(np.eye(4), (1, 1, 1, 1)))
+    one = np.ones((1, 1))
+
+    def turned(**limits):
+        given = {"angle_limit": limits.get("angle_limit", math.pi) * one, "pin": limits.get("pin", 0.0) * one}
+        out = _resolve_frames(parent, rest, basis, one, swing, [ball], 0.0 * one, np.ones((1, 1, 1), dtype=bool),
+                              np.ones(1, dtype=bool), swept, **given)
+        return float(np.degrees(angle_of(out[0, 0, 0])))
+
+    free = turned()
+    assert free > 15.0
+    assert turned(pin=1.0) == 0.0
+    assert turned(pin=0.5) == pytest.approx(free / 2.0, rel=1e-9)
+    assert turned(angle_limit=math.radians(10.0)) == pytest.approx(10.0, rel=1e-9)
