@@ -530,3 +530,61 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
          f"(config {cfg.path})")
     if stale:
         raise BatchFailed(f"{len(stale)} of {len(inputs)} files are not up to date")
+
+
+@cli.command("fit")
+@click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
+@click.argument("files", nargs=-1, type=click.Path(path_type=Path))
+@click.option("-i", "--input", "inputs", multiple=True, type=click.Path(path_type=Path),
+              help="A shot .blend (repeatable; default: the config's 'input:').")
+@click.option("--reference-action", required=True, help="The reference action (in each shot, or --reference-file).")
+@click.option("--reference-file", type=click.Path(path_type=Path), help="Take the reference from this .blend.")
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the config with the fitted values here (.yaml).")
+@click.option("--report", "report_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the JSON report (schema overlap.fit/1) here.")
+@click.option("--params", "params_text", metavar="A,B",
+              help="The parameters to fit (k, msd.k or pipeline[0].k; default: every number of the passes that is "
+                   "not an option); the others stay as the config gives them.")
+@click.option("--budget", "budget_s", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True,
+              help="Stop the search after this many seconds.")
+@click.option("--evaluations", type=click.IntRange(min=1), default=2000, show_default=True,
+              help="Stop the search after this many runs of the pipeline.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seeds the search's further starting points.")
+@click.option("--starts", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Starting points: the config's values and a seeded Latin hypercube.")
+@click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
+              help="Extra presets folder (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report on stdout.")
+@guarded
+def fit_(config, files, inputs, reference_action, reference_file, output, report_path, params_text, budget_s,
+         evaluations, seed, starts, preset_dirs, as_json):
+    """Fit CONFIG's parameters to a reference action: those within each parameter's range that bring the result
+    closest to it (lowest MSDeval), over one or several shots (FILE..., -i); the shots are never written."""
+    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
+    shots = [p.resolve() for p in list(inputs) + list(files)] or ([cfg.input] if cfg.input else [])
+    if not shots:
+        raise UsageError("no shot to fit: give -i FILE or FILE..., or 'input:' in the config", where=str(config))
+    names = [n.strip() for n in params_text.split(",")] if params_text is not None else None
+    if names is not None and not all(names):
+        raise UsageError(f"empty parameter name in {params_text!r}", where="--params")
+    from .commands.fit import fit_files
+    from .config import Reference
+
+    reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
+    report = fit_files(cfg, shots, reference, names=names, budget_s=budget_s, max_evaluations=evaluations,
+                       seed=seed, starts=starts, output=output.resolve() if output else None,
+                       report_path=report_path.resolve() if report_path else None)
+    for warning in report["warnings"]:
+        _say(f"overlap: warning: {warning}")
+    if as_json:
+        _print_json(report)
+        return
+    for p in report["params"]:
+        growth = "-" if p["sensitivity"] is None else f"{p['sensitivity']:+.3g}"
+        click.echo(f"{p['name']:<24} {p['start']!s:>10} -> {p['value']!s:<12} sensitivity {growth}")
+    for shot in report["shots"]:
+        click.echo(f"{shot['input']['path']}: MSDeval {shot['msdeval_start']:.6g} -> {shot['msdeval']:.6g}")
+    click.echo(f"MSDeval {report['msdeval_start']:.6g} -> {report['msdeval']:.6g} ({report['evaluations']} "
+               f"evaluations, {report['search_s']:.2f} s, {'converged' if report['converged'] else 'stopped'})"
+               + (f"; wrote {report['output']}" if report["output"] else ""))

@@ -239,6 +239,11 @@ class Objective:
         return value
 
 
+def score(shots: list[Shot], pipeline: tuple[PassSpec, ...], free: list[Free], values) -> list[float]:
+    """Each shot's MSDeval at ``values`` of the ``free`` parameters, as the search scores it."""
+    return Objective(shots, pipeline, free, 1, math.inf).per_shot(values)
+
+
 class Stop(Exception):
     """The evaluation or time budget ran out."""
 
