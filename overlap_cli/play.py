@@ -29,12 +29,31 @@ _HANDLE_FACTOR = 2.5614  # Blender's auto handle length: a neighbour's distance 
 
 
 def play(curves: list[Curve], start: int, end: int) -> np.ndarray:
-    """Each curve's value at every whole frame ``start..end``: an array (len(curves), end - start + 1)."""
+    """Each curve's value at every whole frame ``start..end``: an array (len(curves), end - start + 1). The
+    frames between keys of all the curves are evaluated together (one Bezier solve for all)."""
     frames = np.arange(start, end + 1, dtype=np.float64)
     out = np.empty((len(curves), len(frames)))
+    queries = []
     for i, curve in enumerate(curves):
-        out[i] = curve_values(curve, frames)
+        out[i], query = _prepare(curve, frames)
+        if query is not None:
+            queries.append((i, *query))
+    if queries:
+        values = _segments(*(np.concatenate([q[k] for q in queries]) for k in range(2, 8)))
+        at = 0
+        for i, inside, *parts in queries:
+            count = len(parts[-1])
+            out[i, inside] = values[at:at + count]
+            at += count
     return out
+
+
+def curve_values(curve: Curve, frames: np.ndarray) -> np.ndarray:
+    """``curve`` played at ``frames`` (float array), as Blender plays it (module docstring)."""
+    row, query = _prepare(curve, np.asarray(frames, dtype=np.float64))
+    if query is not None:
+        row[query[0]] = _segments(*query[1:])
+    return row
 
 
 def computed_handles(curve: Curve, smoothing: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -291,9 +310,9 @@ def _solve_with_limits(a, b, c, d, hmin, hmax, cyclic: bool) -> np.ndarray | Non
     a0, b0, c0, d0 = a.copy(), b.copy(), c.copy(), d.copy()
     n = len(b)
     is_locked, unlocks = np.zeros(n, bool), np.zeros(n, int)
-    while True:
+    for _ in range(4 * n + 8):  # each unknown is locked, and released at most twice: a bound Blender's loop keeps
         h = _tridiagonal(a, b, c, d, cyclic)
-        if h is None:
+        if h is None or not np.isfinite(h).all():
             return None
         overshoot = unlocked = locked = every = False
         while True:
@@ -323,6 +342,7 @@ def _solve_with_limits(a, b, c, d, hmin, hmax, cyclic: bool) -> np.ndarray | Non
                     unlocked = True
         if not (overshoot or unlocked):
             return h
+    return h
 
 
 def _output(co, left, right, types_l, types_r, j: int, right_side: bool, dy: float, end: bool) -> None:
@@ -337,37 +357,37 @@ def _output(co, left, right, types_l, types_r, j: int, right_side: bool, dy: flo
         opposite[j] = 2.0 * co[j] - handles[j]
 
 
-def curve_values(curve: Curve, frames: np.ndarray) -> np.ndarray:
-    """``curve`` played at ``frames`` (float array), as Blender plays it (module docstring)."""
+def _prepare(curve: Curve, t: np.ndarray):
+    """``curve`` at frames ``t``: the values known without a segment's cubic (before and after its keys, on a
+    key), and the rest to evaluate, ``(where, key a, key b, a's right handle, b's left handle, interpolation,
+    frames)``, or None."""
     co = np.asarray(curve.keys["co"], dtype=np.float64)
     n = len(co)
-    if n == 0:
-        return np.zeros(len(frames))
-    if n == 1:
-        return np.full(len(frames), co[0, 1])
-    t = np.asarray(frames, dtype=np.float64)
+    if n < 2:
+        return np.full(len(t), co[0, 1] if n else 0.0), None
+    t0, t1 = co[0, 0], co[-1, 0]
+    if curve.cyclic and t1 > t0:  # the Cycles modifier: a whole number of periods after lands on the last key
+        phase = np.mod(t - t0, t1 - t0)
+        t = np.where((t < t0) | (t > t1), np.where(phase == 0.0, np.where(t > t1, t1, t0), t0 + phase), t)
     at = np.searchsorted(co[:, 0], t)
     on_key = co[np.minimum(at, n - 1), 0] == t
     if on_key.all():  # a key at every frame asked (a spring's keys): its values, whatever the handles
-        return co[at, 1].copy()
+        return co[at, 1].copy(), None
     left, right = computed_handles(curve)
-    t0, t1 = co[0, 0], co[-1, 0]
-    if curve.cyclic and t1 > t0:
-        t = t0 + np.mod(t - t0, t1 - t0)
     out = np.empty(len(t))
     before, after = t <= t0, t >= t1
     out[before], out[after] = co[0, 1], co[-1, 1]
     if curve.extrapolation == "LINEAR" and not curve.cyclic:
         out[before] += _end_slope(co, left, right, 0) * (t[before] - t0)
         out[after] += _end_slope(co, left, right, n - 1) * (t[after] - t1)
-    inside = ~(before | after)
-    if inside.any():
-        ti = t[inside]
-        j = np.clip(np.searchsorted(co[:, 0], ti, side="right") - 1, 0, n - 2)
-        out[inside] = _segments(co, left, right, np.asarray(curve.keys["interpolation"]), j, ti)
-    if not curve.cyclic:
-        out[on_key] = co[at[on_key], 1]  # Blender plays a key's own value at its frame
-    return out
+    out[on_key] = co[at[on_key], 1]  # Blender plays a key's own value at its frame
+    inside = ~(before | after | on_key)
+    if not inside.any():
+        return out, None
+    ti = t[inside]
+    j = np.clip(np.searchsorted(co[:, 0], ti, side="right") - 1, 0, n - 2)
+    mode = np.asarray(curve.keys["interpolation"]).reshape(-1)[j]
+    return out, (inside, co[j], co[j + 1], right[j], left[j + 1], mode, ti)
 
 
 def _end_slope(co, left, right, j: int) -> float:
@@ -380,16 +400,15 @@ def _end_slope(co, left, right, j: int) -> float:
     return (co[j, 1] - other[1]) / (co[j, 0] - other[0])
 
 
-def _segments(co, left, right, interpolation, j: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Values at ``t`` on the segments ``j`` (key j to key j + 1)."""
-    a, b = co[j], co[j + 1]
-    mode = np.asarray(interpolation).reshape(-1)[j]
+def _segments(a, b, right, left, mode, t) -> np.ndarray:
+    """Values at frames ``t`` on segments from keys ``a`` to ``b`` (rows (frames, 2)), ``right`` the handle
+    leaving a, ``left`` the one reaching b, ``mode`` their interpolation."""
     out = a[:, 1] + (b[:, 1] - a[:, 1]) * (t - a[:, 0]) / (b[:, 0] - a[:, 0])  # linear (and the easings)
     out = np.where(mode == INTERP_CONSTANT, a[:, 1], out)
     bez = mode == INTERP_BEZIER
     if bez.any():
         p0, p3 = a[bez], b[bez]
-        p1, p2 = right[j][bez].copy(), left[j + 1][bez].copy()
+        p1, p2 = right[bez], left[bez]
         # BKE_fcurve_correct_bezpart: handles reaching past each other in time are shortened together
         len1, len2 = np.abs(p0[:, 0] - p1[:, 0]), np.abs(p3[:, 0] - p2[:, 0])
         span = p3[:, 0] - p0[:, 0]
