@@ -278,7 +278,7 @@ def start_values(pipeline: tuple[PassSpec, ...], free: list[Free]) -> list[float
 
 
 def fit(shots: list[Shot], pipeline: tuple[PassSpec, ...], free: list[Free], *, seed: int = 0, starts: int = 4,
-        max_evaluations: int = 2000, budget_s: float = 60.0, xtol: float = 1e-5) -> FitResult:
+        max_evaluations: int = 2000, budget_s: float = 60.0, xtol: float = 1e-4, ftol: float = 1e-6) -> FitResult:
     """Minimise the mean MSDeval over ``shots`` of ``pipeline`` over the ``free`` parameters within their declared
     ranges (module docstring). ``starts``: Powell runs, the first from the pipeline's values, the others from a
     Latin hypercube seeded by ``seed``, for each combination of the free choice parameters' choices (the
@@ -322,7 +322,7 @@ def fit(shots: list[Shot], pipeline: tuple[PassSpec, ...], free: list[Free], *, 
             return out
 
         before = objective.best_value
-        ended = _powell(lambda u: objective(values_at(u)), point, xtol, share)
+        ended = _powell(lambda u: objective(values_at(u)), point, xtol, ftol, share)
         if objective.best_value < min(before, best_at) or n == 0:
             converged, best_at = ended, objective.best_value
     values = objective.best_values
@@ -334,7 +334,7 @@ def fit(shots: list[Shot], pipeline: tuple[PassSpec, ...], free: list[Free], *, 
                      objective.evaluations, objective.rejected, time.perf_counter() - began, converged, used)
 
 
-def _powell(function, point: list[float], xtol: float, evaluations: int) -> bool:
+def _powell(function, point: list[float], xtol: float, ftol: float, evaluations: int) -> bool:
     """SciPy's bounded Powell on [0, 1]^n from ``point`` (no dimensions: one evaluation); True when it ended by its
     tolerances rather than by ``evaluations`` or the objective's ``Stop``."""
     from scipy.optimize import minimize
@@ -344,7 +344,7 @@ def _powell(function, point: list[float], xtol: float, evaluations: int) -> bool
             function([])
             return True
         result = minimize(function, point, method="Powell", bounds=[(0.0, 1.0)] * len(point),
-                          options={"xtol": xtol, "ftol": 1e-10, "maxfev": evaluations})
+                          options={"xtol": xtol, "ftol": ftol, "maxfev": evaluations})
         return bool(result.success)
     except Stop:
         return False
