@@ -54,11 +54,11 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
     the shots ``inputs``; write the fitted config to ``output`` and the report to ``report_path``, each
     atomically and both or neither (a signal waits for the second); return the report."""
     started = time.perf_counter()
-    free = fit.free_parameters(config.pipeline, names)
     world = [p for p in config.pipeline if PASSES[p.name].reads_world]
     if world:
         raise UsageError(f"{world[0].name} follows the rig as Blender plays it: overlap fit runs only passes over "
                          "the chains' own curves", where=world[0].where)
+    free = fit.free_parameters(config.pipeline, names)
     check_output(config, output)
     if report_path is not None and (report_path.is_dir() or not report_path.parent.is_dir()):
         raise UsageError("not a file in an existing folder", where=str(report_path))

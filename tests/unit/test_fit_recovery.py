@@ -190,6 +190,15 @@ def test_the_budget_stops_the_search_and_a_seed_repeats_it():
     assert one.values == two.values and one.msdeval == two.msdeval and one.evaluations == two.evaluations
 
 
+def test_a_spent_time_budget_returns_the_start():
+    truth = (preset_spec("overshoot", "medium", strength=0.2),)
+    shot = scenario_shot("shot", SHOTS[0], truth)
+    start = (preset_spec("overshoot", "medium"),)
+    result = fit.fit([shot], start, fit.free_parameters(start, ["strength"]), budget_s=1e-9)
+    assert result.values == result.start_values and result.starts == 0 and not result.converged
+    assert result.evaluations <= 2  # the sensitivity's two moves only
+
+
 def test_parameters_are_named_by_name_pass_or_position():
     pipeline = (spec("offset", 0), spec("overshoot", 1), spec("msd", 2))
     assert [f.label for f in fit.free_parameters(pipeline, ["base_delay", "msd.k", "pipeline[1].frames"])] == \
