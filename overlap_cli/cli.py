@@ -111,6 +111,9 @@ def cli():
               help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
 @click.option("--plot", "plot_dir", type=click.Path(path_type=Path, file_okay=False),
               help="Write PNGs of the changed curves (original, result, reference) into this folder (needs matplotlib).")
+@click.option("--preview", "preview_dir", type=click.Path(path_type=Path, file_okay=False),
+              help="Also write previews (a motion-trail PNG per armature) into this folder (needs matplotlib); "
+                   "the .blend outputs are the same with or without.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @click.option("--discard-edits", is_flag=True,
@@ -121,7 +124,8 @@ def cli():
               help="Batch: also write a JUnit XML report, one test case per input.")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
-          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None):
+          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None,
+          preview_dir=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -131,11 +135,14 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
+    if preview_dir is not None:
+        preview_dir = _preview_folder(preview_dir, "--preview")
     if not batch:
         for given, flag in ((shard_text, "--shard"), (junit_path, "--junit")):
             if given is not None:
                 raise UsageError("needs a batch: give FILE arguments or --inputs-from", where=flag)
-        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits)
+        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits,
+                   preview_dir)
         return
     shard = parse_shard(shard_text) if shard_text is not None else None
     if junit_path is not None:
@@ -154,7 +161,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         raise
     of = f" (shard {shard} of {len(plans)} inputs)" if shard else ""
     _apply_many(config.resolve(), preset_dirs, shard.select(plans) if shard else plans, workers, timeout, as_json,
-                quiet, discard_edits, junit_path, of)
+                quiet, discard_edits, junit_path, of, preview_dir)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -182,11 +189,26 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
     plot_dir.mkdir(parents=True, exist_ok=True)
 
 
+def _preview_folder(folder: Path, flag: str) -> Path:
+    """``folder`` for previews, created, absolute; a usage error without matplotlib (nothing processed)."""
+    try:
+        with held_signals():  # a signal in a C extension's import would come out as an ImportError
+            import matplotlib  # noqa: F401
+    except ImportError:
+        raise UsageError(f"{flag} needs matplotlib: pip install 'overlap[plot]'", where=flag) from None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the preview folder: {exc.strerror}", where=str(folder)) from None
+    return folder.resolve()
+
+
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
-               discard_edits: bool = False) -> None:
+               discard_edits: bool = False, preview_dir: Path | None = None) -> None:
     from .commands.apply import apply
 
-    result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits)
+    result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits,
+                   preview_dir=preview_dir)
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -196,11 +218,12 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
-                quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "") -> None:
+                quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "",
+                preview_dir: Path | None = None) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr.
 
     ``junit_path``: also a JUnit report (written when the batch ends, interrupted or not); ``of`` says which
-    shard of how many inputs ``plans`` is, for the summary."""
+    shard of how many inputs ``plans`` is, for the summary; ``preview_dir``: each file's previews there."""
     from .batch import run_batch
 
     started = time.perf_counter()
@@ -231,7 +254,8 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
-        results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits) if plans else []
+        results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits,
+                            preview_dir) if plans else []
     except (Interrupted, KeyboardInterrupt):  # run_batch gave each input its line; one interrupted before the
         _skip_the_rest(plans, finished, show)  # workers started has none yet
         raise
@@ -358,6 +382,29 @@ def inspect(file, as_json):
         for run in arm["candidate_chains"]:
             chains.add_row(run[0], " > ".join(run), str(sum(b in keyed for b in run)))
         out.print(chains)
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("-o", "--output-dir", "folder", type=click.Path(path_type=Path, file_okay=False),
+              help="Write the previews here (default: beside FILE).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
+@guarded
+def preview(file, folder, as_json, quiet):
+    """Previews of a file overlap processed (never changes it): per processed armature, a PNG of its chain
+    joints' paths before and after overlap, front and side views."""
+    src = file.resolve()
+    folder = _preview_folder(folder if folder is not None else src.parent, "--output-dir")
+    from .commands.preview import preview_file
+
+    result = preview_file(src, folder)
+    if as_json:
+        _print_json(result)
+    elif not quiet:
+        for entry in result["previews"]:
+            moved = ", ".join(f"{chain} {m * 100:.1f} cm" for chain, m in entry["moved_m"].items())
+            click.echo(f"{entry['armature']}: {entry['trail']} (largest change: {moved})")
 
 
 @cli.command(name="eval")

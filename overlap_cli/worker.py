@@ -97,7 +97,8 @@ def _finished_report(job: dict, before: tuple[int, int] | None) -> dict | None:
 def _ok_record(job: dict, report: dict, seconds: float) -> dict:
     return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok", "exit_code": 0,
             "error": None, "keys_before": report["totals"]["keys_before"],
-            "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"], "seconds": seconds}
+            "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"], "seconds": seconds} | (
+                {"previews": report["previews"]} if "previews" in report else {})
 
 
 def _serve(protocol) -> None:
@@ -125,8 +126,10 @@ def _serve(protocol) -> None:
             if job["kind"] == "check":
                 result = {**check_file(configs[key], Path(job["input"])), "seconds": time.perf_counter() - started}
             else:
+                preview = job.get("preview_dir")
                 report = apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
-                               discard_edits=job.get("discard_edits", False))
+                               discard_edits=job.get("discard_edits", False),
+                               preview_dir=Path(preview) if preview else None)
                 _inject_fault(job["input"], after=True)
                 result = _ok_record(job, report, time.perf_counter() - started)
         except Stop:  # stopped (--timeout or an interruption): say so only if the output was complete by then

@@ -23,6 +23,7 @@ FILES = {
     "overlap.batch/1": "batch-1.json",  # each line of a batch's --json
     "overlap.check/1": "check-1.json",  # each line of check --json
     "overlap.inspect/1": "inspect-1.json",  # inspect --json
+    "overlap.preview/1": "preview-1.json",  # preview --json
 }
 _NUMBER = {"type": "number"}
 

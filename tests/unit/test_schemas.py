@@ -35,8 +35,9 @@ def test_each_schema_is_draft_2020_12_and_names_itself(name):
 def test_the_outputs_name_these_schemas():
     from overlap_cli.commands.check import SCHEMA as CHECK_SCHEMA  # imports bpy: fine in the test process
     from overlap_cli.commands.inspect import SCHEMA as INSPECT_SCHEMA
+    from overlap_cli.commands.preview import SCHEMA as PREVIEW_SCHEMA
 
-    assert {REPORT_SCHEMA, LINE_SCHEMA, CHECK_SCHEMA, INSPECT_SCHEMA} == set(schemas.FILES)
+    assert {REPORT_SCHEMA, LINE_SCHEMA, CHECK_SCHEMA, INSPECT_SCHEMA, PREVIEW_SCHEMA} == set(schemas.FILES)
 
 
 def test_the_report_schema_has_every_pass_from_the_pass_table_and_its_file_names_none():

@@ -1,0 +1,135 @@
+"""Motion-trail stills: the world-space paths of a chain's joints before and after overlap. Pure (numpy +
+matplotlib, no bpy).
+
+A trail is where each joint of a processed chain (every chain bone's head, then the last bone's tail) goes over the
+frame range, as Blender plays the rig: the paths before (the originals overlap keeps) and after (the result), drawn
+in a front (world X-Z) and a side (world Y-Z) orthographic view on the same scale, with a metre scale bar. The
+samples are taken by ``blend/preview.py``; this module only draws them. As in ``plot.py``, matplotlib is imported
+only when a picture is drawn, and only its object API is used (no ``pyplot``, no display).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .files import commit, temp_path_for
+
+# (label, horizontal world axis, vertical world axis) of each view; Blender's front view looks along +Y.
+VIEWS = (("front (X-Z)", 0, 2), ("side (Y-Z)", 1, 2))
+BEFORE_STYLE = {"color": "0.6", "linewidth": 1.0, "linestyle": "--", "zorder": 2}
+PANEL_IN = 4.2  # each view's size, inches
+
+
+@dataclass(frozen=True)
+class Trails:
+    """One armature's sampled joints: ``before[f, j]`` and ``after[f, j]`` are the world position (metres) of joint
+    ``j`` at ``frames[f]``; ``joints[j]`` is ``(chain, name)`` (a bone's name for its head, ``"<bone> tail"`` for a
+    chain's last tail)."""
+
+    armature: str
+    frames: np.ndarray
+    joints: tuple[tuple[str, str], ...]
+    before: np.ndarray
+    after: np.ndarray
+
+    def __post_init__(self):
+        shape = (len(self.frames), len(self.joints), 3)
+        for name in ("before", "after"):
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"{name}: shape {np.shape(getattr(self, name))}, expected {shape} "
+                                 "(frames, joints, xyz)")
+
+    def moved_m(self) -> np.ndarray:
+        """Per joint, the largest distance (metres) between its position after and before at the same frame."""
+        return np.linalg.norm(self.after - self.before, axis=2).max(axis=0) if len(self.frames) else np.zeros(0)
+
+
+def file_stem(text: str) -> str:
+    """``text`` as a file-name part: anything but letters, digits, ``.``, ``_`` and ``-`` becomes ``_``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "armature"
+
+
+def trail_path(folder: Path, stem: str, armature: str) -> Path:
+    """Where the trail still of ``armature`` in the output ``stem`` goes: ``<folder>/<stem>.<armature>.trail.png``."""
+    return Path(folder) / f"{stem}.{file_stem(armature)}.trail.png"
+
+
+def scale_bar_m(span_m: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten, metres) of about a fifth of ``span_m`` (> 0)."""
+    if not span_m > 0 or not math.isfinite(span_m):
+        return 1.0
+    target = span_m / 5
+    power = 10.0 ** math.floor(math.log10(target))
+    return max(step * power for step in (1, 2, 5) if step * power <= target)
+
+
+def format_metres(length_m: float) -> str:
+    """``0.05`` -> ``"5 cm"``, ``2.0`` -> ``"2 m"``, ``0.002`` -> ``"2 mm"``."""
+    for unit, factor in (("m", 1.0), ("cm", 100.0), ("mm", 1000.0)):
+        if length_m >= 1 / factor - 1e-12:
+            return f"{length_m * factor:g} {unit}"
+    return f"{length_m * 1000:g} mm"
+
+
+def draw_trails(trails: Trails, path_png: Path | str, title: str) -> Path:
+    """Draw ``trails`` (front and side views, before dashed grey, after coloured root to tip, the pose at the first
+    frame in black) and write a PNG to ``path_png`` atomically. Returns the path."""
+    try:
+        from matplotlib import colormaps
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise ImportError("drawing trails needs matplotlib: pip install 'overlap[plot]'") from None
+    if not len(trails.frames) or not trails.joints:
+        raise ValueError(f"armature {trails.armature!r}: nothing to draw (no frames or no joints)")
+    both = np.concatenate([trails.before, trails.after])
+    low, high = both.min(axis=(0, 1)), both.max(axis=(0, 1))
+    span = float(max(np.max(high - low), 1e-6))
+    margin = 0.08 * span
+    bar = scale_bar_m(span)
+
+    fig = Figure(figsize=(PANEL_IN * len(VIEWS), PANEL_IN + 0.7), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(VIEWS), squeeze=False)[0]
+    chains = list(dict.fromkeys(chain for chain, _name in trails.joints))
+    colours = colormaps["viridis"]
+    for ax, (label, h, v) in zip(axes, VIEWS):
+        for chain in chains:
+            at = [j for j, (c, _n) in enumerate(trails.joints) if c == chain]
+            for k, j in enumerate(at):
+                colour = colours(0.15 + 0.75 * k / max(len(at) - 1, 1))
+                ax.plot(trails.before[:, j, h], trails.before[:, j, v], **BEFORE_STYLE,
+                        label="before" if (chain, k) == (chains[0], 0) else None)
+                ax.plot(trails.after[:, j, h], trails.after[:, j, v], color=colour, linewidth=1.4, zorder=3,
+                        label="after (root dark, tip light)" if (chain, k) == (chains[0], 0) else None)
+            ax.plot(trails.after[0, at, h], trails.after[0, at, v], "-o", color="black", linewidth=0.8,
+                    markersize=2.5, zorder=4, label=f"pose at frame {trails.frames[0]:g}" if chain == chains[0]
+                    else None)
+        centre_h, centre_v = (low[h] + high[h]) / 2, (low[v] + high[v]) / 2
+        half = span / 2 + margin
+        ax.set_xlim(centre_h - half, centre_h + half)
+        ax.set_ylim(centre_v - half, centre_v + half)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(label, fontsize=9)
+        # the metre scale: a bar in data units (the views are orthographic and share one scale)
+        x0, y0 = centre_h - half + 0.5 * margin, centre_v - half + 0.5 * margin
+        ax.plot([x0, x0 + bar], [y0, y0], color="black", linewidth=2.5, solid_capstyle="butt", zorder=5)
+        ax.text(x0 + bar / 2, y0 + 0.25 * margin, format_metres(bar), ha="center", va="bottom", fontsize=8)
+    axes[0].legend(loc="upper left", fontsize=7)
+    fig.suptitle(title, fontsize=10)
+
+    target = Path(path_png)
+    temp = temp_path_for(target, ".png")
+    try:
+        fig.savefig(temp, format="png", dpi=100)
+        commit(temp, target)
+    finally:
+        temp.unlink(missing_ok=True)
+    return target
