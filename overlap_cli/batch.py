@@ -208,12 +208,12 @@ def _describe_exit(code: int) -> str:
 
 def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], workers: int,
               on_result: Callable[[Result], None], timeout: float | None = None,
-              discard_edits: bool = False, preview_dir: Path | None = None) -> list[Result]:
+              discard_edits: bool = False, preview=None) -> list[Result]:
     """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
 
     ``timeout``: seconds one file's work may take before its worker is stopped (None: no limit; the worker's
     start-up is not counted, and a file whose output was complete when it was stopped is ok); ``discard_edits``,
-    ``preview_dir``: as ``commands.apply.apply`` (an ok record then has ``previews``).
+    ``preview`` (``preview.PreviewOptions``): as ``commands.apply.apply`` (an ok record then has ``previews``).
 
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose unfinished outputs are
     removed, and propagates once every input has had its record: a file finished meanwhile its own, the files
@@ -221,7 +221,7 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
     """
     jobs = [{"kind": "apply", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
              "input": str(plan.input), "output": str(plan.output), "report": str(plan.report),
-             "discard_edits": discard_edits, "preview_dir": str(preview_dir) if preview_dir else None}
+             "discard_edits": discard_edits, "preview": preview.to_dict() if preview else None}
             for plan in plans]
     results = []
 

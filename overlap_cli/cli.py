@@ -22,6 +22,7 @@ from .allocator import keep_freed_memory
 from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
+from .preview import PREVIEW_FRAMES, PREVIEW_SIZE
 from .shard import parse_shard
 from .stdio import Interrupted, held_signals, raise_interrupted
 
@@ -112,8 +113,12 @@ def cli():
 @click.option("--plot", "plot_dir", type=click.Path(path_type=Path, file_okay=False),
               help="Write PNGs of the changed curves (original, result, reference) into this folder (needs matplotlib).")
 @click.option("--preview", "preview_dir", type=click.Path(path_type=Path, file_okay=False),
-              help="Also write previews (a motion-trail PNG per armature) into this folder (needs matplotlib); "
-                   "the .blend outputs are the same with or without.")
+              help="Also write previews into this folder: per armature a motion-trail PNG and a before/after MP4 "
+                   "(needs matplotlib); the .blend outputs are the same with or without.")
+@click.option("--preview-frames", type=click.IntRange(min=0), default=PREVIEW_FRAMES, show_default=True,
+              help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
+@click.option("--preview-size", default=PREVIEW_SIZE, show_default=True, metavar="WxH",
+              help="Pixels per side of the MP4.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @click.option("--discard-edits", is_flag=True,
@@ -125,7 +130,7 @@ def cli():
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
           in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None,
-          preview_dir=None):
+          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -135,14 +140,15 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
+    preview = None
     if preview_dir is not None:
-        preview_dir = _preview_folder(preview_dir, "--preview")
+        preview = _preview_options(preview_dir, "--preview", preview_frames, preview_size, "--preview-size")
     if not batch:
         for given, flag in ((shard_text, "--shard"), (junit_path, "--junit")):
             if given is not None:
                 raise UsageError("needs a batch: give FILE arguments or --inputs-from", where=flag)
         _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits,
-                   preview_dir)
+                   preview)
         return
     shard = parse_shard(shard_text) if shard_text is not None else None
     if junit_path is not None:
@@ -161,7 +167,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         raise
     of = f" (shard {shard} of {len(plans)} inputs)" if shard else ""
     _apply_many(config.resolve(), preset_dirs, shard.select(plans) if shard else plans, workers, timeout, as_json,
-                quiet, discard_edits, junit_path, of, preview_dir)
+                quiet, discard_edits, junit_path, of, preview)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -189,8 +195,15 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
     plot_dir.mkdir(parents=True, exist_ok=True)
 
 
-def _preview_folder(folder: Path, flag: str) -> Path:
-    """``folder`` for previews, created, absolute; a usage error without matplotlib (nothing processed)."""
+def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag: str):
+    """``PreviewOptions`` for ``folder`` (created, absolute); a usage error without matplotlib or for a bad size
+    (nothing processed)."""
+    from .preview import PreviewOptions, parse_size
+
+    try:
+        pixels = parse_size(size)
+    except ValueError as exc:
+        raise UsageError(str(exc), where=size_flag) from None
     try:
         with held_signals():  # a signal in a C extension's import would come out as an ImportError
             import matplotlib  # noqa: F401
@@ -200,15 +213,15 @@ def _preview_folder(folder: Path, flag: str) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"cannot create the preview folder: {exc.strerror}", where=str(folder)) from None
-    return folder.resolve()
+    return PreviewOptions(folder.resolve(), frames, pixels)
 
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
-               discard_edits: bool = False, preview_dir: Path | None = None) -> None:
+               discard_edits: bool = False, preview=None) -> None:
     from .commands.apply import apply
 
     result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits,
-                   preview_dir=preview_dir)
+                   preview=preview)
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -219,11 +232,11 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
                 quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "",
-                preview_dir: Path | None = None) -> None:
+                preview=None) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr.
 
     ``junit_path``: also a JUnit report (written when the batch ends, interrupted or not); ``of`` says which
-    shard of how many inputs ``plans`` is, for the summary; ``preview_dir``: each file's previews there."""
+    shard of how many inputs ``plans`` is, for the summary; ``preview``: each file's previews (``PreviewOptions``)."""
     from .batch import run_batch
 
     started = time.perf_counter()
@@ -255,7 +268,7 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
 
     try:
         results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits,
-                            preview_dir) if plans else []
+                            preview) if plans else []
     except (Interrupted, KeyboardInterrupt):  # run_batch gave each input its line; one interrupted before the
         _skip_the_rest(plans, finished, show)  # workers started has none yet
         raise
@@ -388,23 +401,28 @@ def inspect(file, as_json):
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("-o", "--output-dir", "folder", type=click.Path(path_type=Path, file_okay=False),
               help="Write the previews here (default: beside FILE).")
+@click.option("--frames", "max_frames", type=click.IntRange(min=0), default=PREVIEW_FRAMES, show_default=True,
+              help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
+@click.option("--size", default=PREVIEW_SIZE, show_default=True, metavar="WxH", help="Pixels per side of the MP4.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
-def preview(file, folder, as_json, quiet):
+def preview(file, folder, max_frames, size, as_json, quiet):
     """Previews of a file overlap processed (never changes it): per processed armature, a PNG of its chain
-    joints' paths before and after overlap, front and side views."""
+    joints' paths before and after overlap (front and side views) and an MP4 of both side by side."""
     src = file.resolve()
-    folder = _preview_folder(folder if folder is not None else src.parent, "--output-dir")
+    options = _preview_options(folder if folder is not None else src.parent, "--output-dir", max_frames, size,
+                               "--size")
     from .commands.preview import preview_file
 
-    result = preview_file(src, folder)
+    result = preview_file(src, options)
     if as_json:
         _print_json(result)
     elif not quiet:
         for entry in result["previews"]:
             moved = ", ".join(f"{chain} {m * 100:.1f} cm" for chain, m in entry["moved_m"].items())
-            click.echo(f"{entry['armature']}: {entry['trail']} (largest change: {moved})")
+            video = f", {entry['video']}" if entry["video"] else ""
+            click.echo(f"{entry['armature']}: {entry['trail']}{video} (largest change: {moved})")
 
 
 @cli.command(name="eval")

@@ -23,6 +23,8 @@ from .files import commit, temp_path_for
 VIEWS = (("front (X-Z)", 0, 2), ("side (Y-Z)", 1, 2))
 BEFORE_STYLE = {"color": "0.6", "linewidth": 1.0, "linestyle": "--", "zorder": 2}
 PANEL_IN = 4.2  # each view's size, inches
+PREVIEW_FRAMES = 60  # the MP4's default: frames rendered per side at most
+PREVIEW_SIZE = "480x270"  # the MP4's default pixels per side
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,46 @@ class Trails:
         return np.linalg.norm(self.after - self.before, axis=2).max(axis=0) if len(self.frames) else np.zeros(0)
 
 
+@dataclass(frozen=True)
+class PreviewOptions:
+    """What ``--preview`` makes: in ``folder``, a trail still per armature and, unless ``max_frames`` is 0, an
+    animated preview of at most ``max_frames`` rendered frames per side (the frame step is the smallest that
+    keeps under it) of ``size`` (width, height) pixels per side. The defaults keep a 250-frame shot to 50 frames
+    per side (step 5) at 480x270."""
+
+    folder: Path
+    max_frames: int = PREVIEW_FRAMES
+    size: tuple[int, int] = (480, 270)
+
+    def __post_init__(self):
+        if self.max_frames < 0:
+            raise ValueError(f"max_frames must be 0 or more (got {self.max_frames})")
+        if len(self.size) != 2 or min(self.size) < 16 or any(v % 2 for v in self.size):
+            raise ValueError(f"size must be two even numbers of pixels, 16 or more (got {self.size})")
+
+    def step(self, frames: int) -> int:
+        """The frame step for a shot of ``frames`` whole frames: ceil(frames / max_frames), at least 1."""
+        return max(1, math.ceil(frames / self.max_frames)) if self.max_frames else 1
+
+    def to_dict(self) -> dict:
+        return {"folder": str(self.folder), "max_frames": self.max_frames, "size": list(self.size)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PreviewOptions:
+        return cls(Path(data["folder"]), int(data["max_frames"]), tuple(data["size"]))
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"480x270"`` -> ``(480, 270)``; ValueError naming what is wrong."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match:
+        raise ValueError(f"{text!r} is not WIDTHxHEIGHT in pixels (e.g. 480x270)")
+    size = int(match.group(1)), int(match.group(2))
+    if min(size) < 16 or any(v % 2 for v in size):
+        raise ValueError(f"{text!r}: width and height must be even and 16 or more (H.264)")
+    return size
+
+
 def file_stem(text: str) -> str:
     """``text`` as a file-name part: anything but letters, digits, ``.``, ``_`` and ``-`` becomes ``_``."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "armature"
@@ -57,6 +99,11 @@ def file_stem(text: str) -> str:
 def trail_path(folder: Path, stem: str, armature: str) -> Path:
     """Where the trail still of ``armature`` in the output ``stem`` goes: ``<folder>/<stem>.<armature>.trail.png``."""
     return Path(folder) / f"{stem}.{file_stem(armature)}.trail.png"
+
+
+def video_path(folder: Path, stem: str, armature: str) -> Path:
+    """Where the animated preview goes: ``<folder>/<stem>.<armature>.preview.mp4``."""
+    return Path(folder) / f"{stem}.{file_stem(armature)}.preview.mp4"
 
 
 def scale_bar_m(span_m: float) -> float:

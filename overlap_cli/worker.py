@@ -111,6 +111,7 @@ def _serve(protocol) -> None:
     from .config import load_config
     from .errors import EXIT_BUG, OverlapError
     from .paths import Paths
+    from .preview import PreviewOptions
 
     _send(protocol, {"ready": True})  # bpy is imported: the parent's --timeout counts from each job on
     configs = {}
@@ -126,10 +127,10 @@ def _serve(protocol) -> None:
             if job["kind"] == "check":
                 result = {**check_file(configs[key], Path(job["input"])), "seconds": time.perf_counter() - started}
             else:
-                preview = job.get("preview_dir")
+                preview = job.get("preview")
                 report = apply(configs[key], Paths(Path(job["input"]), Path(job["output"]), Path(job["report"])),
                                discard_edits=job.get("discard_edits", False),
-                               preview_dir=Path(preview) if preview else None)
+                               preview=PreviewOptions.from_dict(preview) if preview else None)
                 _inject_fault(job["input"], after=True)
                 result = _ok_record(job, report, time.perf_counter() - started)
         except Stop:  # stopped (--timeout or an interruption): say so only if the output was complete by then

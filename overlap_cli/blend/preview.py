@@ -85,23 +85,31 @@ def _only_processed_child(parent, bones: set[str]) -> bool:
     return sum(c.name in bones for c in parent.children) == 1
 
 
-def sample_trails(targets: list[TrailTarget], step: int = 1) -> list[Trails]:
+def sample_trails(targets: list[TrailTarget], step: int = 1, phase=None) -> list[Trails]:
     """Each target's joints at every ``step``-th whole frame of its range (its last frame included), after and then
     before: every processed action of ``targets`` is restored to its originals in between (the open file changes;
-    see the module docstring). Positions are world metres (Blender units times the scene's Unit Scale)."""
-    frames = [_frames(t.frame_range, step) for t in targets]
+    see the module docstring). Positions are world metres (Blender units times the scene's Unit Scale).
+
+    ``phase(name)``, if given, is called with ``"after"`` before the originals are restored and with ``"before"``
+    after, for work on each state of the file (the animated preview's renders)."""
+    frames = [frame_steps(t.frame_range, step) for t in targets]
     after = [_joints(t, f) for t, f in zip(targets, frames)]
+    if phase is not None:
+        phase("after")
     restored = set()
     for target in targets:
         if target.action.as_pointer() not in restored and backup.is_processed(target.action):
             backup.restore_backup(target.action, recreate_missing=True)  # in memory, never saved
             restored.add(target.action.as_pointer())
     before = [_joints(t, f) for t, f in zip(targets, frames)]
+    if phase is not None:
+        phase("before")
     return [Trails(t.label, f, tuple((c, n) for c, names in t.chains.items() for n in _joint_names(names)),
                    b, a) for t, f, b, a in zip(targets, frames, before, after)]
 
 
-def _frames(frame_range: tuple[int, int], step: int) -> np.ndarray:
+def frame_steps(frame_range: tuple[int, int], step: int) -> np.ndarray:
+    """Every ``step``-th whole frame from the first of ``frame_range`` (first, last), and the last one."""
     start, end = frame_range
     frames = np.arange(start, end + 1, max(1, step), dtype=np.float64)
     return frames if frames[-1] == end else np.append(frames, float(end))

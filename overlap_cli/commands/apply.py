@@ -22,7 +22,7 @@ from .evaluate import Score, score
 
 
 def apply(config: Config, paths: Paths, *, plot_dir: Path | None = None, discard_edits: bool = False,
-          in_memory: bool = False, preview_dir: Path | None = None) -> dict:
+          in_memory: bool = False, preview=None) -> dict:
     """Run the config's pipeline on ``paths.input`` and write ``paths.output`` and the report (``paths.report``);
     returns the report.
 
@@ -31,9 +31,9 @@ def apply(config: Config, paths: Paths, *, plot_dir: Path | None = None, discard
     changed channels (original, result, reference). A file overlap processed before starts again from its
     originals; if its processed channels were edited since, that is refused (InputError listing them) unless
     ``discard_edits``. ``in_memory``: the file open in Blender (the panel): nothing is loaded or saved, and the
-    report names ``paths.input`` as input and output, with no sha256. With ``preview_dir``, once the output and
-    its report are written, the previews (``commands.preview``: ``report["previews"]``) are made there and the
-    report is written again with them; the output .blend is the same with or without.
+    report names ``paths.input`` as input and output, with no sha256. With ``preview`` (``preview.PreviewOptions``),
+    once the output and its report are written, the previews (``commands.preview``: ``report["previews"]``) are
+    made and the report is written again with them; the output .blend is the same with or without.
     """
     job_started = time.perf_counter()
     report = new_report("apply", BLENDER_VERSION)
@@ -58,10 +58,10 @@ def apply(config: Config, paths: Paths, *, plot_dir: Path | None = None, discard
         _finish(report, job_started)
         if paths.report:
             write_report(report, paths.report)
-    if preview_dir is not None:  # after the save: sampling the originals changes the open file
+    if preview is not None:  # after the save: sampling the originals changes the open file
         from .preview import preview_applied
 
-        report["previews"] = preview_applied(config, report, preview_dir, paths.output.stem)
+        report["previews"] = preview_applied(config, report, preview, paths.output.stem)
         if paths.report:
             write_report(report, paths.report)
     return report

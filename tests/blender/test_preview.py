@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -94,7 +95,8 @@ def _saved_state(path) -> tuple:
 def test_preview_does_not_change_the_output(work, centimetre_shot):
     assert run("apply", centimetre_shot, "-q").exit_code == 0
     plain = _saved_state(work / "out.blend")
-    result = run("apply", centimetre_shot, "--preview", work / "prev", "--json")
+    result = run("apply", centimetre_shot, "--preview", work / "prev", "--preview-frames", "3", "--preview-size",
+                 "32x18", "--json")
     assert result.exit_code == 0, result.output
     report = json.loads((work / "out.json").read_text())
     assert report == json.loads(result.output)
@@ -115,12 +117,12 @@ def test_preview_does_not_change_the_output(work, centimetre_shot):
 def test_preview_command_draws_a_processed_file_and_leaves_it(work, centimetre_shot):
     assert run("apply", centimetre_shot, "-q").exit_code == 0
     before = (work / "out.blend").read_bytes()
-    result = run_overlap("preview", work / "out.blend", "-o", work / "p", "--json")
+    result = run_overlap("preview", work / "out.blend", "-o", work / "p", "--frames", "0", "--json")
     assert result.returncode == 0, result.stderr
     (entry,) = json.loads(result.stdout)["previews"]
-    assert entry["armature"] == "Rig" and (work / "p" / "out.Rig.trail.png").is_file()
+    assert entry["armature"] == "Rig" and (work / "p" / "out.Rig.trail.png").is_file() and entry["video"] is None
     assert (work / "out.blend").read_bytes() == before
-    untouched = run_overlap("preview", work / "shot.blend", "-o", work / "q")
+    untouched = run_overlap("preview", work / "shot.blend", "-o", work / "q", "--frames", "0")
     assert untouched.returncode == 1 and untouched.stderr.count("\n") == 1
     assert "nothing to preview" in untouched.stderr and not list((work / "q").iterdir())
 
@@ -128,11 +130,65 @@ def test_preview_command_draws_a_processed_file_and_leaves_it(work, centimetre_s
 def test_batch_carries_the_preview_folder(tmp_path, shots):
     config, paths = shots(2)
     result = run_overlap("apply", config, *paths, "--output-dir", tmp_path / "out", "--preview", tmp_path / "prev",
-                         "--json", "-j", "1")
+                         "--preview-frames", "2", "--preview-size", "32x18", "--json", "-j", "1")
     assert result.returncode == 0, result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
     for record, path in zip(records, paths):
         (entry,) = record["previews"]
         assert entry["trail"] == str(tmp_path / "prev" / f"{path.stem}.overlap.Rig.trail.png")
         assert (tmp_path / "prev" / f"{path.stem}.overlap.Rig.trail.png").is_file()
+        assert entry["video"] == str(tmp_path / "prev" / f"{path.stem}.overlap.Rig.preview.mp4")
+        assert (tmp_path / "prev" / f"{path.stem}.overlap.Rig.preview.mp4").stat().st_size > 0
     shutil.rmtree(tmp_path / "prev")
+
+
+def decoded_frames(movie) -> np.ndarray:
+    """(frames, height, width, rgb) of an MP4, decoded by Blender's own FFmpeg (a movie strip rendered frame by
+    frame), in a new empty file."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    editor = scene.sequence_editor_create()
+    strips = editor.strips if hasattr(editor, "strips") else editor.sequences
+    strip = strips.new_movie("movie", str(movie), 1, 1, fit_method="ORIGINAL")
+    scene.render.resolution_x, scene.render.resolution_y = strip.elements[0].orig_width, strip.elements[0].orig_height
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    from matplotlib.image import imread
+
+    out = []
+    length = strip.duration if hasattr(strip, "duration") else strip.frame_duration  # (5.x renamed it)
+    for frame in range(1, length + 1):
+        scene.frame_set(frame)
+        scene.render.filepath = str(movie.with_name(f"decoded_{frame}.png"))
+        bpy.ops.render.render(write_still=True)
+        out.append(imread(scene.render.filepath)[..., :3])
+    return np.array(out)
+
+
+def test_the_animated_preview_shows_before_and_after_side_by_side(work, centimetre_shot):
+    result = run("apply", centimetre_shot, "--preview", work / "prev", "--preview-frames", "6",
+                 "--preview-size", "160x90", "--json")
+    assert result.exit_code == 0, result.output
+    (entry,) = json.loads(result.output)["previews"]
+    assert entry["video"] == str(work / "prev" / "out.Rig.preview.mp4")
+    assert not [p for p in (work / "prev").iterdir() if p.name.startswith(".")]  # its frames were removed
+    bpy.ops.wm.open_mainfile(filepath=str(work / "out.blend"), load_ui=False)
+    assert [o.name for o in bpy.data.objects] == ["Rig"] and len(bpy.data.scenes) == 1  # nothing temporary saved
+    (trails,) = sample_trails(processed_targets("out.blend"), step=22)  # 128 frames, at most 6 rendered: step 22
+    assert list(trails.frames) == [1, 23, 45, 67, 89, 111, 128]
+    frames = decoded_frames(Path(entry["video"]))
+    assert frames.shape == (7, 90, 320, 3)
+    picture = frames[:, 20:, :]  # below the stamp's "before"/"after" note; the frame numbers are the same
+    before, after = picture[:, :, :160], picture[:, :, 160:]
+    changed = np.linalg.norm(trails.after - trails.before, axis=2).max(axis=1)  # per frame, metres
+
+    def share_differing(a, b):  # the share of pixels that differ visibly (H.264 blurs edges a little)
+        return (np.abs(a - b).max(axis=-1) > 0.2).mean()
+
+    assert share_differing(after[0], after[-2]) > 0.01  # the chain moves
+    for moved, b, a in zip(changed, before, after):
+        if moved == 0:
+            assert share_differing(b, a) < 0.001  # the same picture
+        elif moved > 0.001:  # a millimetre: the 160-pixel picture spans a few centimetres
+            assert share_differing(b, a) > 0.003
+    assert (changed == 0).any() and (changed > 0.01).any()
