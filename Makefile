@@ -19,7 +19,16 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install demo test test-all lint clean print-python extension
 
-install: $(STAMP)
+install: $(STAMP) browser
+
+# Debian's chromium, for the review page's browser test (tests/cli/test_review_page.py, through Playwright with
+# the system browser): installed when missing and apt-get can; otherwise that test is skipped, saying why.
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+.PHONY: browser
+browser:
+	@command -v chromium >/dev/null 2>&1 || { command -v apt-get >/dev/null 2>&1 && \
+	  { $(SUDO) apt-get install -y -q chromium || { $(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium; }; }; } \
+	  || echo "make: chromium is not installed: the browser test will be skipped"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)

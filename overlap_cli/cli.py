@@ -127,10 +127,12 @@ def cli():
               help="Batch: process only every N-th input starting at the I-th (1-based), for N farm tasks.")
 @click.option("--junit", "junit_path", type=click.Path(path_type=Path, dir_okay=False),
               help="Batch: also write a JUnit XML report, one test case per input.")
+@click.option("--html", "html_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Also write a review page: a row per file (failures first, sortable), trail stills inline.")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
           in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None,
-          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE):
+          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE, html_path=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -140,6 +142,10 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
+    if html_path is not None:
+        from . import html
+
+        html_path = html.check_target(html_path)
     preview = None
     if preview_dir is not None:
         preview = _preview_options(preview_dir, "--preview", preview_frames, preview_size, "--preview-size")
@@ -148,7 +154,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
             if given is not None:
                 raise UsageError("needs a batch: give FILE arguments or --inputs-from", where=flag)
         _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits,
-                   preview)
+                   preview, html_path)
         return
     shard = parse_shard(shard_text) if shard_text is not None else None
     if junit_path is not None:
@@ -167,7 +173,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         raise
     of = f" (shard {shard} of {len(plans)} inputs)" if shard else ""
     _apply_many(config.resolve(), preset_dirs, shard.select(plans) if shard else plans, workers, timeout, as_json,
-                quiet, discard_edits, junit_path, of, preview)
+                quiet, discard_edits, junit_path, of, preview, html_path)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -217,11 +223,27 @@ def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag:
 
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
-               discard_edits: bool = False, preview=None) -> None:
+               discard_edits: bool = False, preview=None, html_path: Path | None = None) -> None:
     from .commands.apply import apply
 
-    result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits,
-                   preview=preview)
+    started = time.perf_counter()
+    job = {"input": str(paths.input), "output": str(paths.output), "report": str(paths.report) if paths.report
+           else None}
+    try:
+        result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits,
+                       preview=preview)
+    except OverlapError as exc:
+        if html_path is not None:
+            from .batch import failed_result
+
+            _write_html(html_path, "overlap apply", [failed_result(job, exc.exit_code, str(exc),
+                                                                    time.perf_counter() - started)], {})
+        raise
+    if html_path is not None:
+        record = {**job, "status": "ok", "error": None, "keys_before": result["totals"]["keys_before"],
+                  "keys_after": result["totals"]["keys_after"], "warnings": result["warnings"],
+                  "seconds": time.perf_counter() - started}
+        _write_html(html_path, "overlap apply", [record], {record["input"]: result})
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -232,11 +254,12 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
                 quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "",
-                preview=None) -> None:
+                preview=None, html_path: Path | None = None) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr.
 
     ``junit_path``: also a JUnit report (written when the batch ends, interrupted or not); ``of`` says which
-    shard of how many inputs ``plans`` is, for the summary; ``preview``: each file's previews (``PreviewOptions``)."""
+    shard of how many inputs ``plans`` is, for the summary; ``preview``: each file's previews (``PreviewOptions``);
+    ``html_path``: also a review page (written when the batch ends, interrupted or not)."""
     from .batch import run_batch
 
     started = time.perf_counter()
@@ -278,6 +301,12 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
         if junit_path is not None:
             _write_junit(junit_path, "overlap apply", [str(p.input) for p in plans], finished,
                          time.perf_counter() - started)
+        if html_path is not None:
+            from .batch import LINE_SCHEMA, not_done_result
+
+            records = [finished.get(str(p.input)) or {"schema": LINE_SCHEMA, **not_done_result(
+                {"input": str(p.input), "output": str(p.output), "report": str(p.report)}, "skipped")} for p in plans]
+            _write_html(html_path, f"overlap apply {config.name}", records, None)
     failed = [r for r in results if r["status"] != "ok"]
     seconds = time.perf_counter() - started
     _say(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files{of} in "
@@ -294,6 +323,20 @@ def _skip_the_rest(plans, finished: dict, show) -> None:
         if str(plan.input) not in finished:
             job = {"input": str(plan.input), "output": str(plan.output), "report": str(plan.report)}
             show({"schema": LINE_SCHEMA, **not_done_result(job, "skipped")})
+
+
+def _write_html(path: Path, title: str, records: list[dict], reports: dict | None, check: bool = False) -> None:
+    """The review page of ``records`` (batch or check records, in the order given; the page puts failures
+    first); ``reports``: each ok apply record's report by input (None: read from the report files)."""
+    from . import html
+
+    if check:
+        shots = [html.shot_from_check(r) for r in records]
+    else:
+        shots = [html.shot_from_apply(r, reports.get(r["input"]) if reports is not None else
+                                      html.read_report(r["report"] if r["status"] == "ok" else None))
+                 for r in records]
+    html.write(path, title, shots)
 
 
 def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seconds: float) -> None:
@@ -534,8 +577,10 @@ def _print_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
 @click.option("-q", "--quiet", is_flag=True, help="Leave out the lines of files that are up to date.")
 @click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Blender worker processes checking files in parallel (the lines keep the files' order).")
+@click.option("--html", "html_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Also write a review page: a row per file, the ones not up to date first, sortable.")
 @guarded
-def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, workers):
+def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, workers, html_path=None):
     """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
@@ -546,6 +591,10 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         from . import junit
 
         junit_path = junit.check_target(junit_path)
+    if html_path is not None:
+        from . import html
+
+        html_path = html.check_target(html_path)
     from .commands.check import LABELS, UP_TO_DATE
 
     started = time.perf_counter()
@@ -590,6 +639,9 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         if junit_path is not None:
             _write_junit(junit_path, "overlap check", [str(p) for p in inputs], finished,
                          time.perf_counter() - started)
+        if html_path is not None:
+            _write_html(html_path, f"overlap check {config.name}", [finished[str(p)] for p in inputs
+                                                                     if str(p) in finished], None, check=True)
     stale = [r for r in finished.values() if r["status"] != UP_TO_DATE]
     _say(f"overlap: {len(finished) - len(stale)} up to date, {len(stale)} not up to date of {len(inputs)} files "
          f"(config {cfg.path})")

@@ -13,7 +13,7 @@ from overlap_cli.preview import Trails, draw_trails, file_stem, format_metres, s
 
 
 def test_imports_without_bpy():
-    code = BLOCK_BPY + "import overlap_cli.preview\nassert 'bpy' not in sys.modules\nprint('ok')\n"
+    code = BLOCK_BPY + "import overlap_cli.preview, overlap_cli.html\nassert 'bpy' not in sys.modules\nprint('ok')\n"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
 
