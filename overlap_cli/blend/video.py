@@ -5,7 +5,8 @@ Each phase (after, then before: ``blend/preview.py`` restores the originals in b
 frame to a PNG with the frame number and the phase burnt in (Blender's render stamp), from one orthographic camera
 framed on the character's bones over the whole shot, looking across the way it travels. A chain's bones are drawn
 as temporary octahedral bone meshes deformed by the armature (orange), seen through the meshes the armature deforms
-(X-ray); a rig with no such mesh gets the rest of its bones drawn the same way (grey). Then a scratch scene's sequencer puts the two sequences side by side
+(X-ray); a rig with no such mesh gets its other deforming bones (or all, when none deforms) drawn the same way
+(grey). Then a scratch scene's sequencer puts the two sequences side by side
 and renders the movie. Everything temporary (camera, bone meshes, their materials, the scratch scene, the PNGs) is
 removed afterwards; the render settings of the file's scene are changed, so, as for the trails, this runs only on a
 file that is never saved afterwards.
@@ -191,8 +192,9 @@ def render_phase(obj, action, slot, chain_bones: list[str], frames: np.ndarray, 
         camera.location, camera.rotation_euler = view.location, view.rotation
         scene.camera = camera
         _bone_mesh(obj, chain_bones, CHAIN_COLOUR, temp, scene)
-        if not deforms_meshes(obj):
-            rest = [b.name for b in obj.data.bones if b.name not in set(chain_bones)]
+        if not deforms_meshes(obj):  # the skeleton: its deforming bones (a rig's mechanism bones are clutter)
+            others = [b for b in obj.data.bones if b.name not in set(chain_bones)]
+            rest = [b.name for b in others if b.use_deform] or [b.name for b in others]
             if rest:
                 _bone_mesh(obj, rest, BODY_COLOUR, temp, scene)
         render = scene.render

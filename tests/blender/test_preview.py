@@ -28,11 +28,11 @@ def run(*args):
     return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
 
 
-def played_joints(path, action_name: str, bones: list[str], frames) -> np.ndarray:
+def played_joints(path, action_name: str, bones: list[str], frames, armature: str = "Rig") -> np.ndarray:
     """(frames, joints, 3) world metres, one ``frame_set`` per frame: each bone's head, then the last one's tail."""
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     scene = bpy.context.scene
-    rig = bpy.data.objects["Rig"]
+    rig = bpy.data.objects[armature]
     action = bpy.data.actions[action_name]
     rig.animation_data.action = action
     if compat.LAYERED:
@@ -74,6 +74,31 @@ def test_trails_are_the_joints_as_played_before_and_after(work, centimetre_shot)
     np.testing.assert_allclose(trails.before, expected_before, atol=1e-6)
     assert trails.moved_m().max() > 0.005  # the offset moved the tip (metres: the chain is a few centimetres)
     assert trails.moved_m().max() < 1.0
+
+
+def test_dynamics_trails_on_an_action_that_is_not_the_active_one(tmp_path, fox_untailed_blend):
+    """The Fox (Unit Scale 0.01) plays 'Survey'; dynamics processed 'Run', creating the tail's rotation channels:
+    before is the input as it plays, the tail riding on the hips."""
+    shutil.copy(fox_untailed_blend, tmp_path / "fox.blend")
+    config = tmp_path / "fox.yaml"
+    config.write_text(yaml.safe_dump({"version": 1, "input": "fox.blend", "output": "out.blend", "report": "out.json",
+                                      "armature": "root", "action": "Run",
+                                      "chains": {"tail": {"root": "b_Tail01_012"}},
+                                      "pipeline": [{"pass": "dynamics", "preset": "tail", "cyclic": True}]}))
+    assert run("apply", config, "-q").exit_code == 0
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    assert bpy.data.objects["root"].animation_data.action.name != "Run"
+    targets = processed_targets("out.blend")
+    assert [(t.label, t.action.name) for t in targets] == [("root", "Run")]
+    bones = [b for names in targets[0].chains.values() for b in names]
+    assert bones == ["b_Tail01_012", "b_Tail02_013", "b_Tail03_014"]
+    (trails,) = sample_trails(targets)
+    frames = [int(f) for f in trails.frames]
+    np.testing.assert_allclose(trails.before, played_joints(tmp_path / "fox.blend", "Run", bones, frames, "root"),
+                               atol=1e-6)
+    np.testing.assert_allclose(trails.after, played_joints(tmp_path / "out.blend", "Run", bones, frames, "root"),
+                               atol=1e-6)
+    assert 0.05 < trails.moved_m()[-1] < 1.0  # the tip swings by centimetres (metres, not the file's units)
 
 
 def test_a_frame_step_keeps_the_last_frame(work, centimetre_shot):

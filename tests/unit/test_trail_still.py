@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers import BLOCK_BPY
 
-from overlap_cli.preview import Trails, draw_trails, file_stem, format_metres, scale_bar_m, trail_path
+from overlap_cli.preview import (
+    PreviewOptions,
+    Trails,
+    draw_trails,
+    file_stem,
+    format_metres,
+    parse_size,
+    scale_bar_m,
+    trail_path,
+)
 
 
 def test_imports_without_bpy():
@@ -87,3 +98,30 @@ def test_draw_refuses_nothing(tmp_path):
     with pytest.raises(ValueError, match="nothing to draw"):
         draw_trails(empty, tmp_path / "t.png", "x")
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("text, size", [("480x270", (480, 270)), (" 64 X 36 ", (64, 36))])
+def test_parse_size(text, size):
+    assert parse_size(text) == size
+
+
+@pytest.mark.parametrize("text", ["480", "481x270", "8x8", "480x270x2", "ax b"])
+def test_parse_size_refuses(text):
+    with pytest.raises(ValueError, match="480x270|even"):
+        parse_size(text)
+
+
+@pytest.mark.parametrize("frames, max_frames, step", [(250, 60, 5), (60, 60, 1), (61, 60, 2), (29, 60, 1),
+                                                      (128, 6, 22), (100, 0, 1)])
+def test_the_frame_step_keeps_under_the_cap(frames, max_frames, step):
+    options = PreviewOptions(Path("."), max_frames)
+    assert options.step(frames) == step
+    if max_frames:
+        assert len(range(0, frames, step)) <= max_frames  # (the last frame is added when the step skips it)
+
+
+def test_options_travel_to_a_worker_and_back(tmp_path):
+    options = PreviewOptions(tmp_path, 12, (64, 36))
+    assert PreviewOptions.from_dict(json.loads(json.dumps(options.to_dict()))) == options
+    with pytest.raises(ValueError, match="even"):
+        PreviewOptions(tmp_path, 12, (63, 36))
