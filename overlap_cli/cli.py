@@ -119,6 +119,8 @@ def cli():
               help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
 @click.option("--preview-size", default=PREVIEW_SIZE, show_default=True, metavar="WxH",
               help="Pixels per side of the MP4.")
+@click.option("--preview-camera", metavar="NAME",
+              help="Render the MP4 from this camera object of the file (default: one framed on the character).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @click.option("--discard-edits", is_flag=True,
@@ -132,7 +134,8 @@ def cli():
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
           in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None,
-          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE, html_path=None):
+          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE, html_path=None,
+          preview_camera=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     cfg = load_config(config, preset_dirs)
@@ -148,7 +151,8 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         html_path = html.check_target(html_path)
     preview = None
     if preview_dir is not None:
-        preview = _preview_options(preview_dir, "--preview", preview_frames, preview_size, "--preview-size")
+        preview = _preview_options(preview_dir, "--preview", preview_frames, preview_size, "--preview-size",
+                                   preview_camera)
     if not batch:
         for given, flag in ((shard_text, "--shard"), (junit_path, "--junit")):
             if given is not None:
@@ -201,7 +205,7 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
     plot_dir.mkdir(parents=True, exist_ok=True)
 
 
-def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag: str):
+def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag: str, camera: str | None = None):
     """``PreviewOptions`` for ``folder`` (created, absolute); a usage error without matplotlib or for a bad size
     (nothing processed)."""
     from .preview import PreviewOptions, parse_size
@@ -219,7 +223,7 @@ def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UsageError(f"cannot create the preview folder: {exc.strerror}", where=str(folder)) from None
-    return PreviewOptions(folder.resolve(), frames, pixels)
+    return PreviewOptions(folder.resolve(), frames, pixels, camera)
 
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
@@ -447,15 +451,17 @@ def inspect(file, as_json):
 @click.option("--frames", "max_frames", type=click.IntRange(min=0), default=PREVIEW_FRAMES, show_default=True,
               help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
 @click.option("--size", default=PREVIEW_SIZE, show_default=True, metavar="WxH", help="Pixels per side of the MP4.")
+@click.option("--camera", metavar="NAME",
+              help="Render the MP4 from this camera object of the file (default: one framed on the character).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @guarded
-def preview(file, folder, max_frames, size, as_json, quiet):
+def preview(file, folder, max_frames, size, camera, as_json, quiet):
     """Previews of a file overlap processed (never changes it): per processed armature, a PNG of its chain
     joints' paths before and after overlap (front and side views) and an MP4 of both side by side."""
     src = file.resolve()
     options = _preview_options(folder if folder is not None else src.parent, "--output-dir", max_frames, size,
-                               "--size")
+                               "--size", camera)
     from .commands.preview import preview_file
 
     result = preview_file(src, options)

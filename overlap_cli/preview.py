@@ -55,12 +55,14 @@ class Trails:
 class PreviewOptions:
     """What ``--preview`` makes: in ``folder``, a trail still per armature and, unless ``max_frames`` is 0, an
     animated preview of at most ``max_frames`` rendered frames per side (the frame step is the smallest that
-    keeps under it) of ``size`` (width, height) pixels per side. The defaults keep a 250-frame shot to 50 frames
+    keeps under it) of ``size`` (width, height) pixels per side, seen by the file's camera object named ``camera``
+    (None: an orthographic one framed on the character). The defaults keep a 250-frame shot to 50 frames
     per side (step 5) at 480x270."""
 
     folder: Path
     max_frames: int = PREVIEW_FRAMES
     size: tuple[int, int] = (480, 270)
+    camera: str | None = None  # the file's camera object to render from (None: one framed on the character)
 
     def __post_init__(self):
         if self.max_frames < 0:
@@ -73,11 +75,12 @@ class PreviewOptions:
         return max(1, math.ceil(frames / self.max_frames)) if self.max_frames else 1
 
     def to_dict(self) -> dict:
-        return {"folder": str(self.folder), "max_frames": self.max_frames, "size": list(self.size)}
+        return {"folder": str(self.folder), "max_frames": self.max_frames, "size": list(self.size),
+                "camera": self.camera}
 
     @classmethod
     def from_dict(cls, data: dict) -> PreviewOptions:
-        return cls(Path(data["folder"]), int(data["max_frames"]), tuple(data["size"]))
+        return cls(Path(data["folder"]), int(data["max_frames"]), tuple(data["size"]), data.get("camera"))
 
 
 def parse_size(text: str) -> tuple[int, int]:

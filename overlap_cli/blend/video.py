@@ -2,8 +2,9 @@
 written by Blender's own FFmpeg output.
 
 Each phase (after, then before: ``blend/preview.py`` restores the originals in between) renders every sampled
-frame to a PNG with the frame number and the phase burnt in (Blender's render stamp), from one orthographic camera
-framed on the character's bones over the whole shot, looking across the way it travels. A chain's bones are drawn
+frame to a PNG with the frame number and the phase burnt in (Blender's render stamp), from the file's camera when one is named, else from
+one orthographic camera framed on the character's bones and meshes over the whole shot, looking across the way it
+travels. A chain's bones are drawn
 as temporary octahedral bone meshes deformed by the armature (orange), seen through the meshes the armature deforms
 (X-ray); a rig with no such mesh gets its other deforming bones (or all, when none deforms) drawn the same way
 (grey). Then a scratch scene's sequencer puts the two sequences side by side
@@ -23,6 +24,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 
+from ..errors import InputError, suggest
 from ..files import commit, temp_path_for
 from ..stdio import captured_blender_output
 from . import compat
@@ -171,25 +173,37 @@ def _stamp(render, note: str) -> None:
     render.stamp_font_size = max(12, render.resolution_y // 18)
 
 
+def find_camera(name: str, where: str):
+    """The camera object ``name`` of the open file; InputError naming the cameras there are."""
+    ob = bpy.data.objects.get(name)
+    if ob is None or ob.type != "CAMERA":
+        cameras = [o.name for o in bpy.data.objects if o.type == "CAMERA"]
+        raise InputError(f"no camera {name!r} in the file{suggest(name, cameras)} (cameras: "
+                         f"{', '.join(map(repr, cameras)) or 'none'})", where=where)
+    return ob
+
+
 def render_phase(obj, action, slot, chain_bones: list[str], frames: np.ndarray, folder: Path, note: str,
-                 size: tuple[int, int], view: Framing) -> list[Path]:
+                 size: tuple[int, int], view: Framing | None, camera=None) -> list[Path]:
     """Render ``obj`` playing ``action`` at each of ``frames`` (whole frames) into ``folder`` as
-    ``<note>_<i>.png`` (Workbench, ``size`` pixels, from ``view``); returns their paths in order."""
+    ``<note>_<i>.png`` (Workbench, ``size`` pixels) from ``camera`` (a camera object of the file) or else from
+    ``view``; returns their paths in order."""
     scene = bpy.context.scene
     anim = obj.animation_data
     playing = (anim.action, compat.slot_identifier(compat.assigned_slot(anim))) if anim else None
     compat.assign_action(obj, action, compat.slot_identifier(slot))
     temp = _Temporary()
     try:
-        camera_data = bpy.data.cameras.new("overlap_preview")
-        temp.data.append(camera_data)
-        camera_data.type = "ORTHO"
-        camera_data.ortho_scale = view.ortho_scale
-        camera_data.clip_end = 10 * (view.ortho_scale + max(abs(c) for c in view.location)) + 100
-        camera = bpy.data.objects.new("overlap_preview_camera", camera_data)
-        temp.objects.append(camera)
-        scene.collection.objects.link(camera)
-        camera.location, camera.rotation_euler = view.location, view.rotation
+        if camera is None:
+            camera_data = bpy.data.cameras.new("overlap_preview")
+            temp.data.append(camera_data)
+            camera_data.type = "ORTHO"
+            camera_data.ortho_scale = view.ortho_scale
+            camera_data.clip_end = 10 * (view.ortho_scale + max(abs(c) for c in view.location)) + 100
+            camera = bpy.data.objects.new("overlap_preview_camera", camera_data)
+            temp.objects.append(camera)
+            scene.collection.objects.link(camera)
+            camera.location, camera.rotation_euler = view.location, view.rotation
         scene.camera = camera
         _bone_mesh(obj, chain_bones, CHAIN_COLOUR, temp, scene)
         if not deforms_meshes(obj):  # the skeleton: its deforming bones (a rig's mechanism bones are clutter)

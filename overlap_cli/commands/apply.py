@@ -46,6 +46,10 @@ def apply(config: Config, paths: Paths, *, plot_dir: Path | None = None, discard
         timings["load"] = 0.0
     else:
         report["input"] = engine.open_file(paths.input, timings)
+        if preview is not None:  # a camera the file lacks is refused before anything is written
+            from .preview import check_camera
+
+            check_camera(preview, f"{paths.input} --preview-camera")
     started = time.perf_counter()
     process_open_file(config, paths, report, plot_dir=plot_dir, discard_edits=discard_edits)
     timings["process"] = time.perf_counter() - started - timings.get("msdeval", 0.0) - timings.get("plots", 0.0)

@@ -32,6 +32,7 @@ def preview_file(path: Path, options: PreviewOptions) -> dict:
     report = {"schema": SCHEMA, "tool": {"name": "overlap", "version": __version__}, "blender": BLENDER_VERSION,
               "input": None, "previews": [], "timings_s": {}}
     report["input"] = engine.open_file(path, report["timings_s"])
+    check_camera(options, f"{path} --camera")
     targets = processed_targets(str(path))
     if not targets:
         raise InputError("nothing to preview: overlap processed no action of an armature in it", where=str(path))
@@ -49,6 +50,14 @@ def preview_applied(config: Config, report: dict, options: PreviewOptions, stem:
         targets.append(TrailTarget(target.armature, target.action, target.slot, target.label, chains,
                                    shown_range(target.action, tuple(outcome["frame_range"]))))
     return _make(targets, options, stem, report["timings_s"])
+
+
+def check_camera(options: PreviewOptions | None, where: str) -> None:
+    """Refuse (InputError, naming ``where``) a camera the open file lacks, before anything is processed."""
+    if options is not None and options.camera and options.max_frames:
+        from ..blend.video import find_camera
+
+        find_camera(options.camera, where)
 
 
 def _make(targets: list[TrailTarget], options: PreviewOptions, stem: str, timings: dict) -> list[dict]:
@@ -92,14 +101,16 @@ class _Movie:
         self.bones = list(dict.fromkeys(b for names in target.chains.values() for b in names))
         self.folder = video.scratch_folder(path)
         self.view = None
+        self.camera = video.find_camera(options.camera, str(path)) if options.camera else None  # (checked before)
         self.rendered: dict[str, list[Path]] = {}
 
     def render(self, phase: str) -> None:
         t = self.rig
-        if self.view is None:  # framed on the result's motion (the originals' is close to it)
-            self.view = self.video.framing(t.obj, t.action, t.slot, self.frames, self.options.size[0] / self.options.size[1])
+        if self.view is None and self.camera is None:  # framed on the result's motion (the originals' is close)
+            width, height = self.options.size
+            self.view = self.video.framing(t.obj, t.action, t.slot, self.frames, width / height)
         self.rendered[phase] = self.video.render_phase(t.obj, t.action, t.slot, self.bones, self.frames, self.folder,
-                                                       phase, self.options.size, self.view)
+                                                       phase, self.options.size, self.view, self.camera)
 
     def finish(self) -> None:
         self.video.side_by_side(self.rendered["before"], self.rendered["after"], self.options.size,

@@ -217,3 +217,22 @@ def test_the_animated_preview_shows_before_and_after_side_by_side(work, centimet
         elif moved > 0.001:  # a millimetre: the 160-pixel picture spans a few centimetres
             assert share_differing(b, a) > 0.003
     assert (changed == 0).any() and (changed > 0.01).any()
+
+
+def test_the_files_camera_or_a_clear_error_before_anything_is_written(work, centimetre_shot):
+    bpy.ops.wm.open_mainfile(filepath=str(work / "shot.blend"), load_ui=False)
+    camera = bpy.data.objects.new("ShotCam", bpy.data.cameras.new("ShotCam"))
+    bpy.context.scene.collection.objects.link(camera)
+    camera.location, camera.rotation_euler = (3.0, 0.0, 0.0), (np.pi / 2, 0.0, np.pi / 2)
+    bpy.ops.wm.save_as_mainfile(filepath=str(work / "shot.blend"))
+    missing = run_overlap("apply", centimetre_shot, "--preview", work / "prev", "--preview-camera", "ShotCma")
+    assert missing.returncode == 1 and missing.stderr.count("\n") == 1
+    assert "no camera 'ShotCma' in the file (did you mean 'ShotCam'?)" in missing.stderr
+    assert not (work / "out.blend").exists() and not (work / "out.json").exists()
+    result = run("apply", centimetre_shot, "--preview", work / "prev", "--preview-camera", "ShotCam",
+                 "--preview-frames", "2", "--preview-size", "32x18", "--json")
+    assert result.exit_code == 0, result.output
+    (entry,) = json.loads(result.output)["previews"]
+    assert Path(entry["video"]).stat().st_size > 0
+    bpy.ops.wm.open_mainfile(filepath=str(work / "out.blend"), load_ui=False)
+    assert sorted(o.name for o in bpy.data.objects) == ["Rig", "ShotCam"]
