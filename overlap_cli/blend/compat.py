@@ -4,6 +4,7 @@
 - Blender >= 4.4: actions are layered; F-Curves live in a channelbag per slot
   (layers -> strips -> channelbags). 4.4/4.5 still offer ``Action.fcurves`` as a
   proxy for the first slot; 5.0 removed it.
+- Blender >= 5.0: a bone's selection is on the pose bone (``selected_bones``).
 """
 
 from __future__ import annotations
@@ -164,6 +165,14 @@ def assign_action(obj, action, slot_identifier_: str | None = None) -> None:
         if slot is not None:
             obj.animation_data.action_slot = slot
 
+
+
+def selected_bones(ob) -> list[str]:
+    """The selected bones of armature object ``ob``, in the armature's order (Blender >= 5.0 keeps the selection on
+    the pose bone, older ones on the bone)."""
+    if "select" in bpy.types.PoseBone.bl_rna.properties:
+        return [pb.name for pb in ob.pose.bones if pb.select]
+    return [b.name for b in ob.data.bones if b.select]
 
 
 class ChannelWriter:
