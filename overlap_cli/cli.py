@@ -23,6 +23,7 @@ from . import __version__
 from .allocator import keep_freed_memory
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
+from .preview import PREVIEW_FRAMES, PREVIEW_SIZE
 from .shard import parse_shard
 from .stdio import Interrupted, held_signals, raise_interrupted
 
@@ -112,6 +113,15 @@ def cli():
               help="Extra presets folder (repeatable); overrides bundled presets of the same name.")
 @click.option("--plot", "plot_dir", type=click.Path(path_type=Path, file_okay=False),
               help="Write PNGs of the changed curves (original, result, reference) into this folder (needs matplotlib).")
+@click.option("--preview", "preview_dir", type=click.Path(path_type=Path, file_okay=False),
+              help="Also write previews into this folder: per armature a motion-trail PNG and a before/after MP4 "
+                   "(needs matplotlib); the .blend outputs are the same with or without.")
+@click.option("--preview-frames", type=click.IntRange(min=0), default=PREVIEW_FRAMES, show_default=True,
+              help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
+@click.option("--preview-size", default=PREVIEW_SIZE, show_default=True, metavar="WxH",
+              help="Pixels per side of the MP4.")
+@click.option("--preview-camera", metavar="NAME",
+              help="Render the MP4 from this camera object of the file (default: one framed on the character).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report (batch: one JSON line per file) on stdout.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 @click.option("--discard-edits", is_flag=True,
@@ -120,9 +130,13 @@ def cli():
               help="Batch: process only every N-th input starting at the I-th (1-based), for N farm tasks.")
 @click.option("--junit", "junit_path", type=click.Path(path_type=Path, dir_okay=False),
               help="Batch: also write a JUnit XML report, one test case per input.")
+@click.option("--html", "html_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Also write a review page: a row per file (failures first, sortable), trail stills inline.")
 @guarded
 def apply(config, files, input_, output, report, inputs_from, output_dir, output_template, workers, timeout,
-          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None):
+          in_place, preset_dirs, plot_dir, as_json, quiet, discard_edits, shard_text=None, junit_path=None,
+          preview_dir=None, preview_frames=PREVIEW_FRAMES, preview_size=PREVIEW_SIZE, html_path=None,
+          preview_camera=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
     with held_signals():
@@ -135,11 +149,20 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
     inputs = list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()] if inputs_from else [])
     if plot_dir is not None:
         _check_plotting(plot_dir, batch)
+    if html_path is not None:
+        from . import html
+
+        html_path = html.check_target(html_path)
+    preview = None
+    if preview_dir is not None:
+        preview = _preview_options(preview_dir, "--preview", preview_frames, preview_size, "--preview-size",
+                                   preview_camera)
     if not batch:
         for given, flag in ((shard_text, "--shard"), (junit_path, "--junit")):
             if given is not None:
                 raise UsageError("needs a batch: give FILE arguments or --inputs-from", where=flag)
-        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits)
+        _apply_one(cfg, resolve_paths(cfg, input_, output, report, in_place), as_json, quiet, plot_dir, discard_edits,
+                   preview, html_path)
         return
     shard = parse_shard(shard_text) if shard_text is not None else None
     if junit_path is not None:
@@ -158,7 +181,7 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
         raise
     of = f" (shard {shard} of {len(plans)} inputs)" if shard else ""
     _apply_many(config.resolve(), preset_dirs, shard.select(plans) if shard else plans, workers, timeout, as_json,
-                quiet, discard_edits, junit_path, of)
+                quiet, discard_edits, junit_path, of, preview, html_path)
 
 
 def _make_folder(folder: Path | None) -> list[Path]:
@@ -186,12 +209,50 @@ def _check_plotting(plot_dir: Path, batch: bool) -> None:
     plot_dir.mkdir(parents=True, exist_ok=True)
 
 
+def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag: str, camera: str | None = None):
+    """``PreviewOptions`` for ``folder`` (created, absolute); a usage error without matplotlib or for a bad size
+    (nothing processed)."""
+    from .preview import PreviewOptions, parse_size
+
+    try:
+        pixels = parse_size(size)
+    except ValueError as exc:
+        raise UsageError(str(exc), where=size_flag) from None
+    try:
+        with held_signals():  # a signal in a C extension's import would come out as an ImportError
+            import matplotlib  # noqa: F401
+    except ImportError:
+        raise UsageError(f"{flag} needs matplotlib: pip install 'overlap[plot]'", where=flag) from None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the preview folder: {exc.strerror}", where=str(folder)) from None
+    return PreviewOptions(folder.resolve(), frames, pixels, camera)
+
+
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
-               discard_edits: bool = False) -> None:
+               discard_edits: bool = False, preview=None, html_path: Path | None = None) -> None:
     with held_signals():
         from .commands.apply import apply
 
-    result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits)
+    started = time.perf_counter()
+    job = {"input": str(paths.input), "output": str(paths.output), "report": str(paths.report) if paths.report
+           else None}
+    try:
+        result = apply(cfg, paths, plot_dir=plot_dir.resolve() if plot_dir else None, discard_edits=discard_edits,
+                       preview=preview)
+    except OverlapError as exc:
+        if html_path is not None:
+            from .batch import failed_result
+
+            _write_html(html_path, "overlap apply", [failed_result(job, exc.exit_code, str(exc),
+                                                                    time.perf_counter() - started)], {})
+        raise
+    if html_path is not None:
+        record = {**job, "status": "ok", "error": None, "keys_before": result["totals"]["keys_before"],
+                  "keys_after": result["totals"]["keys_after"], "warnings": result["warnings"],
+                  "seconds": time.perf_counter() - started}
+        _write_html(html_path, "overlap apply", [record], {record["input"]: result})
     for warning in result["warnings"]:
         _say(f"overlap: warning: {warning}")
     if as_json:
@@ -201,11 +262,13 @@ def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = N
 
 
 def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float | None, as_json: bool,
-                quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "") -> None:
+                quiet: bool, discard_edits: bool = False, junit_path: Path | None = None, of: str = "",
+                preview=None, html_path: Path | None = None) -> None:
     """Run a batch; per-file lines (or JSON lines) on stdout, a progress bar on a terminal, a summary on stderr.
 
     ``junit_path``: also a JUnit report (written when the batch ends, interrupted or not); ``of`` says which
-    shard of how many inputs ``plans`` is, for the summary."""
+    shard of how many inputs ``plans`` is, for the summary; ``preview``: each file's previews (``PreviewOptions``);
+    ``html_path``: also a review page (written when the batch ends, interrupted or not)."""
     from .batch import run_batch
 
     started = time.perf_counter()
@@ -236,7 +299,8 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
             progress.update(task, advance=1, last=Path(result["input"]).name)
 
     try:
-        results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits) if plans else []
+        results = run_batch(config, preset_dirs, plans, workers, show, timeout, discard_edits,
+                            preview) if plans else []
     except (Interrupted, KeyboardInterrupt):  # run_batch gave each input its line; one interrupted before the
         _skip_the_rest(plans, finished, show)  # workers started has none yet
         raise
@@ -246,6 +310,12 @@ def _apply_many(config: Path, preset_dirs, plans, workers: int, timeout: float |
         if junit_path is not None:
             _write_junit(junit_path, "overlap apply", [str(p.input) for p in plans], finished,
                          time.perf_counter() - started)
+        if html_path is not None:
+            from .batch import LINE_SCHEMA, not_done_result
+
+            records = [finished.get(str(p.input)) or {"schema": LINE_SCHEMA, **not_done_result(
+                {"input": str(p.input), "output": str(p.output), "report": str(p.report)}, "skipped")} for p in plans]
+            _write_html(html_path, f"overlap apply {config.name}", records, None)
     failed = [r for r in results if r["status"] != "ok"]
     seconds = time.perf_counter() - started
     _say(f"overlap: {len(results) - len(failed)} ok, {len(failed)} failed of {len(plans)} files{of} in "
@@ -262,6 +332,20 @@ def _skip_the_rest(plans, finished: dict, show) -> None:
         if str(plan.input) not in finished:
             job = {"input": str(plan.input), "output": str(plan.output), "report": str(plan.report)}
             show({"schema": LINE_SCHEMA, **not_done_result(job, "skipped")})
+
+
+def _write_html(path: Path, title: str, records: list[dict], reports: dict | None, check: bool = False) -> None:
+    """The review page of ``records`` (batch or check records, in the order given; the page puts failures
+    first); ``reports``: each ok apply record's report by input (None: read from the report files)."""
+    from . import html
+
+    if check:
+        shots = [html.shot_from_check(r) for r in records]
+    else:
+        shots = [html.shot_from_apply(r, reports.get(r["input"]) if reports is not None else
+                                      html.read_report(r["report"] if r["status"] == "ok" else None))
+                 for r in records]
+    html.write(path, title, shots)
 
 
 def _write_junit(path: Path, suite: str, inputs: list[str], finished: dict, seconds: float) -> None:
@@ -365,6 +449,36 @@ def inspect(file, as_json):
         for run in arm["candidate_chains"]:
             chains.add_row(run[0], " > ".join(run), str(sum(b in keyed for b in run)))
         out.print(chains)
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("-o", "--output-dir", "folder", type=click.Path(path_type=Path, file_okay=False),
+              help="Write the previews here (default: beside FILE).")
+@click.option("--frames", "max_frames", type=click.IntRange(min=0), default=PREVIEW_FRAMES, show_default=True,
+              help="Frames rendered per side of the MP4 at most (the frame step keeps under it); 0: no MP4.")
+@click.option("--size", default=PREVIEW_SIZE, show_default=True, metavar="WxH", help="Pixels per side of the MP4.")
+@click.option("--camera", metavar="NAME",
+              help="Render the MP4 from this camera object of the file (default: one framed on the character).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
+@guarded
+def preview(file, folder, max_frames, size, camera, as_json, quiet):
+    """Previews of a file overlap processed (never changes it): per processed armature, a PNG of its chain
+    joints' paths before and after overlap (front and side views) and an MP4 of both side by side."""
+    src = file.resolve()
+    options = _preview_options(folder if folder is not None else src.parent, "--output-dir", max_frames, size,
+                               "--size", camera)
+    from .commands.preview import preview_file
+
+    result = preview_file(src, options)
+    if as_json:
+        _print_json(result)
+    elif not quiet:
+        for entry in result["previews"]:
+            moved = ", ".join(f"{chain} {m * 100:.1f} cm" for chain, m in entry["moved_m"].items())
+            video = f", {entry['video']}" if entry["video"] else ""
+            click.echo(f"{entry['armature']}: {entry['trail']}{video} (largest change: {moved})")
 
 
 @cli.command(name="eval")
@@ -481,8 +595,10 @@ def _print_table(columns: tuple[str, ...], rows: list[tuple[str, ...]]) -> None:
 @click.option("-q", "--quiet", is_flag=True, help="Leave out the lines of files that are up to date.")
 @click.option("-j", "--jobs", "workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Blender worker processes checking files in parallel (the lines keep the files' order).")
+@click.option("--html", "html_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Also write a review page: a row per file, the ones not up to date first, sortable.")
 @guarded
-def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, workers):
+def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, workers, html_path=None):
     """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
@@ -496,6 +612,10 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         from . import junit
 
         junit_path = junit.check_target(junit_path)
+    if html_path is not None:
+        from . import html
+
+        html_path = html.check_target(html_path)
     with held_signals():
         from .commands.check import LABELS, UP_TO_DATE
 
@@ -541,6 +661,9 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         if junit_path is not None:
             _write_junit(junit_path, "overlap check", [str(p) for p in inputs], finished,
                          time.perf_counter() - started)
+        if html_path is not None:
+            _write_html(html_path, f"overlap check {config.name}", [finished[str(p)] for p in inputs
+                                                                     if str(p) in finished], None, check=True)
     stale = [r for r in finished.values() if r["status"] != UP_TO_DATE]
     _say(f"overlap: {len(finished) - len(stale)} up to date, {len(stale)} not up to date of {len(inputs)} files "
          f"(config {cfg.path})")
@@ -577,6 +700,9 @@ def fit_(config, files, inputs, reference_action, reference_file, output, report
          evaluations, seed, starts, preset_dirs, as_json):
     """Fit CONFIG's parameters to a reference action: those within each parameter's range that bring the result
     closest to it (lowest MSDeval), over one or several shots (FILE..., -i); the shots are never written."""
+    with held_signals():
+        from .config import load_config
+
     cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
     shots = [p.resolve() for p in list(inputs) + list(files)] or ([cfg.input] if cfg.input else [])
     if not shots:

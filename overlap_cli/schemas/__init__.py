@@ -24,6 +24,7 @@ FILES = {
     "overlap.check/1": "check-1.json",  # each line of check --json
     "overlap.inspect/1": "inspect-1.json",  # inspect --json
     "overlap.fit/1": "fit-1.json",  # fit --report and --json
+    "overlap.preview/1": "preview-1.json",  # preview --json
 }
 _NUMBER = {"type": "number"}
 
