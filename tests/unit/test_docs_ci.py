@@ -26,10 +26,15 @@ def blocks() -> list[str]:
 
 def test_the_ci_files_are_yaml():
     parsed = [yaml.safe_load(b) for b in blocks()]
-    assert len(parsed) == 3
-    github, gitlab, precommit = parsed
+    assert len(parsed) == 5
+    github, gitlab, github_review, gitlab_review, precommit = parsed
     assert "overlap check" in github["jobs"]["check"]["steps"][4]["run"]
     assert gitlab["overlap-check"]["artifacts"]["reports"]["junit"] == "overlap-check.xml"
+    review_step = next(s["run"] for s in github_review["review"]["steps"] if "--html" in s.get("run", ""))
+    assert "--html review/index.html" in review_step and "--preview review/" in review_step
+    assert github_review["review"]["steps"][-2]["with"]["path"] == "review"  # the page and what it links
+    assert "--html public/index.html" in " ".join(gitlab_review["pages"]["script"])
+    assert gitlab_review["pages"]["artifacts"]["paths"] == ["public"]
     assert precommit["repos"][0]["hooks"][0]["id"] == "overlap-check"
 
 
