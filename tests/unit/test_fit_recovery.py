@@ -85,8 +85,8 @@ def close(value: float, expected: float, within: float = 0.02) -> bool:
 
 def test_msd_stiffness_and_damping_are_recovered():
     truth = (preset_spec("msd", "tail", k=0.11, d=0.21),)  # off the tail preset (k 0.15, d 0.25)
-    result, known, values = recovered(truth, (preset_spec("msd", "tail"),), ["k", "d"], starts=2,
-                                      max_evaluations=400)
+    result, known, values = recovered(truth, (preset_spec("msd", "tail"),), ["k", "d"], starts=1,
+                                      max_evaluations=300)
     assert close(values["k"], 0.11) and close(values["d"], 0.21), values
     assert result.msdeval <= known * 1.01 and result.msdeval < result.start_msdeval / 10
     assert result.msdeval == pytest.approx(NOISE ** 2, rel=0.1)  # down to the noise
@@ -94,8 +94,8 @@ def test_msd_stiffness_and_damping_are_recovered():
 
 def test_msd_mass_is_not_identifiable_but_its_ratio_is():
     truth = (preset_spec("msd", "cloth", k=0.16, m=1.3, d=0.38),)  # off cloth (k 0.12, m 1.5, d 0.3)
-    result, known, values = recovered(truth, (preset_spec("msd", "cloth"),), ["k", "m", "d"], starts=2,
-                                      max_evaluations=600)
+    result, known, values = recovered(truth, (preset_spec("msd", "cloth"),), ["k", "m", "d"], starts=1,
+                                      max_evaluations=400)
     assert result.msdeval <= known * 1.01, (result.msdeval, known)
     assert close(values["k"] / values["m"], 0.16 / 1.3) and close(values["d"], 0.38), values
 
