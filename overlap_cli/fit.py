@@ -82,6 +82,15 @@ class Free:
         return min(max(c * math.sinh(lo + u * (hi - lo)), self.low), self.high)
 
 
+def require_scipy() -> None:
+    """A UsageError when SciPy is missing (the Blender extension does not bundle it: it is not pure Python)."""
+    try:
+        import scipy.optimize  # noqa: F401
+    except ImportError:
+        raise UsageError("overlap fit needs SciPy, which this Python lacks (the Blender extension does not bundle "
+                         "it): run it with pip's overlap, or pip install scipy") from None
+
+
 def free_parameters(pipeline: tuple[PassSpec, ...], names: list[str] | None, where: str = "--params") -> list[Free]:
     """The parameters to fit: ``names`` (``k`` when one pass of the pipeline has it, else ``msd.k``, or
     ``pipeline[1].k``), or, when None, every number each pass of the pipeline declares and does not mark as an

@@ -54,6 +54,7 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
     the shots ``inputs``; write the fitted config to ``output`` and the report to ``report_path``, each
     atomically and both or neither (a signal waits for the second); return the report."""
     started = time.perf_counter()
+    fit.require_scipy()
     world = [p for p in config.pipeline if PASSES[p.name].reads_world]
     if world:
         raise UsageError(f"{world[0].name} follows the rig as Blender plays it: overlap fit runs only passes over "

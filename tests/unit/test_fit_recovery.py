@@ -227,3 +227,12 @@ def test_the_fit_imports_without_bpy():
     code = BLOCK_BPY + "import overlap_cli.fit, overlap_cli.play\nassert 'bpy' not in sys.modules\nprint('ok')\n"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr
+
+
+def test_without_scipy_the_fit_is_a_usage_error():
+    code = ("import sys; sys.modules['scipy'] = None\n"
+            "from overlap_cli import fit\n"
+            "from overlap_cli.errors import UsageError\n"
+            "try:\n    fit.require_scipy()\nexcept UsageError as exc:\n    print(exc.exit_code, exc)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.startswith("2 overlap fit needs SciPy"), result.stdout + result.stderr
