@@ -1,4 +1,4 @@
-"""The commands on the file open in Blender, for the operators: ``overlap apply``, ``reset`` and ``eval`` as the
+"""The commands on the file open in Blender, for the operators: ``overlap apply``, ``reset``, ``eval`` and ``fit`` as the
 CLI runs them (``commands/``), with ``in_memory=True``: nothing is loaded or saved.
 
 So a config gives the operator exactly the keys it gives ``overlap apply``. An error raised after the file in
@@ -16,6 +16,7 @@ import bpy
 from ..blend.fcurves import purge_discarded
 from ..commands import apply as apply_command
 from ..commands import evaluate as evaluate_command
+from ..commands import fit as fit_command
 from ..commands import reset as reset_command
 from ..config import Config, Reference
 from ..paths import Paths
@@ -60,3 +61,11 @@ def evaluate(armature, reference: Reference, action_name: str | None,
     the channels overlap processed, or every bone channel of an action it never touched."""
     return evaluate_command.evaluate(open_file(), reference, armature=armature, action=action_name,
                                      frame_range=frame_range, in_memory=True)
+
+
+@_purging
+def fit(config: Config, reference: Reference, names: list[str] | None, budget_s: float,
+        max_evaluations: int) -> dict:
+    """``overlap fit`` of the config on the open file, which it leaves as it was; returns the report."""
+    return fit_command.fit_files(config, [open_file()], reference, names=names, budget_s=budget_s,
+                                 max_evaluations=max_evaluations, where_reference="reference action", in_memory=True)

@@ -1,4 +1,4 @@
-"""``overlap.apply``, ``overlap.reset``, ``overlap.evaluate`` and ``overlap.export_config``.
+"""``overlap.apply``, ``overlap.reset``, ``overlap.evaluate``, ``overlap.fit`` and ``overlap.export_config``.
 
 They work on the open file through the CLI's engine (``live``) and config loader: the panel's settings become a
 config's data (``configs.panel_config``) that ``config_from_mapping`` checks as ``load_config`` checks a file, so
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import bpy
 import yaml
-from bpy.props import BoolProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..config import Reference, Yaml12Loader, config_from_mapping, load_config
@@ -234,6 +234,61 @@ class OVERLAP_OT_evaluate(_Operator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class OVERLAP_OT_fit(_Operator, bpy.types.Operator):
+    """Fit the pass's parameters to the reference action on the open file, as overlap fit: the panel gets the
+    fitted values (the file is left as it was)"""
+
+    bl_idname = "overlap.fit"
+    bl_label = "Fit to Action…"
+    bl_options = {"REGISTER", "UNDO"}
+
+    reference_action: StringProperty(name="Reference", options={"SKIP_SAVE"},
+                                     description="the reference action (default: the panel's)")
+    params: StringProperty(name="Parameters", options={"SKIP_SAVE"},
+                           description="a,b: the parameters to fit (default: every number of the pass that is not "
+                           "an option)")
+    budget: FloatProperty(name="Budget", default=30.0, min=0.1, max=3600.0, unit="TIME_ABSOLUTE",
+                          description="stop the search after this many seconds")
+    evaluations: IntProperty(name="Evaluations", default=2000, min=1, description="stop the search after this "
+                             "many runs of the pass")
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        settings = context.scene.overlap
+        name = self.reference_action or settings.reference_action
+        file = settings.reference_file if not self.reference_action else ""
+        try:
+            if not name:
+                raise UsageError("name a reference action", where="overlap fit")
+            if settings.use_config:
+                raise UsageError("Fit fits the panel's pass, not a whole config: untick 'Whole config' (or run "
+                                 "overlap fit on the config)", where=PANEL)
+            config = load_panel_config(context)
+            names = [n.strip() for n in self.params.split(",")] if self.params.strip() else None
+            report = live.fit(config, Reference(name, _path(file) if file else None), names, self.budget,
+                              self.evaluations)
+        except OverlapError as exc:
+            return self.fail(exc)
+        pass_name = config.pipeline[0].name
+        group = getattr(settings, f"params_{pass_name}")
+        values = props.values(group, pass_name)
+        values.update({p["param"]: p["value"] for p in report["params"]})
+        props.set_values(group, pass_name, values)
+        results = _results(context)
+        fitted = ", ".join(f"{p['param']} {p['value']:.6g}" if isinstance(p["value"], float) else
+                           f"{p['param']} {p['value']}" for p in report["params"])
+        results.summary = (f"fit to {name}: MSDeval {report['msdeval_start']:.6g} -> {report['msdeval']:.6g} "
+                           f"({fitted})")
+        results.warnings.clear()
+        for warning in report["warnings"]:
+            results.warnings.add().name = warning
+            self.report({"WARNING"}, warning)
+        self.report({"INFO"}, f"overlap: {results.summary}")
+        return {"FINISHED"}
+
+
 class OVERLAP_OT_export_config(_Operator, bpy.types.Operator, ExportHelper):
     """Save the panel's settings as a config file for overlap apply / blender -c overlap (the farm)"""
 
@@ -258,4 +313,4 @@ class OVERLAP_OT_export_config(_Operator, bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
-CLASSES = (OVERLAP_OT_apply, OVERLAP_OT_reset, OVERLAP_OT_evaluate, OVERLAP_OT_export_config)
+CLASSES = (OVERLAP_OT_apply, OVERLAP_OT_reset, OVERLAP_OT_evaluate, OVERLAP_OT_fit, OVERLAP_OT_export_config)

@@ -104,7 +104,9 @@ class VIEW3D_PT_overlap(bpy.types.Panel):
         box = layout.box()
         box.prop_search(settings, "reference_action", bpy.data, "actions")
         box.prop(settings, "reference_file")
-        box.operator(operators.OVERLAP_OT_evaluate.bl_idname, icon="GRAPH")
+        row = box.row(align=True)
+        row.operator(operators.OVERLAP_OT_evaluate.bl_idname, icon="GRAPH")
+        row.operator(operators.OVERLAP_OT_fit.bl_idname, icon="DRIVER")
         results = context.window_manager.overlap_results
         if results.has_msdeval:
             box.label(text=f"MSDeval {results.msdeval:.6g}: {results.msdeval_title}")

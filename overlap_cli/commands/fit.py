@@ -27,7 +27,7 @@ from ..files import write_text_atomic
 from ..metrics import msdeval
 from ..passes import PASSES
 from ..pipeline import run_pipeline
-from ..report import write_report
+from ..report import file_entry, write_report
 from ..stdio import held_signals
 
 SCHEMA = "overlap.fit/1"
@@ -49,10 +49,11 @@ def check_output(config: Config, output: Path | None) -> None:
 def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names: list[str] | None = None,
               budget_s: float = 60.0, max_evaluations: int = 2000, seed: int = 0, starts: int = 4,
               output: Path | None = None, report_path: Path | None = None,
-              where_reference: str = "--reference-action") -> dict:
+              where_reference: str = "--reference-action", in_memory: bool = False) -> dict:
     """Fit ``config``'s pipeline (its free parameters: ``names``, ``fit.free_parameters``) to ``reference`` over
     the shots ``inputs``; write the fitted config to ``output`` and the report to ``report_path``, each
-    atomically and both or neither (a signal waits for the second); return the report."""
+    atomically and both or neither (a signal waits for the second); return the report. ``in_memory``: the one
+    input is the file open in Blender (the panel), neither loaded nor hashed."""
     started = time.perf_counter()
     fit.require_scipy()
     world = [p for p in config.pipeline if PASSES[p.name].reads_world]
@@ -69,7 +70,7 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
     timings = report["timings_s"]
     shots = []
     for path in inputs:
-        shot, entry = _read_shot(config, path, reference, where_reference, report)
+        shot, entry = _read_shot(config, path, reference, where_reference, report, in_memory)
         shots.append(shot)
         report["shots"].append(entry)
     timings["read"] = time.perf_counter() - started
@@ -86,7 +87,7 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
                                                              result.start_per_shot):
         entry["msdeval_start"] = start_value
         entry["msdeval_search"] = search_value
-        entry["msdeval"] = _blender_msdeval(config, fitted, path, shot, reference, where_reference, report)
+        entry["msdeval"] = _blender_msdeval(config, fitted, path, shot, in_memory)
         if abs(entry["msdeval"] - search_value) > AGREEMENT * max(entry["msdeval"], 1e-12):
             report["warnings"].append(f"{path}: the search's MSDeval at the fitted values, {search_value:.6g}, is "
                                       f"not Blender's, {entry['msdeval']:.6g} (curves Blender plays differently)")
@@ -120,12 +121,12 @@ def _new_report(config: Config, reference: Reference, output: Path | None) -> di
             "timings_s": {}, "warnings": []}
 
 
-def _read_shot(config: Config, path: Path, reference: Reference, where_reference: str, report: dict):
+def _read_shot(config: Config, path: Path, reference: Reference, where_reference: str, report: dict,
+               in_memory: bool = False):
     """Open ``path`` and read its one target as a ``fit.Shot`` (keys in memory, its curves as read sampled by
     Blender over every window the pipeline samples, the reference evaluated at every frame); and its report
     entry."""
-    timings: dict = {}
-    entry = {"input": engine.open_file(path, timings)}
+    entry = {"input": file_entry(path, None) if in_memory else engine.open_file(path, {})}
     run = _read_target(config, path, report)
     run.timings["sample"] = 0.0
     samples = {}
@@ -186,11 +187,11 @@ def _reference_values(run: engine.TargetRun, wanted: list[str], reference: Refer
     return dict(zip(present, values)), [c for c in wanted if c not in present]
 
 
-def _blender_msdeval(config: Config, fitted, path: Path, shot: fit.Shot, reference: Reference, where: str,
-                     report: dict) -> float:
+def _blender_msdeval(config: Config, fitted, path: Path, shot: fit.Shot, in_memory: bool = False) -> float:
     """MSDeval of ``path`` run for real at the fitted pipeline, its result played by Blender (the file read
-    again: the search's curves are its copies)."""
-    engine.open_file(path, {})
+    again, unless ``in_memory``: the search's curves are its copies)."""
+    if not in_memory:
+        engine.open_file(path, {})
     run = _read_target(config, path, {"warnings": []})
     run.timings["sample"] = 0.0
     pipeline = tuple(p for p in fitted if p.index in {q.index for q in run.pipeline})
