@@ -328,6 +328,10 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
 
 def sample_fcurve(fcurve, start: int, end: int, flat: np.ndarray) -> None:
     """Sample a real F-Curve in place into ``flat`` (frame, value pairs). Destroys its keys: scratch curves only."""
+    if len(fcurve.sampled_points) and not len(fcurve.keyframe_points):
+        # A baked curve: Blender would refuse to sample it again (and say so on stdout). Its samples as keys first,
+        # which play the same, so the samples then span start..end.
+        fcurve.convert_to_keyframes(int(fcurve.sampled_points[0].co[0]), int(fcurve.sampled_points[-1].co[0]) + 1)
     fcurve.convert_to_samples(start, end + 1)  # the end frame is exclusive
     fcurve.sampled_points.foreach_get("co", flat)
 
