@@ -530,3 +530,44 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
          f"(config {cfg.path})")
     if stale:
         raise BatchFailed(f"{len(stale)} of {len(inputs)} files are not up to date")
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--armature", help="Armature object (default: the only one).")
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the YAML here (default: stdout).")
+@click.option("--group", default="body", show_default=True, help="The collider group's name in the YAML.")
+@click.option("--include", multiple=True, metavar="PATTERN",
+              help="Fit only deform bones matching this pattern (fnmatch; repeatable; default: every one).")
+@click.option("--exclude", multiple=True, metavar="PATTERN", help="Leave out bones matching this pattern (repeatable).")
+@click.option("--percentile", type=click.FloatRange(0, 100, min_open=True), default=90.0, show_default=True,
+              help="Radius: this percentile of the bone's vertices' distances to it.")
+@click.option("--min-weight", type=click.FloatRange(0, 1, min_open=True), default=0.5, show_default=True,
+              help="A vertex counts for the bones that move it at least this much (their share of it).")
+@guarded
+def colliders(file, armature, output, group, include, exclude, percentile, min_weight):
+    """Fit one capsule per deform bone of FILE's armature to the meshes skinned to it, and write them as a
+    config's 'colliders:' YAML to review, edit and paste (what 'colliders: {GROUP: auto}' fits at each run).
+    FILE is never changed."""
+    from .config import AutoColliders
+
+    if output is not None and not output.resolve().parent.is_dir():
+        raise UsageError("output folder does not exist", where=str(output.parent))
+    spec = AutoColliders(include=tuple(include) or ("*",), exclude=tuple(exclude), percentile=percentile,
+                         min_weight=min_weight)
+    from .commands.colliders import fit_colliders
+
+    text, fits = fit_colliders(file.resolve(), armature=armature, spec=spec, group=group)
+    if output is None:
+        click.echo(text, nl=False)
+        return
+    from .errors import OutputError
+    from .files import write_text_atomic
+
+    try:
+        write_text_atomic(output.resolve(), text)
+    except OSError as exc:
+        raise OutputError(f"cannot write the colliders: {exc.strerror or exc}", where=str(output)) from None
+    _say(f"wrote {output}: {sum(f.capsule is not None for f in fits)} capsules, "
+         f"{sum(f.capsule is None for f in fits)} bones skipped")

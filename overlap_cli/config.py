@@ -356,18 +356,71 @@ def _record(doc: _Doc, path: tuple, value: Any, record: type) -> Any:
     return record(**{key: _value(doc, path + (key,), spec[key], v) for key, v in data.items()})
 
 
-def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...]]:
+@dataclass(frozen=True)
+class AutoColliders:
+    """A collider group fitted from the body (``group: auto``, or ``group: {auto: true, include, exclude,
+    percentile, min_weight}``): a capsule per deform bone of the armature matching an ``include`` pattern and no
+    ``exclude`` one (shell-style ``fnmatch``), fitted to the vertices of the meshes skinned to it weighted
+    ``min_weight`` or more (of the bone's share of the vertex), its radius the ``percentile`` of their distances
+    to the bone (``collider_fit``). It becomes concrete capsules when a target is read (``engine.read_target``)."""
+
+    include: tuple[str, ...] = ("*",)
+    exclude: tuple[str, ...] = ()
+    percentile: float = 90.0
+    min_weight: float = 0.5
+    where: str = ""
+
+    def as_dict(self) -> dict:
+        return {"auto": True, "include": list(self.include), "exclude": list(self.exclude),
+                "percentile": self.percentile, "min_weight": self.min_weight}
+
+
+AUTO_KEYS = ("auto", "include", "exclude", "percentile", "min_weight")
+
+
+def _collider_groups(doc: _Doc, value: Any) -> dict[str, tuple[Collider, ...] | AutoColliders]:
     """Top-level ``colliders: {group: [shape, ...]}``; a shape is a sphere, a capsule (``tail``) or a plane
-    (``normal``): ``model.shape_for``."""
+    (``normal``): ``model.shape_for``. A group may instead be fitted from the body: ``AutoColliders``."""
     if value is None:
         return {}
     groups = {}
     for name, shapes in _mapping(doc, ("colliders",), value).items():
         path = ("colliders", name)
+        if shapes == "auto" or isinstance(shapes, dict):
+            groups[str(name)] = _auto_colliders(doc, path, {} if shapes == "auto" else shapes)
+            continue
         if not isinstance(shapes, list) or not shapes:
-            raise doc.error(path, f"expected a non-empty list of collider shapes, got {_describe(shapes)}")
+            raise doc.error(path, f"expected a non-empty list of collider shapes, or auto, got {_describe(shapes)}")
         groups[str(name)] = tuple(_collider(doc, path + (i,), shape) for i, shape in enumerate(shapes))
     return groups
+
+
+def _auto_colliders(doc: _Doc, path: tuple, data: dict) -> AutoColliders:
+    """``{auto: true, include: [pattern, ...], exclude: [...], percentile: 0-100, min_weight: 0-1}``, each but
+    ``auto`` optional (``{}``: the plain ``auto``)."""
+    _check_keys(doc, path, data, AUTO_KEYS)
+    if data and data.get("auto") is not True:
+        raise doc.error(path + ("auto",), "a mapping of a collider group fits it from the body: give 'auto: true' "
+                        "(or list the group's shapes)")
+
+    def patterns(key: str, default: tuple) -> tuple[str, ...]:
+        if key not in data:
+            return default
+        value = data[key]
+        return (_string(doc, path + (key,), value),) if isinstance(value, str) else _string_list(doc, path + (key,), value)
+
+    def number(key: str, low: float, high: float, default: float, unit: str) -> float:
+        if key not in data:
+            return default
+        value = _number(doc, path + (key,), data[key])
+        if not low < value <= high:
+            raise doc.error(path + (key,), f"must be above {low:g} and at most {high:g}{unit} (got {value:g})")
+        return value
+
+    return AutoColliders(include=patterns("include", ("*",)), exclude=patterns("exclude", ()),
+                         percentile=number("percentile", 0.0, 100.0, 90.0, " (a percentile)"),
+                         min_weight=number("min_weight", 0.0, 1.0, 0.5, " (a vertex's share of its weight)"),
+                         where=doc.where(path))
 
 
 def _collider(doc: _Doc, where: tuple, value: Any) -> Collider:
@@ -445,7 +498,7 @@ class Config:
     preset_dirs: tuple[Path, ...] = ()
     warnings: tuple[str, ...] = field(default=())
     cyclic: bool = False  # every channel loops, as if it had a Cycles modifier (period: first to last key)
-    colliders: dict[str, tuple[Collider, ...]] = field(default_factory=dict)  # group name -> shapes
+    colliders: dict[str, tuple[Collider, ...] | AutoColliders] = field(default_factory=dict)  # group -> shapes
 
     def where(self, path: tuple) -> str:
         return f"{self.path} {format_path(path)}"
@@ -484,7 +537,8 @@ class Config:
                           if self.reference else None),
             "presets": [str(p) for p in self.preset_dirs],
             "cyclic": self.cyclic,
-            "colliders": {name: [c.as_dict() for c in shapes] for name, shapes in self.colliders.items()},
+            "colliders": {name: shapes.as_dict() if isinstance(shapes, AutoColliders) else [c.as_dict() for c in shapes]
+                          for name, shapes in self.colliders.items()},
         }
 
 

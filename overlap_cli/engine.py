@@ -21,11 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .blend import backup, compat, nla, scene
+from . import collider_fit
+from .blend import backup, compat, nla, scene, skin
 from .blend.fcurves import evaluate_fcurves, loop_and_layers, read_curve, read_field_flat, sample_curves, write_keys
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
-from .config import Config, PassSpec
+from .config import AutoColliders, Config, PassSpec
 from .curves import Curve, channel_id, split_flat
 from .errors import InputError
 from .files import sha256
@@ -205,6 +206,17 @@ class RecordedRig:
                      sampled.world, sampled.basis)
         return sampled
 
+    def fitted_colliders(self, spec: list, chain_bones: list[str]):
+        """``fit_auto_colliders`` of the group ``spec`` (``[include, exclude, percentile, min_weight]``) on this
+        rig's armature, recorded: a re-apply fits other colliders when the body's mesh or weights changed."""
+        include, exclude, percentile, min_weight = spec
+        fits, meshes = fit_auto_colliders(self._rig.obj, AutoColliders(tuple(include), tuple(exclude), percentile,
+                                                                       min_weight),
+                                          chain_bones=chain_bones, metres_per_unit=self._rig.metres_per_unit)
+        self._answer(["fitted_colliders", list(spec), list(chain_bones)],
+                     json.dumps([[f.bone, f.points, f.why, f.capsule and f.capsule.as_dict()] for f in fits]).encode())
+        return fits, meshes
+
     def digest(self) -> str:
         return self._digest.hexdigest()
 
@@ -268,6 +280,7 @@ class TargetRun:
     keys_before: tuple[float, float] | None  # the chains' keys' frame range before the run, when NLA or a
     # frame_range needs it
     timings: dict[str, float] = field(default_factory=dict)
+    colliders: dict = field(default_factory=dict)  # the collider groups its passes use, fitted ones concrete
 
     def sample(self, curves: list[Curve], start: int, end: int) -> np.ndarray:
         """Each curve's keys as Blender plays them, without the modifiers layered on top (README "Modifiers").
@@ -313,8 +326,9 @@ def read_target(config: Config, target: Target, *, where: str, originals, report
                                   set(skeleton.bones) if name in in_world else keyed, target.label)
               for name in target.chains}
     _check_disjoint(pipeline, chains)
-    _check_world_inputs(config, pipeline, chains=chains, skeleton=skeleton)
     rig = RecordedRig(BlenderRig(armature, action, slot))
+    colliders = resolved_colliders(config, pipeline, rig=rig, chains=chains, label=target.label, report=report)
+    _check_world_inputs(colliders, pipeline, chains=chains, skeleton=skeleton)
     report["warnings"] += rig.warnings(list(chains), chains, target.label)
     report["warnings"] += scene.playing_warnings(armature, action, target.label)
     chain_bones = {b for bones in chains.values() for b in bones}
@@ -322,7 +336,7 @@ def read_target(config: Config, target: Target, *, where: str, originals, report
     counts_read = [c[3] for c in chain_channels]
     every_co = read_field_flat([c[1] for c in chain_channels], "co", counts_read)  # one array: checked at once
     run = TargetRun(config, target, originals, pipeline, frame_range, fps, chains, rig, curves={}, counts={},
-                    fcurve_of={}, twin_of={}, loops_itself={}, layered={}, keys_before=None)
+                    fcurve_of={}, twin_of={}, loops_itself={}, layered={}, keys_before=None, colliders=colliders)
     for (fc, twin, bone_path, count), co in zip(chain_channels, split_flat(every_co, counts_read, 1)):
         own, layers = loop_and_layers(fc)
         curve = read_curve(fc, source=twin, bone_path=bone_path, cyclic=config.cyclic or own, known={"co": co})
@@ -341,6 +355,65 @@ def read_target(config: Config, target: Target, *, where: str, originals, report
     return run
 
 
+# --------------------------------------------------------------------------- colliders from the body
+
+
+def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_per_unit: float = 1.0):
+    """The fits (``collider_fit.Fit``, one per deform bone ``spec`` selects, the ``chain_bones`` left out: a
+    collider may not be simulated) of the meshes ``armature`` deforms, and those meshes' names. A capsule that
+    holds the rest tail of a chain bone (a dynamics joint) is skipped: it would push the chain off its rest
+    pose at every step."""
+    chain = list(dict.fromkeys(chain_bones))
+    bones = [b for b in collider_fit.selected(skin.deform_bones(armature), spec.include, spec.exclude)
+             if b not in set(chain)]
+    vertices, meshes = skin.bone_vertices(armature, bones)
+    segments = skin.rest_segments(armature, bones + [b for b in chain if b in armature.data.bones])
+    joints = np.array([segments[b][1] for b in chain if b in segments]).reshape(-1, 3)
+    fits = []
+    for bone in bones:
+        head, tail = segments[bone]
+        got = vertices.get(bone)
+        if got is None:
+            fits.append(collider_fit.Fit(bone, None, 0, "no vertex of the armature's meshes is weighted to it"))
+            continue
+        fit = collider_fit.fit_capsule(bone, got.points, got.weights, head, tail, percentile=spec.percentile,
+                                       min_weight=spec.min_weight, metres_per_unit=metres_per_unit)
+        if collider_fit.holding(fit, head, tail, joints, metres_per_unit):
+            fit = collider_fit.Fit(bone, None, fit.points, "its capsule holds a dynamics chain's joint at rest")
+        fits.append(fit)
+    return fits, meshes
+
+
+def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: dict[str, list[str]], label: str,
+                       report: dict) -> dict:
+    """The collider groups ``pipeline``'s passes use, each fitted group (``AutoColliders``) made concrete capsules
+    on this target's armature (every chain bone left out) and listed in ``report["colliders_fitted"]``. An error
+    when a fitted group gets no capsule: a group that collides with nothing is a silent mistake."""
+    used = list(dict.fromkeys(g for p in pipeline for g in getattr(p.params, "colliders", ())))
+    out = {}
+    chain_bones = [b for bones in chains.values() for b in bones]
+    for group in used:
+        spec = config.colliders[group]
+        if not isinstance(spec, AutoColliders):
+            out[group] = spec
+            continue
+        fits, meshes = rig.fitted_colliders([list(spec.include), list(spec.exclude), spec.percentile,
+                                             spec.min_weight], chain_bones)
+        capsules = tuple(f.capsule for f in fits if f.capsule is not None)
+        if not capsules:
+            why = (f"armature {label} deforms no mesh (no Armature modifier uses it)" if not meshes else
+                   f"no deform bone of armature {label} matches include {list(spec.include)} and not exclude "
+                   f"{list(spec.exclude)}" if not fits else
+                   "no bone got a capsule (" + "; ".join(f"{f.bone}: {f.why}" for f in fits[:4]) + ")")
+            raise InputError(f"collider group {group!r} (auto) fits no capsule: {why}", where=spec.where)
+        report.setdefault("colliders_fitted", []).append({
+            "armature": label, "group": group, "meshes": meshes,
+            "colliders": [f.capsule.as_dict() | {"vertices": f.points} for f in fits if f.capsule is not None],
+            "skipped": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is None]})
+        out[group] = capsules
+    return out
+
+
 def run_passes(run: TargetRun, report: dict) -> tuple[dict[str, Curve], list[PassResult]]:
     """The pipeline on ``run``'s curves: the new state of every channel and each pass's result
     (``timings_s.passes``, which includes ``sample``)."""
@@ -349,7 +422,7 @@ def run_passes(run: TargetRun, report: dict) -> tuple[dict[str, Curve], list[Pas
     report["warnings"] += [f"{cid} has F-Curve modifiers ({', '.join(types)}): the passes work on its keys and the "
                            "modifiers keep acting on the result" for cid, types in run.layered.items() if types]
     new_state, results = run_pipeline(run.curves, run.chains, run.pipeline, run.frame_range, run.sample, fps=run.fps,
-                                      rig=run.rig, collider_groups=run.config.colliders, cyclic=run.config.cyclic)
+                                      rig=run.rig, collider_groups=run.colliders, cyclic=run.config.cyclic)
     run.timings["passes"] = time.perf_counter() - started
     return new_state, results
 
@@ -497,16 +570,16 @@ def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
                 owner[bone] = chain
 
 
-def _check_world_inputs(config: Config, pipeline, *, chains: dict[str, list[str]], skeleton) -> None:
+def _check_world_inputs(colliders: dict, pipeline, *, chains: dict[str, list[str]], skeleton) -> None:
     """A pass that follows the rig as the file plays it (``PassInfo.reads_world``): no earlier pass may change a
-    bone it depends on (its chains, the bones it names besides them (``PassInfo.world_bones``: a collider's),
-    and every bone above them)."""
+    bone it depends on (its chains, the bones it names besides them (``PassInfo.world_bones``: a collider's, of
+    the concrete ``colliders`` groups), and every bone above them)."""
     for spec in pipeline:
         info = PASSES[spec.name]
         if not info.reads_world:
             continue
         needs = set()
-        for bone in [b for c in spec.chains for b in chains[c]] + list(info.world_bones(spec.params, config.colliders)):
+        for bone in [b for c in spec.chains for b in chains[c]] + list(info.world_bones(spec.params, colliders)):
             while bone is not None and bone not in needs:
                 needs.add(bone)
                 bone = skeleton.parents.get(bone)

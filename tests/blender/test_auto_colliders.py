@@ -1,0 +1,189 @@
+"""Colliders from the body (issue 24 item 2), with real bpy: ``colliders: {body: auto}`` fits a capsule per deform
+bone to the meshes skinned to the armature, and a tail that gravity pulls into the torso stays out of the mesh
+itself at every played frame (checked here against the evaluated mesh with mathutils' BVH tree, which overlap
+does not use), where without the colliders it ends inside it. ``overlap colliders`` writes the same fit as YAML a
+config reads; ``overlap check`` sees a changed body.
+
+The body: a torso cylinder (radius 0.15 m, 32 sides) weighted to 'body' in one mesh, two leg cylinders (0.06 m)
+weighted to 'leg.L' and 'leg.R' in another; a 3-bone tail starts 5 cm off the torso (+Y) and gravity pulls it down and in."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import yaml
+
+bpy = pytest.importorskip("bpy")
+import bmesh  # noqa: E402
+import scenes  # noqa: E402
+from helpers import run_overlap  # noqa: E402
+from mathutils import Matrix  # noqa: E402
+from mathutils.bvhtree import BVHTree  # noqa: E402
+
+from overlap_cli.config import load_config  # noqa: E402
+
+TAIL = ["tail.000", "tail.001", "tail.002"]
+TORSO_RADIUS, LEG_RADIUS = 0.15, 0.06
+
+
+def _cylinder(bm, radius, head, tail, group_layer, group):
+    """A closed 32-sided cylinder of ``radius`` from ``head`` to ``tail`` (vertical) into ``bm``, its vertices
+    weighted 1 to vertex group index ``group``."""
+    height = tail[2] - head[2]
+    made = bmesh.ops.create_cone(bm, cap_ends=True, segments=32, radius1=radius, radius2=radius, depth=abs(height),
+                                 matrix=Matrix.Translation(((head[0] + tail[0]) / 2, head[1], (head[2] + tail[2]) / 2)))
+    for v in made["verts"]:
+        v[group_layer][group] = 1.0
+
+
+def _body_mesh(name, rig, parts):
+    """A mesh object ``name`` deformed by ``rig`` (an Armature modifier), of the cylinders ``parts``
+    ``[(bone, radius, head, tail)]``, each weighted to its bone's vertex group."""
+    mesh = bpy.data.meshes.new(name)
+    ob = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(ob)
+    bm = bmesh.new()
+    layer = bm.verts.layers.deform.verify()
+    for index, (bone, radius, head, tail) in enumerate(parts):
+        ob.vertex_groups.new(name=bone)
+        _cylinder(bm, radius, head, tail, layer, index)
+    bmesh.ops.recalc_face_normals(bm, faces=bm.faces)
+    bm.to_mesh(mesh)
+    bm.free()
+    ob.modifiers.new("Armature", "ARMATURE").object = rig
+    return ob
+
+
+def build_body(path):
+    """The scene (module docstring), the body swaying 0.2 m sideways and back over frames 1-48, saved to ``path``."""
+    scenes.reset_scene()
+    data = bpy.data.armatures.new("Rig")
+    rig = bpy.data.objects.new("Rig", data)
+    bpy.context.scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    body = data.edit_bones.new("body")
+    body.head, body.tail = (0.0, 0.0, 0.9), (0.0, 0.0, 1.7)
+    for side, x in (("L", 0.1), ("R", -0.1)):
+        leg = data.edit_bones.new(f"leg.{side}")
+        leg.head, leg.tail, leg.parent = (x, 0.0, 0.9), (x, 0.0, 0.1), body
+    parent = body
+    for i, name in enumerate(TAIL):
+        eb = data.edit_bones.new(name)
+        eb.head, eb.tail = (0.0, 0.2 + 0.2 * i, 1.3), (0.0, 0.4 + 0.2 * i, 1.3)
+        eb.parent, eb.use_connect = parent, i > 0
+        parent = eb
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for pb in rig.pose.bones:
+        pb.rotation_mode = "XYZ"
+    _body_mesh("Torso", rig, [("body", TORSO_RADIUS, (0.0, 0.0, 0.9), (0.0, 0.0, 1.7))])
+    _body_mesh("Legs", rig, [("leg.L", LEG_RADIUS, (0.1, 0.0, 0.1), (0.1, 0.0, 0.9)),
+                             ("leg.R", LEG_RADIUS, (-0.1, 0.0, 0.1), (-0.1, 0.0, 0.9))])
+    scenes.key_channels(rig, "Sway", [("body", "location", 0, [1, 24, 48], [0.0, 0.2, 0.0])])
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, 48
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def deepest_inside(path) -> float:
+    """Blender plays ``path``: the deepest (m) a tail joint is inside the evaluated body meshes at any frame 1-48
+    (0 when none is), by the nearest point of each mesh and its face's outward normal (the cylinders are convex)."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    rig = bpy.data.objects["Rig"]
+    deepest = 0.0
+    for frame in range(1, 49):
+        scene.frame_set(frame)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        joints = [rig.matrix_world @ rig.pose.bones[b].tail for b in TAIL]
+        for name in ("Torso", "Legs"):
+            ob = bpy.data.objects[name].evaluated_get(depsgraph)
+            tree = BVHTree.FromObject(ob, depsgraph)
+            to_local = ob.matrix_world.inverted()
+            for joint in joints:
+                p = to_local @ joint
+                location, normal, _index, distance = tree.find_nearest(p)
+                if (p - location).dot(normal) < 0:
+                    deepest = max(deepest, distance)
+    return deepest
+
+
+def _config(folder, name, colliders):
+    text = {"version": 1, "input": "shot.blend", "output": f"{name}.blend", "report": f"{name}.json",
+            "armature": "Rig", "action": "Sway", "chains": {"tail": TAIL},
+            "pipeline": [{"pass": "dynamics", "stiffness": 0.3, "drag": 0.3, "gravity": 3.0,
+                          "gravity_dir": [0, -0.3, -1], "colliders": list(colliders)}]}
+    if colliders:
+        text["colliders"] = colliders
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(text, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The body scene applied with ``colliders: {body: auto}`` and with no colliders."""
+    folder = tmp_path_factory.mktemp("auto_colliders")
+    build_body(folder / "shot.blend")
+    out = {}
+    for name, colliders in (("auto", {"body": "auto"}), ("none", {})):
+        done = run_overlap("apply", _config(folder, name, colliders), cwd=folder)
+        assert done.returncode == 0, done.stderr
+        out[name] = folder / f"{name}.blend"
+    return folder, out
+
+
+def test_the_fitted_capsules_are_the_cylinders_and_the_report_lists_them(runs):
+    folder, _ = runs
+    fitted = json.loads((folder / "auto.json").read_text())["colliders_fitted"]
+    assert [(f["armature"], f["group"], f["meshes"]) for f in fitted] == [("Rig", "body", ["Legs", "Torso"])]
+    by_bone = {c["bone"]: c for c in fitted[0]["colliders"]}
+    assert sorted(by_bone) == ["body", "leg.L", "leg.R"]  # the tail, a simulated chain, is no collider
+    # every vertex of a cylinder is its radius from its bone (caps included: their rings sit at the bone's ends)
+    assert by_bone["body"]["radius"] == pytest.approx(TORSO_RADIUS, abs=1e-6)
+    assert by_bone["body"]["tail"] == pytest.approx([0.0, 0.8, 0.0], abs=1e-6) and by_bone["body"]["vertices"] == 64
+    assert by_bone["leg.L"]["radius"] == pytest.approx(LEG_RADIUS, abs=1e-6) == by_bone["leg.R"]["radius"]
+    assert fitted[0]["skipped"] == []
+
+
+def test_no_tail_joint_ends_inside_the_body_with_auto_colliders_and_one_does_without(runs):
+    _, out = runs
+    without = deepest_inside(out["none"])
+    assert without > 0.02  # gravity pulls the tail into the torso (3.6 cm deep): the test can fail
+    assert deepest_inside(out["auto"]) < 1e-4
+
+
+def test_overlap_colliders_writes_the_fit_as_yaml_a_config_reads(runs):
+    folder, _ = runs
+    done = run_overlap("colliders", "shot.blend", "-o", "colliders.yaml", "--exclude", "tail.*", cwd=folder)
+    assert done.returncode == 0, done.stderr
+    assert "3 capsules" in done.stderr
+    text = (folder / "colliders.yaml").read_text()
+    config = _config(folder, "pasted", {})
+    config.write_text(config.read_text().replace("colliders: []", "colliders: [body]") + text)
+    loaded = load_config(config).colliders["body"]
+    assert {c.bone: c.radius for c in loaded} == {"body": TORSO_RADIUS, "leg.L": LEG_RADIUS, "leg.R": LEG_RADIUS}
+    assert {c.bone: c.tail for c in loaded}["body"] == (0.0, 0.8, 0.0)
+    # user errors: one line, documented exit codes, nothing written
+    bad = run_overlap("colliders", "shot.blend", "--include", "arm*", "-o", "nothing.yaml", cwd=folder)
+    assert bad.returncode == 1 and "no deform bone matches" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (folder / "nothing.yaml").exists()
+    missing = run_overlap("colliders", "shot.blend", "-o", "no/such/folder/c.yaml", cwd=folder)
+    assert missing.returncode == 2 and "output folder does not exist" in missing.stderr
+
+
+def test_check_sees_a_changed_body(runs):
+    folder, out = runs
+    config = folder / "auto.yaml"
+    assert run_overlap("check", config, out["auto"], cwd=folder).returncode == 0
+    shutil.copy(out["auto"], folder / "fatter.blend")
+    bpy.ops.wm.open_mainfile(filepath=str(folder / "fatter.blend"), load_ui=False)
+    torso = bpy.data.objects["Torso"].data
+    for v in torso.vertices:
+        v.co.x *= 1.2
+        v.co.y *= 1.2
+    bpy.ops.wm.save_mainfile()
+    done = run_overlap("check", config, folder / "fatter.blend", cwd=folder)
+    assert done.returncode == 1 and "moves differently" in done.stdout, done.stdout + done.stderr
