@@ -2,14 +2,16 @@
 their vertices at rest in the armature's space, and each deform bone's share of each vertex.
 
 Positions come in one ``foreach_get`` per mesh; the weights, which Blender's Python API gives only vertex by
-vertex, in one pass over the vertices (about 0.3 s for 100k vertices of 4 groups each on Blender 4.5, 0.7 s on
-5.2).
+vertex, in one pass over bmesh's deform layer. Measured for ``bone_vertices`` on a 100k-vertex mesh of 4 groups a
+vertex, rest evaluation included: 0.6 s on Blender 4.5, 0.75-0.97 s on 5.2 (0.83 s and 1.27 s reading the
+vertices' ``groups`` instead).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import bmesh
 import bpy
 import numpy as np
 
@@ -76,6 +78,24 @@ def _rest_positions(mesh_obj, armature) -> np.ndarray:
     return co @ to_armature[:3, :3].T + to_armature[:3, 3]
 
 
+def _weights(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (vertex index, vertex group index, weight) of ``mesh``, as three arrays: read through bmesh's deform
+    layer, twice as fast as the vertices' ``groups`` (no per-item RNA access)."""
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(mesh)
+        layer = bm.verts.layers.deform.active
+        if layer is None:
+            empty = np.zeros(0)
+            return empty.astype(np.int64), empty.astype(np.int64), empty
+        counts = np.fromiter((len(v[layer]) for v in bm.verts), dtype=np.int64, count=len(bm.verts))
+        pairs = np.fromiter((x for v in bm.verts for item in v[layer].items() for x in item), dtype=np.float64,
+                            count=2 * int(counts.sum())).reshape(-1, 2)
+    finally:
+        bm.free()
+    return np.repeat(np.arange(len(counts)), counts), pairs[:, 0].astype(np.int64), pairs[:, 1]
+
+
 def bone_vertices(armature, bones) -> tuple[dict[str, BoneVertices], list[str]]:
     """``BoneVertices`` of each of ``bones`` (those with no vertex are left out) over every mesh the armature
     deforms (``skinned_meshes``), and those meshes' names. A vertex's shares are over the armature's deform
@@ -87,14 +107,9 @@ def bone_vertices(armature, bones) -> tuple[dict[str, BoneVertices], list[str]]:
         names = {g.index: g.name for g in ob.vertex_groups if g.name in deform}
         if not wanted.intersection(names.values()):
             continue
-        vertex, group, weight = [], [], []
-        for v in ob.data.vertices:
-            for g in v.groups:
-                if g.group in names:
-                    vertex.append(v.index)
-                    group.append(g.group)
-                    weight.append(g.weight)
-        vertex, group, weight = np.array(vertex, dtype=np.int64), np.array(group), np.array(weight, dtype=np.float64)
+        vertex, group, weight = _weights(ob.data)
+        deforming = np.isin(group, list(names))
+        vertex, group, weight = vertex[deforming], group[deforming], weight[deforming]
         total = np.zeros(len(ob.data.vertices))
         np.add.at(total, vertex, weight)
         share = np.divide(weight, total[vertex], out=np.zeros_like(weight), where=total[vertex] > 0)
