@@ -10,7 +10,7 @@ capsule, where the largest distance would let them; a low one gives a capsule in
 from __future__ import annotations
 
 import fnmatch
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -71,14 +71,21 @@ def fit_capsule(bone: str, points: np.ndarray, weights: np.ndarray, head, tail, 
     return Fit(bone, capsule, len(kept))
 
 
-def holding(fit: Fit, head, tail, joints: np.ndarray, metres_per_unit: float = 1.0) -> bool:
-    """Does ``fit``'s capsule (its bone's rest segment ``head`` - ``tail``) hold one of the points ``joints (J,3)``
-    (same space and units as the segment)? A collider holding a chain joint at rest would push the chain off
-    its own rest pose at every step."""
+def clear_of(fit: Fit, head, tail, joints: np.ndarray, *, clearance: float = 0.0,
+             metres_per_unit: float = 1.0) -> Fit:
+    """``fit`` with its capsule (its bone's rest segment ``head`` - ``tail``) thinned to keep ``clearance``
+    (metres: the joints' hit radius) from each of the points ``joints (J,3)`` (same space and units as the
+    segment): a collider reaching a chain joint at rest would push the chain off its own rest pose at every step.
+    Skipped (``capsule`` None) when that leaves it no radius."""
     if fit.capsule is None or not len(joints):
-        return False
-    radius = fit.capsule.radius / metres_per_unit
-    return bool((segment_distances(joints, head, tail) < radius).any())
+        return fit
+    room = float(segment_distances(joints, head, tail).min()) * metres_per_unit - clearance
+    if room >= fit.capsule.radius:
+        return fit
+    if room <= 0.0:
+        return Fit(fit.bone, None, fit.points, "a dynamics chain's joint is on its bone at rest")
+    return Fit(fit.bone, replace(fit.capsule, radius=room), fit.points,
+               f"thinned from {fit.capsule.radius:.4g} m to clear a dynamics chain's joint at rest")
 
 
 def _number(value: float) -> str:

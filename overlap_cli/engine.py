@@ -206,14 +206,15 @@ class RecordedRig:
                      sampled.world, sampled.basis)
         return sampled
 
-    def fitted_colliders(self, spec: list, chain_bones: list[str]):
+    def fitted_colliders(self, spec: list, chain_bones: list[str], clearance: float):
         """``fit_auto_colliders`` of the group ``spec`` (``[include, exclude, percentile, min_weight]``) on this
         rig's armature, recorded: a re-apply fits other colliders when the body's mesh or weights changed."""
         include, exclude, percentile, min_weight = spec
         fits, meshes = fit_auto_colliders(self._rig.obj, AutoColliders(tuple(include), tuple(exclude), percentile,
                                                                        min_weight),
-                                          chain_bones=chain_bones, metres_per_unit=self._rig.metres_per_unit)
-        self._answer(["fitted_colliders", list(spec), list(chain_bones)],
+                                          chain_bones=chain_bones, metres_per_unit=self._rig.metres_per_unit,
+                                          clearance=clearance)
+        self._answer(["fitted_colliders", list(spec), list(chain_bones), clearance],
                      json.dumps([[f.bone, f.points, f.why, f.capsule and f.capsule.as_dict()] for f in fits]).encode())
         return fits, meshes
 
@@ -358,11 +359,12 @@ def read_target(config: Config, target: Target, *, where: str, originals, report
 # --------------------------------------------------------------------------- colliders from the body
 
 
-def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_per_unit: float = 1.0):
+def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_per_unit: float = 1.0,
+                       clearance: float = 0.0):
     """The fits (``collider_fit.Fit``, one per deform bone ``spec`` selects, the ``chain_bones`` left out: a
-    collider may not be simulated) of the meshes ``armature`` deforms, and those meshes' names. A capsule that
-    holds the rest tail of a chain bone (a dynamics joint) is skipped: it would push the chain off its rest
-    pose at every step."""
+    collider may not be simulated) of the meshes ``armature`` deforms, and those meshes' names. A capsule is
+    thinned to keep ``clearance`` (metres, the joints' hit radius) from the rest tail of every chain bone (a
+    dynamics joint), skipped where that leaves it nothing (``collider_fit.clear_of``)."""
     chain = list(dict.fromkeys(chain_bones))
     bones = [b for b in collider_fit.selected(skin.deform_bones(armature), spec.include, spec.exclude)
              if b not in set(chain)]
@@ -378,9 +380,8 @@ def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_
             continue
         fit = collider_fit.fit_capsule(bone, got.points, got.weights, head, tail, percentile=spec.percentile,
                                        min_weight=spec.min_weight, metres_per_unit=metres_per_unit)
-        if collider_fit.holding(fit, head, tail, joints, metres_per_unit):
-            fit = collider_fit.Fit(bone, None, fit.points, "its capsule holds a dynamics chain's joint at rest")
-        fits.append(fit)
+        fits.append(collider_fit.clear_of(fit, head, tail, joints, clearance=clearance,
+                                          metres_per_unit=metres_per_unit))
     return fits, meshes
 
 
@@ -397,8 +398,10 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
         if not isinstance(spec, AutoColliders):
             out[group] = spec
             continue
+        hits = [getattr(p.params, "hit_radius", 0.0) for p in pipeline if group in getattr(p.params, "colliders", ())]
+        clearance = max((h for hit in hits for h in (hit if isinstance(hit, tuple) else (hit,))), default=0.0)
         fits, meshes = rig.fitted_colliders([list(spec.include), list(spec.exclude), spec.percentile,
-                                             spec.min_weight], chain_bones)
+                                             spec.min_weight], chain_bones, float(clearance))
         capsules = tuple(f.capsule for f in fits if f.capsule is not None)
         if not capsules:
             why = (f"armature {label} deforms no mesh (no Armature modifier uses it)" if not meshes else
@@ -409,7 +412,8 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
         report.setdefault("colliders_fitted", []).append({
             "armature": label, "group": group, "meshes": meshes,
             "colliders": [f.capsule.as_dict() | {"vertices": f.points} for f in fits if f.capsule is not None],
-            "skipped": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is None]})
+            "skipped": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is None],
+            "thinned": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is not None and f.why]})
         out[group] = capsules
     return out
 

@@ -2,7 +2,8 @@
 bone to the meshes skinned to the armature, and a tail that gravity pulls into the torso stays out of the mesh
 itself at every played frame (checked here against the evaluated mesh with mathutils' BVH tree, which overlap
 does not use), where without the colliders it ends inside it. ``overlap colliders`` writes the same fit as YAML a
-config reads; ``overlap check`` sees a changed body.
+config reads; ``overlap check`` sees a changed body. On the glTF Fox, the capsules reaching its tail's rest
+joints are thinned clear of them.
 
 The body: a torso cylinder (radius 0.15 m, 32 sides) weighted to 'body' in one mesh, two leg cylinders (0.06 m)
 weighted to 'leg.L' and 'leg.R' in another; a 3-bone tail starts 5 cm off the torso (+Y) and gravity pulls it down and in."""
@@ -19,8 +20,9 @@ bpy = pytest.importorskip("bpy")
 import bmesh  # noqa: E402
 import scenes  # noqa: E402
 from helpers import run_overlap  # noqa: E402
-from mathutils import Matrix  # noqa: E402
+from mathutils import Matrix, Vector  # noqa: E402
 from mathutils.bvhtree import BVHTree  # noqa: E402
+from mathutils.geometry import intersect_point_line  # noqa: E402
 
 from overlap_cli.config import load_config  # noqa: E402
 
@@ -145,7 +147,7 @@ def test_the_fitted_capsules_are_the_cylinders_and_the_report_lists_them(runs):
     assert by_bone["body"]["radius"] == pytest.approx(TORSO_RADIUS, abs=1e-6)
     assert by_bone["body"]["tail"] == pytest.approx([0.0, 0.8, 0.0], abs=1e-6) and by_bone["body"]["vertices"] == 64
     assert by_bone["leg.L"]["radius"] == pytest.approx(LEG_RADIUS, abs=1e-6) == by_bone["leg.R"]["radius"]
-    assert fitted[0]["skipped"] == []
+    assert fitted[0]["skipped"] == [] and fitted[0]["thinned"] == []  # the tail's rest joints are clear of them
 
 
 def test_no_tail_joint_ends_inside_the_body_with_auto_colliders_and_one_does_without(runs):
@@ -187,3 +189,39 @@ def test_check_sees_a_changed_body(runs):
     bpy.ops.wm.save_mainfile()
     done = run_overlap("check", config, folder / "fatter.blend", cwd=folder)
     assert done.returncode == 1 and "moves differently" in done.stdout, done.stdout + done.stderr
+
+
+FOX_TAIL = ["b_Tail01_012", "b_Tail02_013", "b_Tail03_014"]
+
+
+def _segment_distance(point, head, tail) -> float:
+    """Distance of ``point`` from the segment ``head`` - ``tail`` (mathutils: the foot clamped to the segment)."""
+    foot, t = intersect_point_line(point, head, tail)
+    return (point - (head if t < 0 else tail if t > 1 else foot)).length
+
+
+def test_on_the_fox_capsules_reaching_the_tails_rest_joints_are_thinned_clear_of_them(fox_untailed_blend, tmp_path):
+    shutil.copy(fox_untailed_blend, tmp_path / "fox.blend")
+    config = tmp_path / "fox.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "input": "fox.blend", "output": "out.blend", "report": "out.json", "armature": "root",
+        "action": "Run", "chains": {"tail": {"root": FOX_TAIL[0]}}, "colliders": {"body": "auto"},
+        "pipeline": [{"pass": "dynamics", "preset": "tail", "colliders": ["body"]}]}))  # tail: hit_radius 0.02 m
+    done = run_overlap("apply", config, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    fitted = json.loads((tmp_path / "out.json").read_text())["colliders_fitted"][0]
+    assert fitted["meshes"] == ["fox"]
+    thinned = {t["bone"] for t in fitted["thinned"]}
+    assert {"b_LeftLeg01_015", "b_RightLeg01_019"} <= thinned
+    assert not {c["bone"] for c in fitted["colliders"]} & set(FOX_TAIL)
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "fox.blend"), load_ui=False)
+    bones = bpy.data.objects["root"].data.bones
+    joints = [bones[b].tail_local for b in FOX_TAIL]
+    metres = bpy.context.scene.unit_settings.scale_length  # 0.01: the Fox is in centimetres
+    for c in fitted["colliders"]:
+        bone = bones[c["bone"]]
+        room = min(_segment_distance(Vector(j), bone.head_local, bone.tail_local) for j in joints) * metres
+        assert c["radius"] <= room - 0.02 + 1e-6, c["bone"]  # clear of every rest joint by the hit radius (float32 bones)
+        assert c["tail"][1] == pytest.approx(bone.length * metres, rel=1e-6)
+        if c["bone"] in thinned:
+            assert c["radius"] == pytest.approx(room - 0.02, abs=1e-6)

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from overlap_cli import collider_fit
-from overlap_cli.collider_fit import Fit, colliders_yaml, fit_capsule, holding, selected
+from overlap_cli.collider_fit import Fit, clear_of, colliders_yaml, fit_capsule, selected
 from overlap_cli.config import AutoColliders, load_config
 from overlap_cli.errors import ConfigError
 from overlap_cli.model import Capsule
@@ -81,13 +81,20 @@ def test_bones_are_selected_by_include_and_exclude_patterns():
     assert selected(bones, include=["Thigh*"]) == []  # case-sensitive, as the chains' exclude
 
 
-def test_a_capsule_holding_a_chain_joint_at_rest_is_found():
+def test_a_capsule_reaching_a_chain_joint_at_rest_is_thinned_to_clear_it():
     fit = Fit("hips", Capsule(bone="hips", offset=(0, 0, 0), tail=(0, 0.2, 0), radius=0.1), 10)
     head, tail = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.2])
-    assert holding(fit, head, tail, np.array([[0.05, 0.0, 1.1]]))
-    assert not holding(fit, head, tail, np.array([[0.15, 0.0, 1.1], [0.0, 0.0, 1.35]]))
-    assert holding(fit, head, tail, np.array([[0.15, 0.0, 1.1]]) / 100, metres_per_unit=100) is False
-    assert not holding(fit, head, tail, np.zeros((0, 3)))
+    # joints 0.06 from the side and 0.15 beyond the tail end: the nearer sets the room, less the clearance
+    thinned = clear_of(fit, head, tail, np.array([[0.06, 0.0, 1.1], [0.0, 0.0, 1.35]]), clearance=0.02)
+    assert thinned.capsule.radius == pytest.approx(0.04) and "thinned from 0.1 m" in thinned.why
+    assert thinned.capsule.tail == fit.capsule.tail and thinned.points == 10
+    assert clear_of(fit, head, tail, np.array([[0.15, 0.0, 1.1]]), clearance=0.02) is fit  # room enough: as fitted
+    assert clear_of(fit, head, tail, np.zeros((0, 3))) is fit
+    gone = clear_of(fit, head, tail, np.array([[0.01, 0.0, 1.1]]), clearance=0.02)
+    assert gone.capsule is None and "on its bone" in gone.why
+    # centimetre units: 6 units from the bone are 0.06 m
+    cm = clear_of(fit, head * 100, tail * 100, np.array([[6.0, 0.0, 110.0]]), clearance=0.02, metres_per_unit=0.01)
+    assert cm.capsule.radius == pytest.approx(0.04)
 
 
 HEAD = """\
