@@ -398,8 +398,9 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
         if not isinstance(spec, AutoColliders):
             out[group] = spec
             continue
-        hits = [getattr(p.params, "hit_radius", 0.0) for p in pipeline if group in getattr(p.params, "colliders", ())]
-        clearance = max((h for hit in hits for h in (hit if isinstance(hit, tuple) else (hit,))), default=0.0)
+        hits = [np.max(getattr(p.params, "hit_radius", 0.0)) for p in pipeline  # a number or [root, tip]
+                if group in getattr(p.params, "colliders", ())]
+        clearance = max(hits, default=0.0)
         fits, meshes = rig.fitted_colliders([list(spec.include), list(spec.exclude), spec.percentile,
                                              spec.min_weight], chain_bones, float(clearance))
         capsules = tuple(f.capsule for f in fits if f.capsule is not None)

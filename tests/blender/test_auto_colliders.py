@@ -115,7 +115,7 @@ def deepest_inside(path) -> float:
 def _config(folder, name, colliders):
     text = {"version": 1, "input": "shot.blend", "output": f"{name}.blend", "report": f"{name}.json",
             "armature": "Rig", "action": "Sway", "chains": {"tail": TAIL},
-            "pipeline": [{"pass": "dynamics", "stiffness": 0.3, "drag": 0.3, "gravity": 3.0,
+            "pipeline": [{"pass": "dynamics", "stiffness": 0.3, "drag": 0.3, "gravity": 3.0, "hit_radius": [0.0, 0.01],
                           "gravity_dir": [0, -0.3, -1], "colliders": list(colliders)}]}
     if colliders:
         text["colliders"] = colliders
