@@ -225,3 +225,16 @@ def test_on_the_fox_capsules_reaching_the_tails_rest_joints_are_thinned_clear_of
         assert c["tail"][1] == pytest.approx(bone.length * metres, rel=1e-6)
         if c["bone"] in thinned:
             assert c["radius"] == pytest.approx(room - 0.02, abs=1e-6)
+
+
+def test_an_auto_group_on_an_armature_that_deforms_no_mesh_is_a_one_line_error(work, make_config):
+    from helpers import chain5_config
+
+    config = make_config(chain5_config(chains={"tip": ["chain.003", "chain.004"]}, colliders={"body": "auto"},
+                                       pipeline=[{"pass": "dynamics", "colliders": ["body"]}]))
+    done = run_overlap("apply", config, cwd=work)
+    assert done.returncode == 1 and not (work / "out.blend").exists(), done.stderr
+    assert "colliders.body: collider group 'body' (auto) fits no capsule: armature Rig deforms no mesh" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+    done = run_overlap("colliders", "shot.blend", cwd=work)
+    assert done.returncode == 1 and "armature Rig deforms no mesh" in done.stderr and not done.stdout
