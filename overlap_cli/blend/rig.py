@@ -335,8 +335,15 @@ def _dependencies(obj) -> list:
     return out
 
 
+_POINTERS: dict[str, tuple[str, ...]] = {}  # RNA struct identifier -> its pointer properties (the same for every one)
+
+
 def _pointed_ids(struct) -> list:
-    values = (getattr(struct, p.identifier) for p in struct.bl_rna.properties if p.type == "POINTER")
+    rna = struct.bl_rna
+    names = _POINTERS.get(rna.identifier)
+    if names is None:
+        names = _POINTERS[rna.identifier] = tuple(p.identifier for p in rna.properties if p.type == "POINTER")
+    values = (getattr(struct, name) for name in names)
     return [v for v in values if isinstance(v, bpy.types.ID)]
 
 
