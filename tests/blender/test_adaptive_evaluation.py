@@ -101,8 +101,8 @@ def runs(tmp_path_factory):
         given = {}
         real = dynamics.simulate
 
-        def recording(parent_world, rest, basis, length, *args):  # the real simulation, its inputs kept
-            result = real(parent_world, rest, basis, length, *args)
+        def recording(parent_world, rest, basis, length, *args, **options):  # the real simulation, inputs kept
+            result = real(parent_world, rest, basis, length, *args, **options)
             given.update(parent=parent_world, rest=rest, basis=basis, length=length, colliders=args[8],
                          tail=result.tail)
             return result
