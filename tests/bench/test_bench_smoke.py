@@ -130,8 +130,11 @@ def test_quick_dynamics_bench_writes_its_target_table(tmp_path):
                             capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     results = json.loads((tmp_path / "dynamics.json").read_text())
-    assert results["schema"] == "overlap.bench.dynamics/1" and results["quick"]
+    assert results["schema"] == "overlap.bench.dynamics/2" and results["quick"]
     assert {t["what"].split(" (")[0] for t in results["targets"]} >= {
-        "speed-up over the peers' way", "processing / bare frame_set loop"}
-    assert all(r["evaluated_frames"] for runs in ("default", "frames", "step24") for r in results["raw"][runs])
-    assert "| what | target | measured | met |" in (tmp_path / "dynamics.md").read_text()
+        "rigify: speed-up over the peers' way", "rigify: processing / bare frame_set loop",
+        "chain5: processing / bare frame_set loop", "production: overlap with the meshes / without them"}
+    runs = results["rigify"]["runs"]
+    assert all(r["evaluated_frames"] for name in ("default", "frames", "step24") for r in runs[name])
+    assert all(r["evaluated_subframes"] == 0 for r in runs["frames"])  # whole frames only
+    assert "| what | target | measured | status |" in (tmp_path / "dynamics.md").read_text()
