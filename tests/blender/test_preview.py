@@ -236,3 +236,11 @@ def test_the_files_camera_or_a_clear_error_before_anything_is_written(work, cent
     assert Path(entry["video"]).stat().st_size > 0
     bpy.ops.wm.open_mainfile(filepath=str(work / "out.blend"), load_ui=False)
     assert sorted(o.name for o in bpy.data.objects) == ["Rig", "ShotCam"]
+
+
+@pytest.mark.parametrize("option, value, says", [("--preview-size", "641x360", "even"),
+                                                 ("--preview-size", "big", "WIDTHxHEIGHT"),
+                                                 ("--preview-frames", "-1", "-1")])
+def test_bad_preview_options_are_usage_errors_before_anything_runs(work, centimetre_shot, option, value, says):
+    result = run_overlap("apply", centimetre_shot, "--preview", work / "prev", option, value)
+    assert result.returncode == 2 and says in result.stderr and not (work / "out.blend").exists()
