@@ -1,7 +1,9 @@
 """Command line: parse, call, print. The only place that turns OverlapError into an exit code.
 
-Blender is imported only by the commands that open .blend files, so ``--help``
-and ``overlap presets`` start instantly.
+Each command imports what it uses when it runs: the config loader (with numpy, PyYAML and the pass table) and
+Blender are not imported for ``--help``, and Blender only by the commands that open .blend files. Those imports
+hold SIGINT/SIGTERM (``held_signals``): a C extension (numpy) turns an exception raised in its import into an
+ImportError, which would end the run as a bug instead of exit code 130.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ import click
 
 from . import __version__
 from .allocator import keep_freed_memory
-from .config import load_config, load_presets
 from .errors import EXIT_BUG, EXIT_INTERRUPTED, EXIT_OK, OverlapError, UsageError
 from .paths import DEFAULT_TEMPLATE, plan_batch, resolve_paths
 from .preview import PREVIEW_FRAMES, PREVIEW_SIZE
@@ -138,6 +139,9 @@ def apply(config, files, input_, output, report, inputs_from, output_dir, output
           preview_camera=None):
     """Apply CONFIG's pipeline to its input (or to each FILE) and write new .blend files and JSON reports."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    with held_signals():
+        from .config import load_config
+
     cfg = load_config(config, preset_dirs)
     # The mode, not the number of files, decides the output: FILE arguments or --inputs-from are a batch
     # (one line or JSON line per file) even for one file or none, so a farm's log reads the same every time.
@@ -228,7 +232,8 @@ def _preview_options(folder: Path, flag: str, frames: int, size: str, size_flag:
 
 def _apply_one(cfg, paths, as_json: bool, quiet: bool, plot_dir: Path | None = None,
                discard_edits: bool = False, preview=None, html_path: Path | None = None) -> None:
-    from .commands.apply import apply
+    with held_signals():
+        from .commands.apply import apply
 
     started = time.perf_counter()
     job = {"input": str(paths.input), "output": str(paths.output), "report": str(paths.report) if paths.report
@@ -396,7 +401,8 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
     dst = (output.resolve() if output else (src if in_place else src.with_name(f"{src.stem}.reset.blend")))
     if dst == src and not in_place:
         raise UsageError("output is the input file: pass --in-place to overwrite it", where=str(dst))
-    from .commands.reset import reset as reset_file
+    with held_signals():
+        from .commands.reset import reset as reset_file
 
     result = reset_file(src, dst, action=action_name, discard_edits=discard_edits)
     for warning in result["warnings"]:  # the hand edits --discard-edits threw away, as apply says its warnings
@@ -415,7 +421,8 @@ def reset(file, output, in_place, action_name, as_json, quiet, discard_edits):
 @guarded
 def inspect(file, as_json):
     """Show armatures, actions, bone chains and keyed channels of FILE (never changes it)."""
-    from .commands.inspect import inspect as inspect_file
+    with held_signals():
+        from .commands.inspect import inspect as inspect_file
 
     info = inspect_file(file.resolve())
     if as_json:
@@ -485,17 +492,18 @@ def preview(file, folder, max_frames, size, camera, as_json, quiet):
 @guarded
 def eval_(file, reference_action, reference_file, armature, action_name, frame_range, as_json):
     """Score FILE with MSDeval against a reference action (paper Eq. 7), without changing it."""
-    from .config import Reference
+    with held_signals():
+        from .config import Reference
+        from .passes.registry import FRAME_MAX, FRAME_MIN
 
     if frame_range and frame_range[1] <= frame_range[0]:
         raise UsageError(f"empty or reversed frame range {list(frame_range)}: end must be after start",
                          where="--frame-range")
-    from .passes.registry import FRAME_MAX, FRAME_MIN
-
     if frame_range and not (FRAME_MIN <= frame_range[0] and frame_range[1] <= FRAME_MAX):
         raise UsageError(f"frame range {list(frame_range)} reaches beyond Blender's frame limits, {FRAME_MIN} to "
                          f"{FRAME_MAX}", where="--frame-range")
-    from .commands.evaluate import evaluate
+    with held_signals():
+        from .commands.evaluate import evaluate
 
     reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
     result = evaluate(file.resolve(), reference, armature=armature, action=action_name,
@@ -530,6 +538,9 @@ def presets(preset_dirs, as_json, passes):
     if passes:
         _print_passes(as_json)
         return
+    with held_signals():
+        from .config import load_presets
+
     found = load_presets(tuple(p.resolve() for p in preset_dirs))
     rows = [{"pass": p.pass_name, "name": p.name, "params": p.params, "description": p.description,
              "source": str(p.source)} for p in found.values()]
@@ -543,8 +554,9 @@ def presets(preset_dirs, as_json, passes):
 
 
 def _print_passes(as_json: bool) -> None:
-    from .passes import PASSES
-    from .passes.registry import describe
+    with held_signals():
+        from .passes import PASSES
+        from .passes.registry import describe
 
     listing = {}
     for info in PASSES.values():
@@ -590,6 +602,9 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
     """Exit 0 when every FILE is up to date with CONFIG (processed with it by a compatible overlap, its processed
     channels unchanged since); otherwise 1, with one line per file saying why. The files are never written."""
     preset_dirs = tuple(p.resolve() for p in preset_dirs)
+    with held_signals():
+        from .config import load_config
+
     cfg = load_config(config, preset_dirs)
     inputs = [p.resolve() for p in list(files) + ([Path(ln.strip()) for ln in inputs_from if ln.strip()]
                                                   if inputs_from else [])]
@@ -601,7 +616,8 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
         from . import html
 
         html_path = html.check_target(html_path)
-    from .commands.check import LABELS, UP_TO_DATE
+    with held_signals():
+        from .commands.check import LABELS, UP_TO_DATE
 
     started = time.perf_counter()
     finished = {}  # input -> its record, for the JUnit report
@@ -653,3 +669,105 @@ def check(config, files, inputs_from, preset_dirs, junit_path, as_json, quiet, w
          f"(config {cfg.path})")
     if stale:
         raise BatchFailed(f"{len(stale)} of {len(inputs)} files are not up to date")
+
+
+@cli.command("fit")
+@click.argument("config", type=click.Path(path_type=Path, dir_okay=False))
+@click.argument("files", nargs=-1, type=click.Path(path_type=Path))
+@click.option("-i", "--input", "inputs", multiple=True, type=click.Path(path_type=Path),
+              help="A shot .blend (repeatable; default: the config's 'input:').")
+@click.option("--reference-action", required=True, help="The reference action (in each shot, or --reference-file).")
+@click.option("--reference-file", type=click.Path(path_type=Path), help="Take the reference from this .blend.")
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the config with the fitted values here (.yaml).")
+@click.option("--report", "report_path", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the JSON report (schema overlap.fit/1) here.")
+@click.option("--params", "params_text", metavar="A,B",
+              help="The parameters to fit (k, msd.k or pipeline[0].k; default: every number of the passes that is "
+                   "not an option); the others stay as the config gives them.")
+@click.option("--budget", "budget_s", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True,
+              help="Stop the search after this many seconds.")
+@click.option("--evaluations", type=click.IntRange(min=1), default=2000, show_default=True,
+              help="Stop the search after this many runs of the pipeline.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seeds the search's further starting points.")
+@click.option("--starts", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Starting points: the config's values and a seeded Latin hypercube.")
+@click.option("--presets", "preset_dirs", multiple=True, type=click.Path(path_type=Path, file_okay=False),
+              help="Extra presets folder (repeatable).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report on stdout.")
+@guarded
+def fit_(config, files, inputs, reference_action, reference_file, output, report_path, params_text, budget_s,
+         evaluations, seed, starts, preset_dirs, as_json):
+    """Fit CONFIG's parameters to a reference action: those within each parameter's range that bring the result
+    closest to it (lowest MSDeval), over one or several shots (FILE..., -i); the shots are never written."""
+    with held_signals():
+        from .config import load_config
+
+    cfg = load_config(config, tuple(p.resolve() for p in preset_dirs))
+    shots = [p.resolve() for p in list(inputs) + list(files)] or ([cfg.input] if cfg.input else [])
+    if not shots:
+        raise UsageError("no shot to fit: give -i FILE or FILE..., or 'input:' in the config", where=str(config))
+    names = [n.strip() for n in params_text.split(",")] if params_text is not None else None
+    if names is not None and not all(names):
+        raise UsageError(f"empty parameter name in {params_text!r}", where="--params")
+    from .commands.fit import fit_files
+    from .config import Reference
+
+    reference = Reference(reference_action, reference_file.resolve() if reference_file else None)
+    report = fit_files(cfg, shots, reference, names=names, budget_s=budget_s, max_evaluations=evaluations,
+                       seed=seed, starts=starts, output=output.resolve() if output else None,
+                       report_path=report_path.resolve() if report_path else None)
+    for warning in report["warnings"]:
+        _say(f"overlap: warning: {warning}")
+    if as_json:
+        _print_json(report)
+        return
+    for p in report["params"]:
+        growth = "-" if p["sensitivity"] is None else f"{p['sensitivity']:+.3g}"
+        click.echo(f"{p['name']:<24} {p['start']!s:>10} -> {p['value']!s:<12} sensitivity {growth}")
+    for shot in report["shots"]:
+        click.echo(f"{shot['input']['path']}: MSDeval {shot['msdeval_start']:.6g} -> {shot['msdeval']:.6g}")
+    click.echo(f"MSDeval {report['msdeval_start']:.6g} -> {report['msdeval']:.6g} ({report['evaluations']} "
+               f"evaluations, {report['search_s']:.2f} s, {'converged' if report['converged'] else 'stopped'})"
+               + (f"; wrote {report['output']}" if report["output"] else ""))
+
+
+@cli.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--armature", help="Armature object (default: the only one).")
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="Write the YAML here (default: stdout).")
+@click.option("--group", default="body", show_default=True, help="The collider group's name in the YAML.")
+@click.option("--include", multiple=True, metavar="PATTERN",
+              help="Fit only deform bones matching this pattern (fnmatch; repeatable; default: every one).")
+@click.option("--exclude", multiple=True, metavar="PATTERN", help="Leave out bones matching this pattern (repeatable).")
+@click.option("--percentile", type=click.FloatRange(0, 100, min_open=True), default=90.0, show_default=True,
+              help="Radius: this percentile of the bone's vertices' distances to it.")
+@click.option("--min-weight", type=click.FloatRange(0, 1, min_open=True), default=0.5, show_default=True,
+              help="A vertex counts for the bones that move it at least this much (their share of it).")
+@guarded
+def colliders(file, armature, output, group, include, exclude, percentile, min_weight):
+    """Fit one capsule per deform bone of FILE's armature to the meshes skinned to it, and write them as a
+    config's 'colliders:' YAML to review, edit and paste (what 'colliders: {GROUP: auto}' fits at each run).
+    FILE is never changed."""
+    from .config import AutoColliders
+
+    if output is not None and not output.resolve().parent.is_dir():
+        raise UsageError("output folder does not exist", where=str(output.parent))
+    spec = AutoColliders(include=tuple(include) or ("*",), exclude=tuple(exclude), percentile=percentile,
+                         min_weight=min_weight)
+    from .commands.colliders import fit_colliders
+
+    text, fits = fit_colliders(file.resolve(), armature=armature, spec=spec, group=group)
+    if output is None:
+        click.echo(text, nl=False)
+        return
+    from .errors import OutputError
+    from .files import write_text_atomic
+
+    try:
+        write_text_atomic(output.resolve(), text)
+    except OSError as exc:
+        raise OutputError(f"cannot write the colliders: {exc.strerror or exc}", where=str(output)) from None
+    _say(f"wrote {output}: {sum(f.capsule is not None for f in fits)} capsules, "
+         f"{sum(f.capsule is None for f in fits)} bones skipped")

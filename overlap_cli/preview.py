@@ -14,8 +14,10 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 from .files import commit, temp_path_for
 
@@ -40,6 +42,8 @@ class Trails:
     after: np.ndarray
 
     def __post_init__(self):
+        import numpy as np  # (here and below: the CLI reads this module's defaults at start-up, without numpy)
+
         shape = (len(self.frames), len(self.joints), 3)
         for name in ("before", "after"):
             if np.shape(getattr(self, name)) != shape:
@@ -48,6 +52,8 @@ class Trails:
 
     def moved_m(self) -> np.ndarray:
         """Per joint, the largest distance (metres) between its position after and before at the same frame."""
+        import numpy as np
+
         return np.linalg.norm(self.after - self.before, axis=2).max(axis=0) if len(self.frames) else np.zeros(0)
 
 
@@ -129,6 +135,8 @@ def format_metres(length_m: float) -> str:
 def draw_trails(trails: Trails, path_png: Path | str, title: str) -> Path:
     """Draw ``trails`` (front and side views, before dashed grey, after coloured root to tip, the pose at the first
     frame in black) and write a PNG to ``path_png`` atomically. Returns the path."""
+    import numpy as np
+
     try:
         from matplotlib import colormaps
         from matplotlib.backends.backend_agg import FigureCanvasAgg

@@ -29,6 +29,7 @@ from ..files import commit, temp_path_for
 from ..stdio import captured_blender_output
 from . import compat
 from .rig import BlenderRig
+from .skin import skinned_meshes
 
 CHAIN_COLOUR = (1.0, 0.45, 0.05, 1.0)
 BODY_COLOUR = (0.55, 0.55, 0.6, 1.0)
@@ -71,7 +72,7 @@ def framing(obj, action, slot, frames: np.ndarray, aspect: float) -> Framing:
 def _mesh_corners(obj, action, slot, frames: np.ndarray, samples: int = 5) -> np.ndarray:
     """(n, 3) world corners of the bounding boxes of the meshes ``obj`` deforms, as played at up to ``samples``
     of ``frames`` (the mesh reaches past the bones: a tail's fur, a hand's fingers)."""
-    meshes = deformed_meshes(obj)
+    meshes = skinned_meshes(obj)
     if not meshes:
         return np.zeros((0, 3))
     scene = bpy.context.scene
@@ -96,15 +97,9 @@ def _mesh_corners(obj, action, slot, frames: np.ndarray, samples: int = 5) -> np
     return np.concatenate(corners)
 
 
-def deformed_meshes(obj) -> list:
-    """The mesh objects an Armature modifier of which ``obj`` deforms."""
-    return [ob for ob in bpy.data.objects if ob.type == "MESH"
-            and any(m.type == "ARMATURE" and m.object == obj for m in ob.modifiers)]
-
-
 def deforms_meshes(obj) -> bool:
     """Some mesh of the file is deformed by ``obj`` (an Armature modifier on it)."""
-    return bool(deformed_meshes(obj))
+    return bool(skinned_meshes(obj))
 
 
 class _Temporary:

@@ -6,9 +6,13 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
 
     axis      = bone's +Y in its animated frame (parent as simulated, own animated rotation)
     next_tail = tail + (tail - prev_tail) (1 - drag) + axis stiffness dt + gravity_dir gravity dt + wind dt
-    next_tail = head + normalize(next_tail - head) length            # rigid length
+    next_tail = head + normalize(next_tail - head) length            # rigid length (or stretched: stretch)
     each collider: push next_tail out of (shape + hit_radius), then back to the length
+    collision: swept: the path over the step, relative to each collider, resolved at its first contact
+    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
+
+(docs/SPEC.md gives the update exactly, in that order: integration, collision, limits, pins.)
 
 Every length of the config (stiffness and gravity are lengths per second, the
 wind too, hit_radius and the colliders' offsets, tails and radii) is in metres, as
@@ -23,8 +27,9 @@ What plays is measured too: the written keys at each whole frame, posed by forwa
 kinematics on Blender's evaluation of the rig at that frame, against the colliders
 there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
 gets its blended pose pushed out of the colliders, joint by joint as a step does,
-so its key is the collision-resolved pose at that frame (what lies between frames
-is not swept: a collider can still pass between two frames).
+so its key is the collision-resolved pose at that frame (``collision: swept``: every
+whole frame, to the nearest point at the bone's length outside them all; what lies
+between frames, Blender's interpolation of the keys, is not checked).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -61,6 +66,9 @@ from .registry import PassInfo, param
 from .sparse import KEY_MODES, fit_chain
 
 EVALUATIONS = ("adaptive", "steps", "frames")
+COLLISIONS = ("vrm", "swept")
+SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
+OUTSIDE_ROUNDS = 12  # swept collision: the most times a joint goes round the colliders to get out of all
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
@@ -69,10 +77,12 @@ KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
+LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
 @dataclass(frozen=True)
 class DynamicsParams:
-    """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius`` may each be a pair
-    ``[root, tip]``, linear over bone index / (n - 1)), the step rate, colliders, wind, loop and key output."""
+    """VRMC_springBone joint settings (``stiffness``, ``drag``, ``gravity``, ``hit_radius``, and the limits and pins
+    ``angle_limit``, ``stretch``, ``pin`` may each be a pair ``[root, tip]``, linear over bone index / (n - 1)),
+    the step rate, colliders and how they collide, wind, loop and key output."""
 
     stiffness: float | tuple = param(1.0, kind="pair", unit="m/s", low=0.0, high=1000.0, help="pull back to the animated direction (spec stiffnessForce)")
     drag: float | tuple = param(0.5, kind="pair", low=0.0, high=1.0, help="fraction of velocity lost per step (spec dragForce)")
@@ -84,10 +94,24 @@ class DynamicsParams:
                           help="adaptive: Blender evaluates the rig at whole frames, and at the steps between them "
                                "where interpolating could be off by more than evaluate_tolerance; steps: at every "
                                "step; frames: at whole frames, every step between them interpolated")
-    evaluate_tolerance: float = param(2e-4, unit="m", low=0.0, high=1.0, option=True,
+    evaluate_tolerance: float = param(1e-3, unit="m", low=0.0, high=1.0, option=True,
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
+    collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
+                           help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
+                                "can stay inside, and pass through a collider at speed); swept: continuous, the "
+                                "joint's path over each step against the collider's motion, resolved at the first "
+                                "contact: no joint ends a step or a whole frame inside, or passes through")
+    angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
+                                       help="most a joint swings from its animated direction (a cone; 180: none)")
+    stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
+                                   help="the joint may lengthen along the bone, to (1 + stretch) times its length, "
+                                        "keeping that fraction of the change per step (the length pulls back; "
+                                        "0: rigid)")
+    pin: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
+                               help="weight of the joint's animated pose: its swing is scaled by 1 - pin each step "
+                                    "(1: the keys win)")
     wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
@@ -165,35 +189,66 @@ def interpolate_matrices(matrices: np.ndarray, frames: np.ndarray, at: np.ndarra
 
 
 # The most a Catmull-Rom segment is off the motion it interpolates, per unit of its stencil's third difference, when
-# the motion has one kink (a change of velocity) in the stencil: 4/27 of half the change, which is that difference.
+# the motion has one kink (a change of velocity) at a whole frame of the stencil: 4/27 of half the change, which is
+# that difference.
 KINK_ERROR = 2.0 / 27.0
+# A kink between two whole frames leaves its own segment's third difference as small as nothing (halfway) but those
+# of the segments either side differ by the change of velocity: the segment is off by at most 3/16 of that change.
+OFF_FRAME_KINK_ERROR = 3.0 / 16.0
 
 
-def interval_errors(matrices: np.ndarray, lever: np.ndarray) -> np.ndarray:
+def interval_errors(matrices: np.ndarray, lever: np.ndarray, jumps: np.ndarray | None = None) -> np.ndarray:
     """Estimated most a point within ``lever`` of each transform's origin (its own units; ``(K,)``) is off where
     ``interpolate_matrices`` interpolates ``matrices (F, K, 4, 4)`` known at consecutive whole frames, per frame
-    interval: ``(F - 1, K)``, row k for frames k..k+1, in the transforms' output units.
+    interval: ``(F - 1, K)``, row k for frames k..k+1, in the transforms' output units. ``jumps`` ``(F - 1,)``
+    marks the intervals in which the motion may jump (a constant key's step): there the change across the
+    interval counts in full, as the interpolation is anywhere between the values either side.
 
-    A Catmull-Rom segment is estimated at ``KINK_ERROR`` times its stencil's third difference: the
-    translation's, and the (hemisphere-aligned) quaternion's for the turn (twice it, in radians); the
-    linearly interpolated axis scales at an eighth of their larger second difference. A kink in the stencil
-    is not underestimated; smooth motion is overestimated (a cubic's error is a fifth of it).
+    Translation and (hemisphere-aligned) quaternion, the turn twice the quaternion's change over the lever (a
+    chord of the point's path): ``KINK_ERROR`` times the segment's stencil's third difference plus
+    ``OFF_FRAME_KINK_ERROR`` times how much the third differences of the segments either side differ; the
+    linearly interpolated axis scales at an eighth of their larger second difference. A kink anywhere in time,
+    the next one three frames or more away, is not underestimated (closer kinks, or motion that changes and
+    comes back within a frame, cannot be told from smooth motion by whole frames); smooth motion is
+    overestimated (a cubic's error is a fifth of the first term).
     """
     count = len(matrices)
     scale = np.linalg.norm(matrices[..., :3, :3], axis=-2)
     quat = hemisphere_continuous(matrix_to_quat(matrices[..., :3, :3] / np.where(scale > 0, scale, 1.0)[..., None, :]))
     k = np.arange(count - 1)
     p0, p1, p2, p3 = np.maximum(k - 1, 0), k, k + 1, np.minimum(k + 2, count - 1)
+    full = max(count - 3, 1)  # the segments with a whole stencil, 1 .. count - 3 (the ends are not interpolated)
+    before, after = np.clip(k - 1, 1, full), np.clip(k + 1, 1, full)
 
-    def third(v):
-        return np.linalg.norm(v[p3] - 3.0 * v[p2] + 3.0 * v[p1] - v[p0], axis=-1)
+    def off(v):  # the segment's estimate, in v's units
+        third = v[p3] - 3.0 * v[p2] + 3.0 * v[p1] - v[p0]
+        out = KINK_ERROR * np.linalg.norm(third, axis=-1) + OFF_FRAME_KINK_ERROR * np.linalg.norm(
+            third[after] - third[before], axis=-1)
+        if jumps is not None:
+            out = out + np.where(jumps.reshape((-1,) + (1,) * (out.ndim - 1)),
+                                 np.linalg.norm(v[p2] - v[p1], axis=-1), 0.0)
+        return out
 
     def second(a, b, c):
         return np.abs(scale[a] - 2.0 * scale[b] + scale[c]).max(axis=-1)
 
     reach = np.maximum(scale[p1], scale[p2]).max(axis=-1) * lever
     bent = np.maximum(second(p0, p1, p2), second(p1, p2, p3))
-    return KINK_ERROR * (third(matrices[..., :3, 3]) + 2.0 * third(quat) * reach) + bent / 8.0 * lever
+    if jumps is not None:
+        bent = np.where(jumps[:, None], np.maximum(bent, 8.0 * np.abs(scale[p2] - scale[p1]).max(axis=-1)), bent)
+    return off(matrices[..., :3, 3]) + 2.0 * off(quat) * reach + bent / 8.0 * lever
+
+
+def jump_intervals(frames: np.ndarray, jumps) -> np.ndarray | None:
+    """Which intervals between consecutive whole ``frames`` (``(F - 1,)``) hold one of the frames ``jumps`` at
+    which the animation may step (a constant key: the new value from its frame on, so a step at frame t lies
+    after t - 1, a whole frame's in the interval before it). None without jumps."""
+    if jumps is None or not len(jumps):
+        return None
+    index = np.ceil(np.asarray(jumps, dtype=np.float64) - 1e-9).astype(int) - 1 - int(round(frames[0]))
+    out = np.zeros(len(frames) - 1, dtype=bool)
+    out[index[(index >= 0) & (index < len(out))]] = True
+    return out
 
 
 def chain_reach(rest) -> np.ndarray:
@@ -212,19 +267,22 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
 
     A chain is off by its parent's error over the chain's reach, plus each of its bones' own (over the reach
     from there, in the parent's scale); and by the most a collider's surface is off (over the shape's extent;
-    a plane's: the distance to the chain's farthest reach).
+    a plane's: the distance to the chain's farthest reach). In the intervals holding one of ``sampled.jumps``
+    (the frames a constant key steps at), the change across the interval counts in full (``interval_errors``).
     """
     size = float(np.linalg.norm(sampled.obj[0, :3, :3], axis=0).max())  # the armature object's scale
+    frames = sampled.frames if getattr(sampled, "frames", None) is not None else np.arange(len(sampled.world))
+    jumps = jump_intervals(frames, getattr(sampled, "jumps", None))
     parent = sampled.world[:, parents]
     parent_scale = np.linalg.norm(parent[..., :3, :3], axis=-2).max(axis=-1)  # (F, C)
     parent_scale = np.maximum(parent_scale[1:], parent_scale[:-1])
     reach = [chain_reach(r) for r in rests]
     root_reach = np.array([np.linalg.norm(r.rest[0, :3, 3]) + x[0] for r, x in zip(rests, reach)])
-    out = interval_errors(parent, root_reach)
+    out = interval_errors(parent, root_reach, jumps)
     offset = 0
     for c, (r, x) in enumerate(zip(rests, reach)):
         n = len(r.length)
-        out[:, c] += interval_errors(sampled.basis[:, offset:offset + n], x).sum(axis=1) * parent_scale[:, c]
+        out[:, c] += interval_errors(sampled.basis[:, offset:offset + n], x, jumps).sum(axis=1) * parent_scale[:, c]
         offset += n
     for k, shape in zip(collider_at, colliders):
         own = sampled.world[:, k]
@@ -236,7 +294,7 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
             ends = [shape.offset, getattr(shape, "tail", None) or shape.offset]  # (a sphere has no tail)
             extent = np.full(len(rests), max(float(np.linalg.norm(e)) for e in ends) + shape.radius)
         for c in range(len(rests)):
-            out[:, c] = np.maximum(out[:, c], interval_errors(own[:, None], extent[c:c + 1])[:, 0])
+            out[:, c] = np.maximum(out[:, c], interval_errors(own[:, None], extent[c:c + 1], jumps)[:, 0])
     return out / max(size, 1e-300) * metres_per_unit
 
 
@@ -311,8 +369,84 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     return m
 
 
+def _toward(direction: np.ndarray, axis: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """Unit ``direction`` (..., 3) turned toward unit ``axis`` (..., 3), in their plane, until it is at most
+    ``limit`` (...) radians from it (unchanged when it is already). Straight opposite the axis: turned about X
+    or Z."""
+    cos = np.clip(np.sum(direction * axis, axis=-1), -1.0, 1.0)
+    over = np.arccos(cos) > limit
+    if not over.any():
+        return direction
+    across = direction - cos[..., None] * axis
+    size = np.sqrt(np.sum(across * across, axis=-1))
+    helper = np.where(np.abs(axis[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    fallback = np.cross(axis, helper)
+    across = np.where((size > 1e-12)[..., None], across, fallback)
+    across = across / np.sqrt(np.sum(across * across, axis=-1, keepdims=True))
+    turned = np.cos(limit)[..., None] * axis + np.sin(limit)[..., None] * across
+    return np.where(over[..., None], turned, direction)
+
+
+def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUTSIDE_ROUNDS):
+    """``point`` at ``reach`` from ``head`` out of every acting collider (``project_out``, each in turn, round
+    them again while one still holds it: in a corner a push out of one goes into another); ``acting`` (..., K)."""
+    for _ in range(rounds):
+        for k, shape in enumerate(geometry):
+            point = np.where(acting[..., k, None], shape.project_out(point, head, reach, skin, step), point)
+        if all(not np.any((shape.signed_distance(point, skin, step)[0] < -SKIN * reach) & acting[..., k])
+               for k, shape in enumerate(geometry)):
+            break
+    return point
+
+
+def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
+    """Continuous collision of one joint of every chain at ``step``. The joint's path over the step, relative to
+    collider k, is the straight line from ``start[k]`` (its previous tail carried by the collider's motion over
+    the step, so in the collider's place at the step) to ``got`` (the spec's result). Where that path enters a
+    collider (``first_contact``) or ends inside one, the joint goes instead along the path it wanted (to
+    ``wanted``, its tail before any push) up to the first contact with any collider, slides on from there with
+    the rest of that motion less its part into the surface, and goes to the distance ``reach`` from ``head``
+    outside every collider (``_outside``). So it
+    never passes through a collider (its free path ends at the first contact, the rest runs along the surface)
+    and never ends inside one where any point at its reach is outside; where the spec's result does neither it is
+    kept. ``start`` None: the first step, no path, the end alone. ``acting (C,K)``; ``hit (C,)``. A resolved
+    joint sits ``SKIN`` of its length outside the surface, and a path entering less deep than that is not a
+    contact. Returns the tail (C,3) and which colliders resolved it (C,K)."""
+    chains, count = len(head), len(geometry)
+    skin, grace = hit + SKIN * reach[:, 0], hit - SKIN * reach[:, 0]
+    begins = start is None
+    if begins:
+        start = [got] * count
+
+    def contacts(point):
+        return np.stack([np.where(acting[:, k], shape.first_contact(point if begins else start[k], point, grace,
+                                                                    step), np.inf)
+                         for k, shape in enumerate(geometry)])  # (K, C)
+
+    resolved = np.zeros((chains, count), dtype=bool)
+    flagged = np.isfinite(contacts(got)).any(axis=0)
+    if not flagged.any():
+        return got, resolved
+    times = contacts(wanted)  # along the motion the joint wanted
+    hit_any = flagged & np.isfinite(times).any(axis=0)
+    first = np.argmin(times, axis=0)
+    rows = np.arange(chains)
+    t = np.where(hit_any, times[first, rows], 1.0)
+    origin = wanted if begins else np.stack(start)[first, rows]
+    contact = origin + t[:, None] * (wanted - origin)
+    normal = np.stack([shape.signed_distance(contact, hit, step)[1] for shape in geometry])[first, rows]
+    rest = (1.0 - t)[:, None] * (wanted - origin)
+    slide = contact + rest + ((skin - grace)[:, None] - np.minimum(np.sum(rest * normal, axis=-1), 0.0)[:, None]
+                              ) * normal
+    point = _outside(geometry, acting, step, head, reach[:, 0],
+                     np.where(hit_any[:, None], head + normalize(slide - head, nonzero=True) * reach, wanted), skin)
+    resolved[rows, first] = hit_any
+    return np.where(flagged[:, None], point, got), resolved
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
-             colliders: list[Collider], collider_world, collider_group, chain_groups, state=None) -> SimResult:
+             colliders: list[Collider], collider_world, collider_group, chain_groups, state=None, *,
+             swept: bool = False, angle_limit=None, stretch=None, pin=None) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
 
     ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
@@ -321,6 +455,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     ``wind (S,3)``; ``collider_world (S,K,4,4)``, ``collider_group (K,)`` its group
     index, ``chain_groups (C,G)`` which groups act on which chain. Step 0 is the
     animated pose at rest (``state=None``) or the given ``(tail, prev_tail)``.
+
+    Each joint's update, in order: integration (and the length: rigid, or with ``stretch (C,N)`` in 0..1 the
+    distance ``L + stretch (r - L)`` kept within ``L .. (1 + stretch) L``, ``r`` the integrated one, ``L`` the
+    rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
+    the animated direction kept within it); ``pin (C,N)`` (the swing's angle scaled by ``1 - pin``). None:
+    off (rigid, no limit, no pin), the spec's update exactly.
 
     Everything that does not depend on the spring's state is computed for all
     steps at once; the loop over steps and joints (the spec's order: each joint
@@ -358,6 +498,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
                       and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
     parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
+    stretching = stretch is not None and bool(np.any((stretch > 0.0) & real))
+    limiting = angle_limit is not None and bool(np.any((angle_limit < np.pi) & real))  # (padding joints: 0)
+    pinning = pin is not None and bool(np.any((pin > 0.0) & real))
+    swept = swept and len(colliders) > 0
+    if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
+        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
@@ -372,21 +518,47 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 before = tail[:, i]
                 nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
                        + external[s, :, i])
-            offset = normalize(nxt - head, nonzero=True) * world_length[i]
+            reach = world_length[i]
+            if stretching and stretch[:, i].any():  # lengthen toward the integrated distance, the rest as target
+                apart = np.sqrt(np.sum((nxt - head) ** 2, axis=1, keepdims=True))
+                give = stretch[:, i, None]
+                reach = np.clip(reach + give * (apart - reach), reach, (1.0 + give) * reach)
+            offset = normalize(nxt - head, nonzero=True) * reach
+            wanted = head + offset
             for k, shape in enumerate(geometry):
                 dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
                 hit = (dist < 0.0) & acting[i, :, k]
                 if hit.any():
                     moved = head + offset - direction * np.where(hit, dist, 0.0)[:, None]
-                    offset = normalize(moved - head, nonzero=True) * world_length[i]
+                    offset = normalize(moved - head, nonzero=True) * reach
                     pushed[:, collider_group[k]] |= hit
+            if swept:
+                got = head + offset
+                start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
+                                             + carry[s - 1, k, :3, 3] for k in range(len(geometry))]
+                got, resolved = _sweep(geometry, acting[i], s, head, reach, start, wanted, got, hit_radius[:, i])
+                offset = got - head
+                for k in range(len(geometry)):
+                    pushed[:, collider_group[k]] |= resolved[:, k]
+            limit_i = limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i]))
+            pin_i = pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i]))
+            if limit_i or pin_i:
+                axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
+                direction = turned = offset / reach
+                if limit_i:
+                    turned = _toward(turned, axis, angle_limit[:, i])
+                if pin_i:
+                    angle = np.arccos(np.clip(np.sum(turned * axis, axis=1), -1.0, 1.0))
+                    turned = _toward(turned, axis, (1.0 - pin[:, i]) * angle)
+                offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
+            moved0 = s == 0 and state is None and swept and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
-                if s == 0 and state is None:
+                if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
                     local = normalize((offset[:, None, :] @ f_r)[:, 0, :], nonzero=True)
@@ -394,7 +566,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 p_r = f_r @ turn
             else:
                 f_inv = rigid_rt[s, :, i] @ p_inv
-                if s == 0 and state is None:
+                if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn
                 else:
                     local = normalize((f_inv @ offset[:, :, None])[:, :, 0], nonzero=True)
@@ -545,14 +717,15 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     length = np.zeros((chains, joints))
     basis = np.tile(np.eye(4), (len(frames_step), chains, joints, 1, 1))
     basis_f = np.tile(np.eye(4), (len(whole), chains, joints, 1, 1))  # at the whole frames
-    per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius")}
+    per_joint = {name: np.zeros((chains, joints)) for name in ("stiffness", "drag", "gravity", "hit_radius",
+                                                               "angle_limit", "stretch", "pin")}
     offset = 0
     for c, (r, n) in enumerate(zip(rests, counts)):
         rest[c, :n], length[c, :n] = r.rest, r.length
         basis[:, c, :n] = sampled.basis[:, offset:offset + n]
         basis_f[:, c, :n] = frame_basis[:, offset:offset + n]
-        for name, table in per_joint.items():  # each a length (per second) but drag
-            table[c, :n] = along_chain(getattr(params, name), n) * (1.0 if name == "drag" else units)
+        for name, table in per_joint.items():  # lengths (per second) scale with the armature; the others do not
+            table[c, :n] = along_chain(getattr(params, name), n) * (units if name in LENGTHS else 1.0)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
     collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
@@ -569,7 +742,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
                         per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], gravity_dir, wind, dt,
                         colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
-                        state)
+                        state, swept=params.collision == "swept", angle_limit=np.radians(per_joint["angle_limit"]),
+                        stretch=per_joint["stretch"], pin=per_joint["pin"])
 
     _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
                   ctx.warnings, size)
@@ -591,9 +765,16 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
     acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
     between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
+    swept = params.collision == "swept"
+    why = SPEC_LEAVES if not swept else (  # what can still leave a swept chain inside
+        "keys: sparse fits the keys to its tolerance, not to the colliders" if params.keys == "sparse" else
+        "angle_limit and pin act after the collision and win over it")
+    if swept:  # and every frame's, onto the colliders' surfaces as Blender places them there
+        between = np.ones(len(whole), dtype=bool)
     if colliders and between.any():
         swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
-                                  acting, between)
+                                  acting, between, swept, np.where(length > 0, np.radians(per_joint["angle_limit"]),
+                                                                   np.pi), per_joint["pin"])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -633,7 +814,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_f[:, c:c + 1, :n], length[c:c + 1, :n],
                             rotation)[:, 0]
         _measure_played(stats, tails, geometry_f, collider_group, groups, per_joint["hit_radius"][c, :n], units,
-                        whole, bones, f"{where}: chain {chain!r}", ctx.warnings)
+                        whole, bones, f"{where}: chain {chain!r}", ctx.warnings, why)
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
         if cyclic:
@@ -706,10 +887,14 @@ def _pose_tails(parent_world, rest, basis, length, rotation) -> np.ndarray:
     return tails
 
 
-def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between) -> np.ndarray:
+def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_radius, acting, between,
+                    swept: bool = False, angle_limit=None, pin=None) -> np.ndarray:
     """The swings at whole frames ``swing_f (F,C,N,4)`` with, at the frames ``between`` two steps, each joint's
-    tail pushed out of the colliders there as a step does (push, then back to the bone's length), root first,
-    so each joint sees its parent's new pose: the key at such a frame is the collision-resolved pose there.
+    tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
+    the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
+    parent's new pose: the key at such a frame is the collision-resolved pose there. As in a step, pins and
+    limits win over the push: it turns a joint only ``1 - pin (C,N)`` of the way, and no farther from the
+    animated direction than ``angle_limit (C,N)`` (radians; None: neither).
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
     rigid = rest[None] @ moving
@@ -723,12 +908,27 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
         tail = world[..., :3, 1] * length[:, i, None] + head
         reach = np.linalg.norm(tail - head, axis=-1, keepdims=True)
         pushed = np.zeros(tail.shape[:2], dtype=bool)
-        for k, shape in enumerate(geometry):
+        if swept:
+            for k, shape in enumerate(geometry):
+                pushed |= (shape.signed_distance(tail, hit_radius[:, i])[0] < 0.0) & acting[i, :, k] & between[:, None]
+            if pushed.any():
+                tail = _outside(geometry, acting[i][None] & pushed[..., None], None, head, reach[..., 0], tail,
+                                hit_radius[:, i] + SKIN * reach[..., 0])
+        for k, shape in enumerate(geometry if not swept else ()):
             dist, direction = shape.signed_distance(tail, hit_radius[:, i])
             hit = (dist < 0.0) & acting[i, :, k] & between[:, None]
             if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
+        if pushed.any() and pin is not None and np.any(pin[:, i] > 0.0):  # the way back to the blended pose
+            before = normalize(world[..., :3, 1])
+            after = normalize(tail - head)
+            apart = np.arccos(np.clip(np.sum(before * after, axis=-1), -1.0, 1.0))
+            tail = head + _toward(after, before, (1.0 - pin[:, i]) * apart) * reach
+        if pushed.any() and angle_limit is not None and np.any(angle_limit[:, i] < np.pi):
+            axis = normalize(frame[..., :3, 1])  # the joint's animated direction
+            tail = head + _toward(normalize(tail - head), axis, np.broadcast_to(angle_limit[:, i], pushed.shape)
+                                  ) * reach
         if pushed.any():
             local = normalize(np.linalg.solve(frame[..., :3, :3], (tail - head)[..., None])[..., 0])
             out[:, :, i] = np.where(pushed[..., None], swing(Y_AXIS, local), out[:, :, i])
@@ -745,8 +945,12 @@ def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[n
     return out
 
 
+SPEC_LEAVES = ("the spec's steps leave it where a push and the bone's length disagree, or let a fast collider "
+               "through: collision: swept does neither")
+
+
 def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_radius, units: float, frames,
-                    bones, label: str, warnings: list[str]) -> None:
+                    bones, label: str, warnings: list[str], why: str = SPEC_LEAVES) -> None:
     """Contacts and penetration of a chain as it plays, ``tails (F,n,3)`` at the whole ``frames``, into ``stats``
     (``contacts_played.<group>``: frames with a joint on or inside a collider of the group;
     ``max_penetration_played_m``), and a warning when it plays inside a collider."""
@@ -764,8 +968,7 @@ def _measure_played(stats: dict, tails, geometry, collider_group, groups, hit_ra
     if deepest > PLAYED_TOLERANCE_M:
         frame, bone, group = where_deepest
         warnings.append(f"{label} plays inside collider group {group!r}: bone {bone!r}'s tail {deepest:.3g} m deep "
-                        f"at frame {frame:g} (max_penetration_played_m; the steps leave it where a push and the bone's length "
-                        "disagree, and between frames nothing is swept)")
+                        f"at frame {frame:g} (max_penetration_played_m; {why})")
 
 
 def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end: int) -> dict[str, np.ndarray]:
