@@ -41,12 +41,13 @@ demo: install
 	$(BIN)/overlap apply examples/chain5_offset.yaml
 	$(BIN)/overlap apply examples/paper/fingers_msd_hair.yaml -q
 	$(BIN)/overlap apply examples/fox_tail.yaml -q
-	$(BIN)/overlap apply examples/fox_tail_dynamics.yaml -q
+	$(BIN)/overlap apply examples/fox_tail_dynamics.yaml -q --preview examples/out/preview --html examples/out/review.html
 	$(BIN)/python examples/plot_tail.py examples/data/fox_untailed.blend examples/out/fox_tail_dynamics.blend \
 	  examples/out/fox_tail_dynamics.png --armature root --action Run --body b_Hip_01 --frames 0 28 \
 	  --bones b_Tail01_012 b_Tail02_013 b_Tail03_014 > /dev/null
 	$(BIN)/overlap reset examples/out/chain5_offset.blend -o examples/out/chain5_offset.reset.blend
 	@echo "demo outputs (.blend + .report.json): $(CURDIR)/examples/out/"
+	@echo "preview (motion-trail still, before/after MP4): $(CURDIR)/examples/out/preview/; review page: $(CURDIR)/examples/out/review.html"
 
 test: install
 	$(BIN)/python -m pytest -q
