@@ -23,6 +23,7 @@ same.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import itertools
 import math
@@ -57,10 +58,11 @@ class Free:
     high: float
     low_open: bool
     choices: tuple[str, ...] = ()  # a choice parameter (falloff): each is tried; a number otherwise
+    part: int | None = None  # a pair parameter given as [root, tip]: which of its two numbers (0: the root's)
 
     @property
     def label(self) -> str:
-        return f"{self.pass_name}.{self.name}"
+        return f"{self.pass_name}.{self.name}" + (f"[{self.part}]" if self.part is not None else "")
 
     def _scale(self) -> float:
         return (self.high - self.low) * 1e-5
@@ -94,12 +96,14 @@ def require_scipy() -> None:
 def free_parameters(pipeline: tuple[PassSpec, ...], names: list[str] | None, where: str = "--params") -> list[Free]:
     """The parameters to fit: ``names`` (``k`` when one pass of the pipeline has it, else ``msd.k``, or
     ``pipeline[1].k``), or, when None, every number each pass of the pipeline declares and does not mark as an
-    option. A named choice parameter (offset's ``falloff``) is fitted by trying each of its choices. A name that is
-    not a number or choice parameter of the pipeline is a UsageError naming it."""
+    option. A named choice parameter (offset's ``falloff``) is fitted by trying each of its choices. A pair
+    parameter (dynamics' ``stiffness``: a number or ``[root, tip]``) is one number as the pipeline gives one, two
+    (``stiffness[0]``, ``stiffness[1]``) as it gives a pair. A name that is not a number or choice parameter of the
+    pipeline is a UsageError naming it."""
     numbers = [(spec, p) for spec in pipeline for p in describe(PASSES[spec.name].params)
-               if (p.kind == "number" and p.low is not None and p.high is not None) or p.kind == "choice"]
+               if (p.kind in ("number", "pair") and p.low is not None and p.high is not None) or p.kind == "choice"]
     if names is None:
-        chosen = [(spec, p) for spec, p in numbers if not p.option and p.kind == "number"]
+        chosen = [(spec, p) for spec, p in numbers if not p.option and p.kind != "choice"]
     else:
         chosen = []
         for name in names:
@@ -116,8 +120,10 @@ def free_parameters(pipeline: tuple[PassSpec, ...], names: list[str] | None, whe
             chosen.append(matches[0])
     if not chosen:
         raise UsageError("no parameter to fit", where=where)
-    return [Free(s.index, s.name, p.name, float(p.low or 0.0), float(p.high or 0.0), p.low_open, tuple(p.choices))
-            for s, p in chosen]
+    return [Free(s.index, s.name, p.name, float(p.low or 0.0), float(p.high or 0.0), p.low_open, tuple(p.choices),
+                 part)
+            for s, p in chosen
+            for part in ((0, 1) if isinstance(getattr(s.params, p.name), (tuple, list)) else (None,))]
 
 
 @dataclass
@@ -125,6 +131,9 @@ class Shot:
     """One shot to fit: what the engine hands the pipeline for one target (its curves as read, chains as resolved,
     frame range, frame rate), the ``reference`` values {channel id: array over every whole frame of the range},
     and ``played``: {channel id: array} of its curves as read played over the range (default: ``play`` of them).
+
+    ``rig``: what a world-space pass (dynamics) asks of the rig, answered from one evaluation (``CachedRig``);
+    ``colliders``: the config's collider groups.
 
     ``sample`` is what the pipeline samples with: a curve as read over a window sampled before (``samples``,
     {(channel id, start, end): array}: the caller's, through Blender, or played once) comes from there, any other
@@ -139,6 +148,8 @@ class Shot:
     cyclic: bool = False
     samples: dict[tuple[str, int, int], np.ndarray] = field(default_factory=dict)
     played: dict[str, np.ndarray] = field(default_factory=dict)
+    rig: CachedRig | None = None
+    colliders: dict = field(default_factory=dict)
 
     def sample(self, curves: list[Curve], start: int, end: int) -> np.ndarray:
         out = np.empty((len(curves), end - start + 1))
@@ -158,6 +169,69 @@ class Shot:
         return out
 
 
+class CachedRig:
+    """A rig (``engine.RecordedRig`` over ``BlenderRig``) whose answers are kept, so that a world-space pass run
+    again and again (a candidate each time) asks Blender once: the body's motion does not depend on the chain's
+    parameters (stiffness, drag, gravity, hit_radius), so every run asks the same questions. Until ``freeze``, a
+    question is asked of ``rig`` and its answer kept; after it, a kept answer is given again (a copy: the pass
+    may change what it gets) and any other question is an error, as is an ``evaluate`` whose ``more`` (adaptive
+    evaluation's sub-frames, chosen from the whole frames' samples) asks for other frames than it did."""
+
+    def __init__(self, rig):
+        self._rig = rig
+        self._answers: dict = {}
+
+    def freeze(self) -> None:
+        """From now on, answer only from what was kept (the rig, and the file it reads, may be gone)."""
+        self._rig = None
+
+    def __getattr__(self, name):
+        raise AttributeError(f"CachedRig does not keep {name!r}: add it (fit.CachedRig)")
+
+    def _kept(self, key: tuple, ask):
+        if key not in self._answers:
+            if self._rig is None:
+                raise RuntimeError(f"the rig was asked {key[0]}{key[1:]!r}, which the first run did not ask: a "
+                                   "fitted parameter changes what the pass reads of the body")
+            self._answers[key] = ask()
+        return copy.deepcopy(self._answers[key])
+
+    @property
+    def metres_per_unit(self) -> float:
+        return self._kept(("metres_per_unit",), lambda: self._rig.metres_per_unit)
+
+    def chain_rest(self, bones: list[str], where: str):
+        return self._kept(("chain_rest", tuple(bones)), lambda: self._rig.chain_rest(bones, where))
+
+    def rotation_value(self, bone: str):
+        return self._kept(("rotation_value", bone), lambda: self._rig.rotation_value(bone))
+
+    def check_bones(self, names: list[str], where: str) -> None:
+        self._kept(("check_bones", tuple(names)), lambda: self._rig.check_bones(names, where))
+
+    def evaluate(self, frames, world_bones, chain_bones, still=frozenset(), more=None):
+        key = ("evaluate", tuple(float(f) for f in frames), tuple(world_bones), tuple(chain_bones),
+               tuple(sorted(still)), more is not None)
+        if key not in self._answers and self._rig is not None:
+            first = {}
+
+            def kept_more(samples):
+                first["samples"] = copy.deepcopy(samples)
+                first["extra"] = np.array(more(samples), dtype=np.float64)
+                return first["extra"]
+
+            sampled = self._rig.evaluate(frames, world_bones, chain_bones, still, kept_more if more else None)
+            self._answers[key] = (first.get("samples"), first.get("extra"), copy.deepcopy(sampled))
+            return sampled
+        whole, extra, sampled = self._kept(key, lambda: None)
+        if more is not None:  # the pass learns from the whole frames which steps to evaluate: the same ones
+            asked = np.array(more(whole), dtype=np.float64)
+            if asked.shape != extra.shape or not np.array_equal(asked, extra):
+                raise RuntimeError("the rig was asked other sub-frames than the first run asked: a fitted parameter "
+                                   "changes what the pass reads of the body")
+        return sampled
+
+
 def scored_channels(shot: Shot, pipeline: tuple[PassSpec, ...]) -> list[str]:
     """The channels a shot is scored on: every channel as read of a bone of a chain of a pass, of a property the
     pass works on, that the reference has. Fixed for the whole fit, whatever a candidate changes."""
@@ -168,9 +242,16 @@ def scored_channels(shot: Shot, pipeline: tuple[PassSpec, ...]) -> list[str]:
 
 def with_values(pipeline: tuple[PassSpec, ...], free: list[Free], values) -> tuple[PassSpec, ...]:
     """The pipeline with the free parameters set to ``values``."""
+    by_index = {s.index: s for s in pipeline}
     changes: dict[int, dict] = {}
     for f, v in zip(free, values):
-        changes.setdefault(f.index, {})[f.name] = v if f.choices else float(v)
+        own = changes.setdefault(f.index, {})
+        if f.part is None:
+            own[f.name] = v if f.choices else float(v)
+        else:
+            pair = list(own.get(f.name, getattr(by_index[f.index].params, f.name)))
+            pair[f.part] = float(v)
+            own[f.name] = tuple(pair)
     return tuple(dataclasses.replace(s, params=dataclasses.replace(s.params, **changes[s.index]))
                  if s.index in changes else s for s in pipeline)
 
@@ -223,7 +304,8 @@ class Objective:
         out = []
         for shot, ids in zip(self.shots, self.channels):
             state, _results = run_pipeline(shot.curves, shot.chains, pipeline, shot.frame_range, shot.sample,
-                                           fps=shot.fps, cyclic=shot.cyclic)
+                                           fps=shot.fps, rig=shot.rig, collider_groups=shot.colliders,
+                                           cyclic=shot.cyclic)
             start, end = shot.frame_range
             changed = [cid for cid in ids if state[cid] is not shot.curves[cid]]
             rows = dict(zip(changed, play([state[c] for c in changed], start, end))) if changed else {}
@@ -282,8 +364,11 @@ class FitResult:
 def start_values(pipeline: tuple[PassSpec, ...], free: list[Free]) -> list[float]:
     """The free parameters' values in the pipeline as given."""
     by_index = {s.index: s for s in pipeline}
-    return [getattr(by_index[f.index].params, f.name) if f.choices else float(getattr(by_index[f.index].params, f.name))
-            for f in free]
+    out = []
+    for f in free:
+        value = getattr(by_index[f.index].params, f.name)
+        out.append(value if f.choices else float(value[f.part] if f.part is not None else value))
+    return out
 
 
 def fit(shots: list[Shot], pipeline: tuple[PassSpec, ...], free: list[Free], *, seed: int = 0, starts: int = 4,

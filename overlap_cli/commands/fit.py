@@ -2,7 +2,8 @@
 several shots; writes a config with the fitted values and returns the report (schema ``overlap.fit/1``).
 
 Each shot is opened and read as apply reads it (``engine.read_target``), its curves sampled through Blender once
-(the pipeline run at the config's values, every sample kept) and the reference evaluated there; the search
+(the pipeline run at the config's values, every sample kept, and a dynamics pass's evaluation of the rig kept:
+``fit.CachedRig``) and the reference evaluated there; the search
 (``fit.fit``) then runs the real pipeline on those samples, with no Blender. At the end, each shot is read again
 and run for real at the fitted values, sampled by Blender, so that the MSDeval reported is what ``overlap apply``
 would give; the input files are never written.
@@ -31,6 +32,9 @@ from ..report import file_entry, write_report
 from ..stdio import held_signals
 
 SCHEMA = "overlap.fit/1"
+# Parameters of a world-space pass (dynamics) that change which frames it has Blender evaluate: a fit evaluates the
+# rig once (fit.CachedRig), so they stay as given.
+ASKS_THE_RIG = frozenset({"step_hz", "evaluate", "evaluate_tolerance"})
 AGREEMENT = 1e-6  # relative: the search's MSDeval and Blender's at the fitted values differ by more, a warning
 
 
@@ -56,11 +60,13 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
     input is the file open in Blender (the panel), neither loaded nor hashed."""
     started = time.perf_counter()
     fit.require_scipy()
-    world = [p for p in config.pipeline if PASSES[p.name].reads_world]
-    if world:
-        raise UsageError(f"{world[0].name} follows the rig as Blender plays it: overlap fit runs only passes over "
-                         "the chains' own curves", where=world[0].where)
     free = fit.free_parameters(config.pipeline, names)
+    for f in free:
+        spec = next(p for p in config.pipeline if p.index == f.index)
+        if PASSES[f.pass_name].reads_world and f.name in ASKS_THE_RIG:
+            raise UsageError(f"{f.label} changes when Blender evaluates the rig, which overlap fit evaluates once: "
+                             "fit the chain's own parameters (stiffness, drag, gravity, hit_radius)",
+                             where=spec.where)
     check_output(config, output)
     if report_path is not None and (report_path.is_dir() or not report_path.parent.is_dir()):
         raise UsageError("not a file in an existing folder", where=str(report_path))
@@ -138,8 +144,10 @@ def _read_shot(config: Config, path: Path, reference: Reference, where_reference
                 samples[(curve.channel_id, start, end)] = row.copy()
         return out
 
-    run_pipeline(run.curves, run.chains, run.pipeline, run.frame_range, recording, fps=run.fps,
-                 cyclic=config.cyclic)
+    rig = fit.CachedRig(run.rig)  # a dynamics pass's evaluation of the body, kept for every candidate
+    run_pipeline(run.curves, run.chains, run.pipeline, run.frame_range, recording, fps=run.fps, rig=rig,
+                 collider_groups=config.colliders, cyclic=config.cyclic)
+    rig.freeze()
     start, end = run.frame_range
     probe = fit.Shot(str(path), run.curves, run.chains, run.frame_range, reference={c: None for c in run.curves})
     wanted = fit.scored_channels(probe, run.pipeline)
@@ -147,7 +155,7 @@ def _read_shot(config: Config, path: Path, reference: Reference, where_reference
     played = dict(zip(refs, run.sample([run.curves[c] for c in refs], start, end))) if refs else {}
     curves = {cid: c.with_keys({n: np.array(c.keys[n]) for n in KEY_FIELDS}) for cid, c in run.curves.items()}
     shot = fit.Shot(str(path), curves, run.chains, run.frame_range, refs, fps=run.fps, cyclic=config.cyclic,
-                    samples=samples, played=played)
+                    samples=samples, played=played, rig=rig, colliders=config.colliders)
     entry.update(armature=run.target.armature.name, action=run.target.action.name, frame_range=[start, end],
                  fps=run.fps, channels=len(refs), missing_in_reference=missing)
     backup.drop_originals(run.originals)
@@ -196,7 +204,7 @@ def _blender_msdeval(config: Config, fitted, path: Path, shot: fit.Shot, in_memo
     run.timings["sample"] = 0.0
     pipeline = tuple(p for p in fitted if p.index in {q.index for q in run.pipeline})
     state, _ = run_pipeline(run.curves, run.chains, pipeline, run.frame_range, run.sample, fps=run.fps,
-                            cyclic=config.cyclic)
+                            rig=run.rig, collider_groups=config.colliders, cyclic=config.cyclic)
     ids = sorted(shot.reference)
     start, end = run.frame_range
     values = run.sample([state[c] for c in ids], start, end)
@@ -236,8 +244,11 @@ def fitted_config_text(config: Config, free: list[fit.Free], result: fit.FitResu
         data["presets"] = [_moved(p, here, there) for p in items]
     if isinstance(data.get("reference"), dict) and isinstance(data["reference"].get("file"), str):
         data["reference"]["file"] = _moved(data["reference"]["file"], here, there)
+    fitted = {s.index: s for s in fit.with_values(config.pipeline, free, result.values)}
     for f, value in zip(free, result.values):
         entry = data["pipeline"][f.index]
+        if f.part is not None:  # the pair as fitted, both its numbers
+            value = [float(v) for v in getattr(fitted[f.index].params, f.name)]
         (entry["params"] if isinstance(entry.get("params"), dict) else entry)[f.name] = value
     shots = ", ".join(s["input"]["path"] for s in report["shots"])
     lines = [f"# Fitted by overlap fit {__version__} from {config.path.name} to reference action "

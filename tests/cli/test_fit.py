@@ -106,7 +106,7 @@ def test_user_errors_are_one_line_and_write_nothing(tmp_path, chain5_blend, monk
     assert (tmp_path / "shot.blend").read_bytes() == before
 
 
-def test_a_processed_shot_and_a_dynamics_pass_are_refused(tmp_path, chain5_blend):
+def test_a_processed_shot_and_a_dynamics_evaluation_parameter_are_refused(tmp_path, chain5_blend):
     shutil.copy(chain5_blend, tmp_path / "shot.blend")
     (tmp_path / "shot.yaml").write_text(yaml.safe_dump(FINGERS, sort_keys=False))
     applied = CliRunner().invoke(cli, ["apply", str(tmp_path / "shot.yaml"), "--in-place", "-o",
@@ -116,6 +116,6 @@ def test_a_processed_shot_and_a_dynamics_pass_are_refused(tmp_path, chain5_blend
     assert result.exit_code == EXIT_FAILED and "action 'Fingers' was processed by overlap" in result.output
     dynamics = {**FINGERS, "pipeline": [{"pass": "dynamics", "preset": "tail"}]}
     (tmp_path / "dynamics.yaml").write_text(yaml.safe_dump(dynamics, sort_keys=False))
-    result = invoke(tmp_path / "dynamics.yaml", "--reference-action", "Fingers_ref", "--params", "stiffness", *FAST)
-    assert result.exit_code == EXIT_USAGE and "overlap fit runs only passes over the chains' own curves" in \
+    result = invoke(tmp_path / "dynamics.yaml", "--reference-action", "Fingers_ref", "--params", "step_hz", *FAST)
+    assert result.exit_code == EXIT_USAGE and "dynamics.step_hz changes when Blender evaluates the rig" in \
         result.output, result.output
