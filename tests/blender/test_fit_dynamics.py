@@ -95,3 +95,15 @@ def test_blender_evaluates_the_body_once_however_many_candidates_run(fitted):
     assert report["evaluations"] > 20
     assert len(calls) == 2
     assert np.array_equal(calls[0], calls[1])
+
+
+def test_a_pair_is_fitted_as_its_two_numbers_and_written_as_a_pair(shots):
+    folder, shot, ref = shots
+    start = {"stiffness": [1.0, 0.5], "drag": KNOWN["drag"]}
+    report = fit_files(load_config(_config(folder, shot, start, "pair.yaml")), [shot], Reference("Swing", ref),
+                       names=["stiffness"], starts=1, max_evaluations=30, budget_s=600.0,
+                       output=folder / "pair_fitted.yaml")
+    assert [p["name"] for p in report["params"]] == ["dynamics.stiffness[0]", "dynamics.stiffness[1]"]
+    assert report["msdeval"] < 0.1 * report["msdeval_start"]
+    fitted = load_config(folder / "pair_fitted.yaml").pipeline[0].params
+    assert fitted.stiffness == tuple(p["value"] for p in report["params"]) and fitted.drag == KNOWN["drag"]
