@@ -1,9 +1,8 @@
 """``overlap fit`` of a dynamics pass on a real .blend: known stiffness and drag recovered from a reference overlap
-made, with Blender evaluating the body once (``fit.CachedRig``) however many candidates the search runs."""
+made, with Blender evaluating the body once for the search (``fit.CachedRig``), however many candidates it runs,
+and once more to check the fitted values as apply would run them."""
 
 from __future__ import annotations
-
-import shutil
 
 import numpy as np
 import pytest

@@ -54,7 +54,7 @@ def test_answers_are_kept_copied_and_a_new_question_is_refused():
     with pytest.raises(RuntimeError, match="which the first run did not ask"):
         cached.rotation_value("tail")  # not asked before the freeze
     with pytest.raises(AttributeError, match="does not keep 'warnings'"):
-        cached.warnings
+        _ = cached.warnings
 
 
 def test_adaptive_sub_frames_are_asked_again_and_must_be_the_same():
