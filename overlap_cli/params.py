@@ -18,15 +18,16 @@ KINDS = ("number", "integer", "choice", "bool", "pair", "vector", "point", "name
 
 def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,
           low_open: bool = False, choices: tuple = (), option: bool = False, record: type | None = None,
-          help: str = ""):
+          steers_evaluation: bool = False, help: str = ""):
     """A declared value. ``low``/``high`` bound it (``low_open``: strictly above ``low``; a pair's two numbers and a
     point's three each); every number has both, so no value a config gives can overflow a pass. ``option``: beyond
     the paper (presets list it only when they set it); ``kind`` one of KINDS; ``record``: the dataclass a ``record``
-    holds, its own fields declared with ``param``."""
+    holds, its own fields declared with ``param``; ``steers_evaluation``: the value decides where Blender evaluates
+    the rig (a world-space pass's steps), so a fit, which evaluates the rig once, holds it as given."""
     assert kind in KINDS, kind
     assert (kind == "record") == (record is not None), (kind, record)
     meta = {"kind": kind, "unit": unit, "low": low, "high": high, "low_open": low_open, "choices": choices,
-            "option": option, "record": record, "help": help}
+            "option": option, "record": record, "steers_evaluation": steers_evaluation, "help": help}
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: default, metadata=meta)
     return field(default=default, metadata=meta)

@@ -27,14 +27,12 @@ from ..errors import InputError, OutputError, UsageError
 from ..files import write_text_atomic
 from ..metrics import msdeval
 from ..passes import PASSES
+from ..passes.registry import describe
 from ..pipeline import run_pipeline
 from ..report import file_entry, write_report
 from ..stdio import held_signals
 
 SCHEMA = "overlap.fit/1"
-# Parameters of a world-space pass (dynamics) that change which frames it has Blender evaluate: a fit evaluates the
-# rig once (fit.CachedRig), so they stay as given.
-ASKS_THE_RIG = frozenset({"step_hz", "evaluate", "evaluate_tolerance"})
 AGREEMENT = 1e-6  # relative: the search's MSDeval and Blender's at the fitted values differ by more, a warning
 
 
@@ -63,10 +61,9 @@ def fit_files(config: Config, inputs: list[Path], reference: Reference, *, names
     free = fit.free_parameters(config.pipeline, names)
     for f in free:
         spec = next(p for p in config.pipeline if p.index == f.index)
-        if PASSES[f.pass_name].reads_world and f.name in ASKS_THE_RIG:
-            raise UsageError(f"{f.label} changes when Blender evaluates the rig, which overlap fit evaluates once: "
-                             "fit the chain's own parameters (stiffness, drag, gravity, hit_radius)",
-                             where=spec.where)
+        if next(p for p in describe(PASSES[f.pass_name].params) if p.name == f.name).steers_evaluation:
+            raise UsageError(f"{f.label} decides where Blender evaluates the rig, which overlap fit evaluates once: "
+                             "leave it out of --params (it stays as the config gives it)", where=spec.where)
     check_output(config, output)
     if report_path is not None and (report_path.is_dir() or not report_path.parent.is_dir()):
         raise UsageError("not a file in an existing folder", where=str(report_path))

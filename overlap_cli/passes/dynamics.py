@@ -89,12 +89,13 @@ class DynamicsParams:
     gravity: float | tuple = param(0.0, kind="pair", unit="m/s", low=0.0, high=1000.0, help="spec gravityPower, along gravity_dir")
     gravity_dir: tuple = param((0.0, 0.0, -1.0), kind="vector", option=True, help="world direction of gravity (Blender's down), normalised")
     hit_radius: float | tuple = param(0.0, kind="pair", unit="m", low=0.0, high=100.0, help="joint radius against colliders")
-    step_hz: float = param(60.0, unit="Hz", option=True, low=1.0, high=10000.0, help="internal steps per second")
-    evaluate: str = param("adaptive", kind="choice", choices=EVALUATIONS, option=True,
+    step_hz: float = param(60.0, unit="Hz", option=True, low=1.0, high=10000.0, steers_evaluation=True,
+                           help="internal steps per second")
+    evaluate: str = param("adaptive", kind="choice", choices=EVALUATIONS, option=True, steers_evaluation=True,
                           help="adaptive: Blender evaluates the rig at whole frames, and at the steps between them "
                                "where interpolating could be off by more than evaluate_tolerance; steps: at every "
                                "step; frames: at whole frames, every step between them interpolated")
-    evaluate_tolerance: float = param(1e-3, unit="m", low=0.0, high=1.0, option=True,
+    evaluate_tolerance: float = param(1e-3, unit="m", low=0.0, high=1.0, option=True, steers_evaluation=True,
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")

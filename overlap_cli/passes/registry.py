@@ -104,6 +104,7 @@ class ParamInfo:
     option: bool
     help: str
     record: type | None = None  # the dataclass a ``record`` holds (its fields: ``describe(record)``)
+    steers_evaluation: bool = False  # it decides where Blender evaluates the rig (``param``)
 
     @property
     def bounds(self) -> str:
@@ -118,5 +119,6 @@ def describe(params_cls: type) -> list[ParamInfo]:
         meta = f.metadata
         default = f.default if f.default_factory is MISSING else f.default_factory()
         out.append(ParamInfo(f.name, meta["kind"], plain(default), meta["unit"], meta["low"], meta["high"],
-                             meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"], meta["record"]))
+                             meta["low_open"], tuple(meta["choices"]), meta["option"], meta["help"], meta["record"],
+                             meta["steers_evaluation"]))
     return out

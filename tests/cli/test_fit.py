@@ -117,5 +117,5 @@ def test_a_processed_shot_and_a_dynamics_evaluation_parameter_are_refused(tmp_pa
     dynamics = {**FINGERS, "pipeline": [{"pass": "dynamics", "preset": "tail"}]}
     (tmp_path / "dynamics.yaml").write_text(yaml.safe_dump(dynamics, sort_keys=False))
     result = invoke(tmp_path / "dynamics.yaml", "--reference-action", "Fingers_ref", "--params", "step_hz", *FAST)
-    assert result.exit_code == EXIT_USAGE and "dynamics.step_hz changes when Blender evaluates the rig" in \
+    assert result.exit_code == EXIT_USAGE and "dynamics.step_hz decides where Blender evaluates the rig" in \
         result.output, result.output
