@@ -14,7 +14,6 @@ import os
 import signal
 import sys
 import time
-import traceback
 from pathlib import Path
 
 import click
@@ -68,6 +67,8 @@ def guarded(command):
         except click.exceptions.Exit:
             raise
         except Exception:  # a bug: keep the traceback
+            import traceback  # here: a run without a bug need not import it
+
             traceback.print_exc()
             _say("overlap: internal error (a bug in overlap): please report it with the traceback above")
             code = EXIT_BUG

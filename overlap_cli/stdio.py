@@ -7,7 +7,6 @@ import ctypes
 import os
 import signal
 import sys
-import tempfile
 import threading
 
 _LIBC = ctypes.CDLL(None)
@@ -67,6 +66,8 @@ def captured_blender_output():
 
 @contextlib.contextmanager
 def _captured():
+    import tempfile  # here: only the commands that run Blender need it (it and random: a few ms at start-up)
+
     sys.stdout.flush()
     sys.stderr.flush()
     saved = [os.dup(1), os.dup(2)]
