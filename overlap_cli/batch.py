@@ -29,6 +29,14 @@ LINE_SCHEMA = "overlap.batch/1"  # each record's "schema": overlap_cli/schemas/b
 CHECK_SCHEMA = "overlap.check/1"
 
 
+def ok_result(job: dict, report: dict, seconds: float) -> Result:
+    """The record of a file processed: its report's key totals and warnings (and its previews, if it has some)."""
+    return {"input": job["input"], "output": job["output"], "report": job["report"], "status": "ok", "exit_code": 0,
+            "error": None, "keys_before": report["totals"]["keys_before"],
+            "keys_after": report["totals"]["keys_after"], "warnings": report["warnings"], "seconds": seconds} | (
+                {"previews": report["previews"]} if "previews" in report else {})
+
+
 def failed_result(job: dict, exit_code: int, error: str, seconds: float | None) -> Result:
     """The record of a file that failed: every field of an ok one, ``error`` one line starting with the input path.
 
@@ -208,12 +216,12 @@ def _describe_exit(code: int) -> str:
 
 def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], workers: int,
               on_result: Callable[[Result], None], timeout: float | None = None,
-              discard_edits: bool = False) -> list[Result]:
+              discard_edits: bool = False, preview=None) -> list[Result]:
     """Process ``plans`` on ``workers`` worker processes; ``on_result`` is called in this thread, in finishing order.
 
     ``timeout``: seconds one file's work may take before its worker is stopped (None: no limit; the worker's
-    start-up is not counted, and a file whose output was complete when it was stopped is ok); ``discard_edits``:
-    as ``commands.apply.apply``.
+    start-up is not counted, and a file whose output was complete when it was stopped is ok); ``discard_edits``,
+    ``preview`` (``preview.PreviewOptions``): as ``commands.apply.apply`` (an ok record then has ``previews``).
 
     An interruption (SIGINT/SIGTERM raised in this thread) stops the workers, whose unfinished outputs are
     removed, and propagates once every input has had its record: a file finished meanwhile its own, the files
@@ -221,7 +229,8 @@ def run_batch(config: Path, preset_dirs: tuple[Path, ...], plans: list[Paths], w
     """
     jobs = [{"kind": "apply", "config": str(config), "preset_dirs": [str(p) for p in preset_dirs],
              "input": str(plan.input), "output": str(plan.output), "report": str(plan.report),
-             "discard_edits": discard_edits} for plan in plans]
+             "discard_edits": discard_edits, "preview": preview.to_dict() if preview else None}
+            for plan in plans]
     results = []
 
     def received(result: Result) -> None:

@@ -7,6 +7,7 @@ against a reference action with the MSDeval it gives.
 
 import bpy
 
+from ..blend import compat
 from . import configs, operators
 
 
@@ -41,7 +42,7 @@ def _draw_rows(layout, group, rows) -> None:
 def _chain_preview(ob) -> str:
     parents = {b.name: (b.parent.name if b.parent else None) for b in ob.data.bones}
     try:
-        return " > ".join(configs.chain_from_selection(operators._selected_bones(ob), parents, ob.name))
+        return " > ".join(configs.chain_from_selection(compat.selected_bones(ob), parents, ob.name))
     except Exception as exc:  # a user error, shown as the preview
         return getattr(exc, "message", str(exc))
 
@@ -104,7 +105,9 @@ class VIEW3D_PT_overlap(bpy.types.Panel):
         box = layout.box()
         box.prop_search(settings, "reference_action", bpy.data, "actions")
         box.prop(settings, "reference_file")
-        box.operator(operators.OVERLAP_OT_evaluate.bl_idname, icon="GRAPH")
+        row = box.row(align=True)
+        row.operator(operators.OVERLAP_OT_evaluate.bl_idname, icon="GRAPH")
+        row.operator(operators.OVERLAP_OT_fit.bl_idname, icon="DRIVER")
         results = context.window_manager.overlap_results
         if results.has_msdeval:
             box.label(text=f"MSDeval {results.msdeval:.6g}: {results.msdeval_title}")
