@@ -19,7 +19,7 @@ import yaml
 
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
-from .model import SHAPES, Collider, shape_for
+from .model import SHAPES, SOURCE_KEYS, Collider, shape_fields, shape_for
 from .params import range_problem
 from .passes import PASSES
 from .passes.registry import FRAME_MAX, FRAME_MIN
@@ -35,7 +35,7 @@ TOP_KEYS = ("version", "input", "output", "report", "armature", "action", "frame
             "reference", "presets", "cyclic", "colliders")
 PASS_KEYS = ("pass", "chains", "preset", "channels")
 CHAIN_KEYS = ("bones", "root", "end", "exclude", "armature", "action")
-COLLIDER_KEYS = tuple(dict.fromkeys(f.name for shape in SHAPES for f in fields(shape)))  # bone, offset, radius, ...
+COLLIDER_KEYS = tuple(dict.fromkeys(f.name for shape in SHAPES for f in shape_fields(shape)))  # bone, offset, ...
 
 
 # --------------------------------------------------------------------------- YAML 1.2 with line numbers
@@ -424,11 +424,18 @@ def _auto_colliders(doc: _Doc, path: tuple, data: dict) -> AutoColliders:
 
 
 def _collider(doc: _Doc, where: tuple, value: Any) -> Collider:
-    """One collider shape: its bone, then the fields of its shape (each checked by its declaration)."""
+    """One collider shape: what it moves with (``bone``; ``armature`` and ``bone``: another armature's bone;
+    ``object``: an object's transform), then the fields of its shape (each checked by its declaration)."""
     data = _mapping(doc, where, value)
     _check_keys(doc, where, data, COLLIDER_KEYS)
-    if "bone" not in data:
-        raise doc.error(where, "missing 'bone': the bone the shape moves with")
+    if "object" in data:
+        for key in ("bone", "armature"):
+            if key in data:
+                raise doc.error(where + (key,), f"an 'object' collider moves with the object itself: no {key!r} "
+                                "(for another armature's bone give 'armature' and 'bone')")
+    elif "bone" not in data:
+        raise doc.error(where, "missing 'bone': the bone the shape moves with" +
+                        (" (on that armature)" if "armature" in data else " (or 'object': an object's transform)"))
     keys = [shape.key for shape in SHAPES if shape.key is not None and shape.key in data]
     if len(keys) > 1:
         raise doc.error(where, "give " + " or ".join(f"{key!r} (a {shape_for({key}).kind})" for key in keys) + ", not both")
@@ -438,9 +445,10 @@ def _collider(doc: _Doc, where: tuple, value: Any) -> Collider:
         if key not in spec:  # a plane's radius
             hint = " (the joints' hit_radius still counts)" if key == "radius" else ""
             raise doc.error(where + (key,), f"a {shape.kind} has no {key}{hint}")
-    kwargs: dict[str, Any] = {"bone": _string(doc, where + ("bone",), data["bone"])}
+    kwargs: dict[str, Any] = {key: _string(doc, where + (key,), data[key]) for key in SOURCE_KEYS if key in data}
+    kwargs["where"] = doc.where(where)
     for key, f in spec.items():
-        if key == "bone":
+        if key in SOURCE_KEYS or f.metadata.get("internal"):
             continue
         if key in data:
             kwargs[key] = _value(doc, where + (key,), f, data[key])

@@ -10,7 +10,7 @@ VRM add-on's spring bone colliders are.
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import ClassVar
 
 import numpy as np
@@ -114,11 +114,26 @@ def _offset():
 @dataclass(frozen=True, kw_only=True)
 class Collider:
     """A shape moving with ``bone``, given in that bone's local space (metres). ``kind`` names the shape;
-    ``key`` is the config key that says a shape is of this kind (None: the shape with no such key)."""
+    ``key`` is the config key that says a shape is of this kind (None: the shape with no such key).
 
-    bone: str
+    Where the shape's space comes from (``source``): ``bone`` of the armature the pass simulates; ``bone`` of
+    ``armature``, another armature object; or the object ``object`` itself (any object's transform: an empty, a
+    mesh, another armature's object), with no bone. ``where`` names its config entry, for errors."""
+
+    bone: str | None = None
+    armature: str | None = None
+    object: str | None = None
+    where: str = field(default="", compare=False, metadata={"internal": True})
     kind: ClassVar[str]
     key: ClassVar[str | None]
+
+    @property
+    def source(self) -> str | tuple[str, str | None]:
+        """What the shape moves with, as ``BlenderRig.evaluate`` asks for world matrices: a bone of the pass's
+        armature (its name), or ``(object name, bone or None)`` for another object."""
+        if self.object is not None:
+            return (self.object, None)
+        return self.bone if self.armature is None else (self.armature, self.bone)
 
     def scaled(self, factor: float) -> Collider:
         """The same shape with its lengths times ``factor`` (metres -> the armature's units)."""
@@ -132,7 +147,9 @@ class Collider:
         """As the config lists it in the report (and its digest): every shape with the same five keys, those it
         does not have None (a plane's radius 0)."""
         listed = {"bone": self.bone, "offset": None, "radius": 0.0, "tail": None, "normal": None}
-        for f in fields(self):
+        for f in shape_fields(self):
+            if f.name in ("armature", "object") and getattr(self, f.name) is None:
+                continue  # (only a shape on another object lists them)
             value = getattr(self, f.name)
             listed[f.name] = list(value) if isinstance(value, tuple) else value
         return listed
@@ -193,6 +210,12 @@ class Plane(Collider):
 
 
 SHAPES: tuple[type[Collider], ...] = (Sphere, Capsule, Plane)
+SOURCE_KEYS = ("bone", "armature", "object")  # a collider entry's keys naming what it moves with
+
+
+def shape_fields(shape) -> list:
+    """The fields of a collider shape (class or instance) a config gives: all but the internal ``where``."""
+    return [f for f in fields(shape) if not f.metadata.get("internal")]
 
 
 def shape_for(keys) -> type[Collider]:

@@ -54,9 +54,27 @@ class BlenderRig:
                              f"{suggest(name, [b.name for b in self.obj.data.bones])}", where=where)
         return bone
 
-    def check_bones(self, names: list[str], where: str) -> None:
+    def check_bones(self, names: list, where: str) -> None:
+        """Each of ``names`` is a bone of the armature, or (an ``evaluate`` world entry) ``(object, bone or
+        None)``: an object of the scene, and ``bone`` one of its armature's."""
         for name in names:
-            self._bone(name, where)
+            if isinstance(name, str):
+                self._bone(name, where)
+                continue
+            other, bone = name
+            scene = bpy.context.scene
+            obj = scene.objects.get(other)
+            if obj is None:
+                raise InputError(f"no object {other!r} in scene {scene.name!r}"
+                                 f"{suggest(other, [o.name for o in scene.objects])}", where=where)
+            if bone is None:
+                continue
+            if obj.type != "ARMATURE":
+                raise InputError(f"{other!r} is not an armature (a {obj.type.lower()}): a collider moving with it "
+                                 f"gives 'object: {other}', no bone", where=where)
+            if obj.data.bones.get(bone) is None:
+                raise InputError(f"no bone {bone!r} in armature {other!r}"
+                                 f"{suggest(bone, [b.name for b in obj.data.bones])}", where=where)
 
     def chain_rest(self, bones: list[str], where: str) -> ChainRest:
         """Rest data of a chain whose bones are each the child of the one before (the spec's joints)."""
@@ -107,9 +125,13 @@ class BlenderRig:
         return frozenset(fc.array_index for fc in compat.action_fcurves(self.action, self.slot)
                          if fc.data_path == path)
 
-    def evaluate(self, frames: np.ndarray, world_bones: list[str | None], chain_bones: list[str],
+    def evaluate(self, frames: np.ndarray, world_bones: list, chain_bones: list[str],
                  still: frozenset = frozenset(), more=None) -> RigSamples:
         """Blender's evaluation at each (fractional) frame: ``frame_set`` with a subframe, then read.
+
+        ``world_bones``: what ``world`` has the world matrix of, each a bone of the armature, None (the armature
+        object), or ``(object name, bone or None)``: another object of the scene (``check_bones``), its bone
+        when it is an armature's, else the object itself; those are evaluated with the armature, as they play.
 
         ``still``: chain bones with no curves, whose local matrix is read once. ``more(samples) -> frames``, if
         given, is asked once after ``frames`` for further frames to evaluate in the same session; their rows
@@ -128,7 +150,9 @@ class BlenderRig:
         # Each frame reads every pose bone's matrices in one call (foreach_get: Blender's float32, column-major,
         # so transposed; the same floats as one bone's matrix read at a time, at a fraction of the Python cost).
         row = {pb.name: r for r, pb in enumerate(pose)}
-        world_at = [w for w, b in enumerate(world_bones) if b is not None]
+        others = {w: tuple(b) for w, b in enumerate(world_bones) if isinstance(b, (tuple, list))}  # (JSON: lists)
+        linked = [bpy.context.scene.objects[name] for name in dict.fromkeys(name for name, _ in others.values())]
+        world_at = [w for w, b in enumerate(world_bones) if b is not None and w not in others]
         world_rows = [row[world_bones[w]] for w in world_at]
         moving_at = [i for i in range(len(chain_bones)) if i not in still_basis]
         moving_rows = [row[chain_bones[i]] for i in moving_at]
@@ -137,6 +161,7 @@ class BlenderRig:
 
         def sample(at) -> RigSamples:
             object_world = np.empty((len(at), 4, 4))
+            other_world = np.tile(np.eye(4), (len(at), len(world_bones), 1, 1))  # another object's, per entry
             local = np.tile(np.eye(4), (len(at), len(world_bones), 1, 1))  # armature space; None: the object
             basis = np.empty((len(at), len(chain_bones), 4, 4))
             for i, matrix in still_basis.items():
@@ -156,18 +181,27 @@ class BlenderRig:
                 if moving_rows:
                     pose.foreach_get("matrix_basis", flat)
                     basis[e, moving_at] = buffer[moving_rows].transpose(0, 2, 1)
-            return RigSamples(object_world[:, None] @ local, basis, object_world, np.asarray(at, dtype=np.float64))
+                for w, (name, bone) in others.items():  # as the armature's: the original, or the scratch's copy
+                    other = bpy.data.objects[name] if scratch is None else scratch.evaluated(name)
+                    other_world[e, w] = other.matrix_world
+                    if bone is not None:
+                        local[e, w] = other.pose.bones[bone].matrix
+            world = object_world[:, None] @ local
+            if others:
+                at_others = list(others)
+                world[:, at_others] = other_world[:, at_others] @ local[:, at_others]
+            return RigSamples(world, basis, object_world, np.asarray(at, dtype=np.float64))
 
         scratch = None
         try:
             with held_signals():  # (an interruption in here lands once `scratch` is known, for the finally)
                 if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
                     compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
-                why = _DependencyScene.unsuitable(self.obj, scene)
-                scratch = _DependencyScene(self.obj, scene) if why is None else None
+                why = next(filter(None, (_DependencyScene.unsuitable(o, scene) for o in [self.obj, *linked])), None)
+                scratch = _DependencyScene(self.obj, scene, linked) if why is None else None
             self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
             samples = sample(frames)
-            samples.jumps = self._jumps(float(np.min(frames)), float(np.max(frames)))
+            samples.jumps = self._jumps(float(np.min(frames)), float(np.max(frames)), linked)
             extra = more(samples) if more is not None else ()
             if len(extra):
                 samples = samples.joined(sample(extra))
@@ -189,12 +223,14 @@ class BlenderRig:
         return samples
 
 
-    def _jumps(self, first: float, last: float) -> np.ndarray:
+    def _jumps(self, first: float, last: float, others=()) -> np.ndarray:
         """The frames within ``first .. last`` at which an F-Curve of the action the armature plays, or of the
-        active action of an ID it depends on (``_dependencies``), steps: a key with constant interpolation
-        followed by a key of another value (which holds from its own frame on)."""
+        active action of an ID it or one of ``others`` (objects read with it) depends on (``_dependencies``),
+        steps: a key with constant interpolation followed by a key of another value (which holds from its own
+        frame on)."""
         sources = [compat.action_fcurves(self.action, self.slot)]
-        for ident in _dependencies(self.obj)[1:]:
+        idents = {i.as_pointer(): i for o in [self.obj, *others] for i in _dependencies(o)}
+        for ident in [i for key, i in idents.items() if key != self.obj.as_pointer()]:
             anim = getattr(ident, "animation_data", None)
             if anim is not None and anim.action is not None:
                 sources.append(compat.action_fcurves(anim.action, compat.assigned_slot(anim)))
@@ -239,7 +275,7 @@ class _DependencyScene:
     are as they were.
     """
 
-    def __init__(self, obj, scene):
+    def __init__(self, obj, scene, others=()):
         self.obj = obj
         self.scene = bpy.data.scenes.new(f"overlap dependencies of {obj.name}")
         try:
@@ -249,7 +285,8 @@ class _DependencyScene:
                 if "simplify" in prop.identifier and not prop.is_readonly:
                     setattr(self.scene.render, prop.identifier, getattr(scene.render, prop.identifier))
             self.scene.frame_start, self.scene.frame_end = scene.frame_start, scene.frame_end
-            self.scene.collection.objects.link(obj)
+            for linked in dict.fromkeys([obj, *others]):  # ``others``: objects read with it (other colliders')
+                self.scene.collection.objects.link(linked)
             self.depsgraph = None
         except BaseException:
             self.remove()
@@ -287,6 +324,10 @@ class _DependencyScene:
         if self.depsgraph is None:
             self.depsgraph = self.scene.view_layers[0].depsgraph
         return self.obj.evaluated_get(self.depsgraph)
+
+    def evaluated(self, name: str):
+        """The evaluated copy of the linked object ``name`` at the last ``frame_set``."""
+        return bpy.data.objects[name].evaluated_get(self.depsgraph)
 
     def evaluated_ids(self) -> list[str]:
         """What the depsgraph holds ("Object:Rig", ...), for tests and reports."""

@@ -652,17 +652,21 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             colliders.append(shape.scaled(1.0 / ctx.rig.metres_per_unit))
             collider_group.append(g)
     chain_bones = {b for c in names for b in ctx.chains[c]}
-    for shape in colliders:
+    own = [s for s in colliders if isinstance(s.source, str)]  # on a bone of this armature
+    for shape in own:
         if shape.bone in chain_bones:
             raise InputError(f"collider bone {shape.bone!r} is in a chain this pass simulates: it cannot collide "
                              "with itself", where=where)
-    ctx.rig.check_bones([s.bone for s in colliders], f"{where} colliders")
+    ctx.rig.check_bones([s.bone for s in own], f"{where} colliders")
+    for shape in colliders:  # on another armature's bone, or an object: each named where its entry is
+        if not isinstance(shape.source, str):
+            ctx.rig.check_bones([shape.source], shape.where or f"{where} colliders")
 
     frames_step, dt = step_frames(start, end, ctx.fps, params.step_hz, cyclic)
     whole = np.arange(start, end + 1, dtype=np.float64)
     parents = [r.parent for r in rests]
     flat_bones = [b for c in names for b in ctx.chains[c]]
-    world_bones = list(dict.fromkeys(parents + [s.bone for s in colliders]))
+    world_bones = list(dict.fromkeys(parents + [s.source for s in colliders]))  # (another object's: a pair)
     keyed = {ctx.state[cid].bone for cid in ctx.state}
     still = frozenset(b for b in flat_bones if b not in keyed)
     began = time.perf_counter()
@@ -680,7 +684,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         at = np.arange(np.floor(frames_step[0]) - 1, np.ceil(frames_step[-1] - 1e-9) + 2)
         estimate = {}
         parent_rows = [world_bones.index(p) for p in parents]
-        collider_rows = [world_bones.index(s.bone) for s in colliders]
+        collider_rows = [world_bones.index(s.source) for s in colliders]
         metres_per_unit = ctx.rig.metres_per_unit
 
         def refine(at_frames):  # (RigSamples at the whole frames ``at``) -> the steps to evaluate as well
@@ -728,10 +732,10 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             table[c, :n] = along_chain(getattr(params, name), n) * (units if name in LENGTHS else 1.0)
         offset += n
     parent_world = sampled.world[:, [world_bones.index(p) for p in parents]]
-    collider_world = sampled.world[:, [world_bones.index(s.bone) for s in colliders]] if colliders else \
+    collider_world = sampled.world[:, [world_bones.index(s.source) for s in colliders]] if colliders else \
         np.zeros((len(frames_step), 0, 4, 4))
     parent_f = frame_world[:, [world_bones.index(p) for p in parents]]
-    geometry_f = placed(colliders, frame_world[:, [world_bones.index(s.bone) for s in colliders]]
+    geometry_f = placed(colliders, frame_world[:, [world_bones.index(s.source) for s in colliders]]
                         if colliders else np.zeros((len(whole), 0, 4, 4)))
     chain_groups = np.ones((chains, len(groups)), dtype=bool)
     seconds = (frames_step - start) / ctx.fps
@@ -1065,7 +1069,8 @@ PASS = PassInfo(
     summary="world-space spring chains driven by the body's motion (VRMC_springBone 1.0), colliders, wind",
     check=check,
     reads_world=True,
-    world_bones=lambda params, collider_groups: [s.bone for g in params.colliders for s in collider_groups[g]],
+    world_bones=lambda params, collider_groups: [s.bone for g in params.colliders for s in collider_groups[g]
+                                                 if isinstance(s.source, str)],  # (of this armature)
     # the steps' matrices (S, bones, 4, 4) several times over, and a key per frame per channel
     size=lambda params, frames, seconds, channels, bones: (
         (int(seconds * params.step_hz) + 2) * bones * STEP_VALUES + frames * max(channels, 4 * bones) * KEY_VALUES),
