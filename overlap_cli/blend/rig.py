@@ -262,7 +262,8 @@ _TIME_SETTINGS = ("fps", "fps_base", "frame_map_old", "frame_map_new")
 
 
 class _DependencyScene:
-    """A scratch scene whose view layer links the armature alone, for ``BlenderRig.evaluate``.
+    """A scratch scene whose view layer links the armature alone (and ``others``: the objects a pass reads with
+    it, another armature or an object a collider moves with), for ``BlenderRig.evaluate``.
 
     Its depsgraph holds the armature and what the armature depends on -- its parents, constraint targets and
     subtargets, driver variables' IDs, the geometry a Shrinkwrap or an Armature constraint reads -- each pulled

@@ -217,3 +217,31 @@ def test_an_unknown_object_or_bone_is_an_input_error_naming_it_and_its_entry(sho
     text = str(info.value)
     assert named in text and "colliders.ball[0]" in text and "\n" not in text, text
     assert not (tmp_path / "out.blend").exists()
+
+
+def test_two_characters_collide_with_each_other(tmp_path):
+    """Two swing tails in one file, 'Rig2' 0.6 m behind 'Rig': each tail collides with the other's body, and
+    ``overlap check`` of the file both wrote is up to date (each read the other's body, which neither changes)."""
+    path = scenes.build_swing_tail(tmp_path / "two.blend", 24)
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    second = rig.copy()
+    second.data, second.name, second.location = rig.data.copy(), "Rig2", (0.3, -0.6, 0.0)
+    bpy.context.scene.collection.objects.link(second)
+    second.animation_data.action = rig.animation_data.action.copy()
+    second.animation_data.action.name = "Swing2"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    body = {"bone": "body", "tail": [0.0, 0.3, 0.0], "radius": 0.1}
+    config = tmp_path / "two.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "input": str(path), "output": str(tmp_path / "out.blend"),
+        "chains": {"a": {"bones": scenes.TAIL4, "armature": "Rig"},
+                   "b": {"bones": scenes.TAIL4, "armature": "Rig2", "action": "Swing2"}},
+        "pipeline": [{"pass": "dynamics", "preset": "tail", "chains": ["a"], "colliders": ["on_b"]},
+                     {"pass": "dynamics", "preset": "tail", "chains": ["b"], "colliders": ["on_a"]}],
+        "colliders": {"on_b": [{"armature": "Rig2", **body}], "on_a": [{"armature": "Rig", **body}]}}))
+    report = _apply(config)
+    contacts = [p["chains"][c]["contacts"] for p, c in zip(report["passes"], "ab")]
+    assert contacts[0]["on_b"] > 0 and "on_a" in contacts[1]  # Rig2's body sweeps through Rig's tail
+    done = run_overlap("check", config, tmp_path / "out.blend", cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr
