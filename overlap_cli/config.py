@@ -19,7 +19,7 @@ import yaml
 
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
-from .model import SHAPES, SOURCE_KEYS, Collider, shape_fields, shape_for
+from .model import SHAPES, SOURCE_KEYS, Bounds, Collider, shape_fields, shape_for
 from .params import range_problem
 from .passes import PASSES
 from .passes.registry import FRAME_MAX, FRAME_MIN
@@ -436,6 +436,8 @@ def _collider(doc: _Doc, where: tuple, value: Any) -> Collider:
     elif "bone" not in data:
         raise doc.error(where, "missing 'bone': the bone the shape moves with" +
                         (" (on that armature)" if "armature" in data else " (or 'object': an object's transform)"))
+    if "object" in data and not {"radius", "tail", "normal", "offset"} & set(data):  # a mesh's, from its bounds
+        return Bounds(object=_string(doc, where + ("object",), data["object"]), where=doc.where(where))
     keys = [shape.key for shape in SHAPES if shape.key is not None and shape.key in data]
     if len(keys) > 1:
         raise doc.error(where, "give " + " or ".join(f"{key!r} (a {shape_for({key}).kind})" for key in keys) + ", not both")

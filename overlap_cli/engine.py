@@ -30,6 +30,7 @@ from .config import AutoColliders, Config, PassSpec
 from .curves import Curve, channel_id, split_flat
 from .errors import InputError
 from .files import sha256
+from .model import Bounds, bounds_shape
 from .passes import PASSES
 from .pipeline import PassResult, run_pipeline
 from .report import file_entry
@@ -205,6 +206,12 @@ class RecordedRig:
         self._answer(["evaluate", [float(f) for f in frames], list(world_bones), list(chain_bones), sorted(still)],
                      sampled.world, sampled.basis)
         return sampled
+
+    def object_bounds(self, name: str, where: str = ""):
+        """``BlenderRig.object_bounds``, recorded: a re-apply fits another shape when the mesh changed."""
+        low, high = self._rig.object_bounds(name, where)
+        self._answer(["object_bounds", name], low, high)
+        return low, high
 
     def fitted_colliders(self, spec: list, chain_bones: list[str], clearance: float):
         """``fit_auto_colliders`` of the group ``spec`` (``[include, exclude, percentile, min_weight]``) on this
@@ -396,7 +403,8 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
     for group in used:
         spec = config.colliders[group]
         if not isinstance(spec, AutoColliders):
-            out[group] = spec
+            out[group] = tuple(bounds_shape(s.object, *rig.object_bounds(s.object, s.where), rig.metres_per_unit,
+                                            s.where) if isinstance(s, Bounds) else s for s in spec)
             continue
         hits = [np.max(getattr(p.params, "hit_radius", 0.0)) for p in pipeline  # a number or [root, tip]
                 if group in getattr(p.params, "colliders", ())]

@@ -209,6 +209,32 @@ class Plane(Collider):
                            normalize((world[:, :3, :3] @ normalize(self.normal)[:, None])[..., 0]))
 
 
+@dataclass(frozen=True, kw_only=True)
+class Bounds(Collider):
+    """A mesh ``object``'s collider as its bounds give it (``bounds_shape``): the entry gives no radius nor tail.
+    It becomes a sphere or a capsule when a target is read (``engine.resolved_colliders``)."""
+
+    kind: ClassVar[str] = "bounds"
+    key: ClassVar[str | None] = None
+
+
+def bounds_shape(name: str, low, high, metres_per_unit: float, where: str = "") -> Sphere | Capsule:
+    """The collider of object ``name`` from its local bounding box ``low .. high`` (3, in the scene's units):
+    along the box's longest side a capsule through the box's centre, its radius half the larger of the other
+    two sides (a cylinder's own), its ends a radius in from the box's faces; a sphere of half the longest side
+    when that leaves no segment (a cube, a ball). In metres, as a config's shapes."""
+    low, high = np.asarray(low, float) * metres_per_unit, np.asarray(high, float) * metres_per_unit
+    size, centre = high - low, (low + high) / 2.0
+    axis = int(np.argmax(size))
+    radius = float(np.delete(size, axis).max()) / 2.0
+    half = size[axis] / 2.0 - radius
+    if half <= 1e-9 * size[axis]:
+        return Sphere(object=name, where=where, offset=tuple(map(float, centre)), radius=float(size.max()) / 2.0)
+    along = np.eye(3)[axis] * half
+    return Capsule(object=name, where=where, offset=tuple(map(float, centre - along)),
+                   tail=tuple(map(float, centre + along)), radius=radius)
+
+
 SHAPES: tuple[type[Collider], ...] = (Sphere, Capsule, Plane)
 SOURCE_KEYS = ("bone", "armature", "object")  # a collider entry's keys naming what it moves with
 

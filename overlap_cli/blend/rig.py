@@ -70,11 +70,27 @@ class BlenderRig:
             if bone is None:
                 continue
             if obj.type != "ARMATURE":
-                raise InputError(f"{other!r} is not an armature (a {obj.type.lower()}): a collider moving with it "
+                raise InputError(f"{other!r} is not an armature ({_a(obj.type.lower())}): a collider moving with it "
                                  f"gives 'object: {other}', no bone", where=where)
             if obj.data.bones.get(bone) is None:
                 raise InputError(f"no bone {bone!r} in armature {other!r}"
                                  f"{suggest(bone, [b.name for b in obj.data.bones])}", where=where)
+
+    def object_bounds(self, name: str, where: str) -> tuple[np.ndarray, np.ndarray]:
+        """The local bounding box (low, high: 3 each, scene units) of mesh object ``name``'s vertices as modelled
+        (no modifiers nor shape keys: a collider from its bounds does not change as the mesh deforms)."""
+        scene = bpy.context.scene
+        obj = scene.objects.get(name)
+        if obj is None:
+            raise InputError(f"no object {name!r} in scene {scene.name!r}"
+                             f"{suggest(name, [o.name for o in scene.objects])}", where=where)
+        if obj.type != "MESH" or not len(obj.data.vertices):
+            raise InputError(f"{name!r} is {'a mesh with no vertices' if obj.type == 'MESH' else _a(obj.type.lower())}: "
+                             "it has no bounds to collide by, give the shape's radius (and tail)", where=where)
+        co = np.empty(3 * len(obj.data.vertices), dtype=np.float64)
+        obj.data.vertices.foreach_get("co", co)
+        co = co.reshape(-1, 3)
+        return co.min(axis=0), co.max(axis=0)
 
     def chain_rest(self, bones: list[str], where: str) -> ChainRest:
         """Rest data of a chain whose bones are each the child of the one before (the spec's joints)."""
@@ -338,6 +354,10 @@ class _DependencyScene:
         scene, self.scene, self.depsgraph = self.scene, None, None
         if scene is not None:
             bpy.data.scenes.remove(scene, do_unlink=True)
+
+
+def _a(word: str) -> str:
+    return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
 
 
 def _constraint_kinds(obj) -> set[str]:

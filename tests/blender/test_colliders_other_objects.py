@@ -4,7 +4,8 @@ it, evaluated with the rig in its scratch scene (``rig._DependencyScene``) with 
 whole scene's, and ``overlap check`` sees the other object's motion change.
 
 The shot: the swing tail (examples/scenes.py, 24 fps) with a ball 0.12 m across sliding along +X through where
-the tail hangs (0.6 m behind the body, 1 m up): on armature 'B', bone 'arm' keyed; the empty 'Ball' keyed the same.
+the tail hangs (0.6 m behind the body, 1 m up): on armature 'B', bone 'arm' keyed; the empty 'Ball' keyed the same,
+and the mesh 'Rock' (a UV sphere of that radius, colliding by its bounds) too.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ RADIUS = 0.12  # m
 CROSSING = [-0.7, 0.7]  # m: the ball's x at the first and last frame
 GROUPS = {"none": None,
           "bone": [{"armature": "B", "bone": "arm", "radius": RADIUS}],
-          "empty": [{"object": "Ball", "offset": [0.0, 0.0, 0.0], "radius": RADIUS}]}
+          "empty": [{"object": "Ball", "offset": [0.0, 0.0, 0.0], "radius": RADIUS}],
+          "mesh": [{"object": "Rock"}]}  # a sphere from its bounds: the UV sphere's radius
 
 
 def _build(folder):
@@ -50,12 +52,17 @@ def _build(folder):
     bpy.ops.object.mode_set(mode="OBJECT")
     ball = bpy.data.objects.new("Ball", None)
     scene.collection.objects.link(ball)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=RADIUS)
+    rock = bpy.context.active_object
+    rock.name = "Rock"
     pb = other.pose.bones["arm"]
     for frame, x in zip((1, last), CROSSING):
         pb.location = (x, 0.0, 0.0)
         pb.keyframe_insert("location", index=0, frame=frame)
         ball.location = (x, -0.6, 1.0)
         ball.keyframe_insert("location", frame=frame)
+        rock.location = ball.location
+        rock.keyframe_insert("location", frame=frame)
     bpy.context.view_layer.objects.active = bpy.data.objects["Rig"]
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     return path
@@ -116,7 +123,7 @@ def test_the_ball_and_the_bone_play_alike(shot):
         assert (bone - bpy.data.objects["Ball"].matrix_world.translation).length < 1e-6
 
 
-@pytest.mark.parametrize("group", ["bone", "empty"])
+@pytest.mark.parametrize("group", ["bone", "empty", "mesh"])
 def test_the_tail_is_pushed_out_where_it_would_go_through(runs, group):
     _, out, reports = runs
     assert _deepest(out["none"]) > 0.05  # with no collider the ball passes through the tail: the test can fail
@@ -126,6 +133,20 @@ def test_the_tail_is_pushed_out_where_it_would_go_through(runs, group):
     assert not problems(reports[group])  # the report lists the entry's armature or object, as its schema says
     listed = reports[group]["config"]["colliders"]["ball"][0]
     assert {k: listed[k] for k in GROUPS[group][0]} == GROUPS[group][0]
+
+
+def test_a_mesh_collides_by_its_bounds_and_check_rereads_them(runs):
+    folder, out, _ = runs
+    config = folder / "mesh.yaml"
+    assert run_overlap("check", config, out["mesh"], cwd=folder).returncode == 0
+    changed = folder / "bigger_rock.blend"
+    shutil.copy(out["mesh"], changed)
+    bpy.ops.wm.open_mainfile(filepath=str(changed), load_ui=False)
+    for v in bpy.data.objects["Rock"].data.vertices:
+        v.co *= 1.5
+    bpy.ops.wm.save_mainfile()
+    done = run_overlap("check", config, changed, cwd=folder)
+    assert done.returncode == 1 and "moves differently" in done.stdout, done.stdout + done.stderr
 
 
 @pytest.fixture
@@ -205,6 +226,8 @@ def test_check_sees_the_other_armature_move_differently(runs):
     ({"armature": "C", "bone": "arm", "radius": RADIUS}, "no object 'C' in scene"),
     ({"armature": "B", "bone": "leg", "radius": RADIUS}, "no bone 'leg' in armature 'B'"),
     ({"armature": "Ball", "bone": "arm", "radius": RADIUS}, "'Ball' is not an armature"),
+    ({"object": "Ball"}, "'Ball' is an empty: it has no bounds to collide by, give the shape's radius"),
+    ({"object": "Rok"}, "no object 'Rok' in scene"),
 ])
 def test_an_unknown_object_or_bone_is_an_input_error_naming_it_and_its_entry(shot, tmp_path, entry, named):
     config = _config(tmp_path, shot, "none", tmp_path / "out.blend")

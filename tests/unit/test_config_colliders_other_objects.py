@@ -8,7 +8,7 @@ import pytest
 
 from overlap_cli.config import load_config
 from overlap_cli.errors import ConfigError
-from overlap_cli.model import Capsule, Sphere
+from overlap_cli.model import Bounds, Capsule, Sphere, bounds_shape
 
 HEAD = """\
 version: 1
@@ -61,3 +61,28 @@ def test_entries_on_other_objects(make_config):
 ])
 def test_entry_errors_name_the_yaml_path(make_config, entry, message):
     assert message in error_of(make_config, f"    - {entry}\n")
+
+
+def test_an_object_entry_with_no_shape_collides_by_its_bounds(make_config):
+    (rock,) = colliders_of(make_config, "    - {object: Rock}\n")
+    assert rock == Bounds(object="Rock") and rock.source == ("Rock", None)
+    assert rock.as_dict() == {"bone": None, "offset": None, "radius": 0.0, "tail": None, "normal": None,
+                              "object": "Rock"}
+    assert "colliders.c[0]: missing 'radius' (m)" in error_of(make_config, "    - {object: Rock, offset: [0, 0, 0]}\n")
+
+
+def test_bounds_shape():
+    # a 0.2 x 0.2 x 1 box standing on z = 0, in centimetres: the capsule of a 10 cm radius a radius in from its ends
+    capsule = bounds_shape("Post", (-10.0, -10.0, 0.0), (10.0, 10.0, 100.0), 0.01)
+    assert isinstance(capsule, Capsule) and capsule.object == "Post"
+    assert capsule.radius == pytest.approx(0.1)
+    assert capsule.offset == pytest.approx((0.0, 0.0, 0.1)) and capsule.tail == pytest.approx((0.0, 0.0, 0.9))
+    # its farthest reach along the axis is the box's faces; across, the box's sides
+    assert capsule.offset[2] - capsule.radius == pytest.approx(0.0) and capsule.tail[2] + capsule.radius == pytest.approx(1.0)
+    # a flat board lies along its longest side, its radius half the next
+    board = bounds_shape("Board", (0.0, -0.5, -0.05), (2.0, 0.5, 0.05), 1.0)
+    assert board.radius == pytest.approx(0.5) and board.offset == pytest.approx((0.5, 0.0, 0.0))
+    assert board.tail == pytest.approx((1.5, 0.0, 0.0))
+    # a cube: a ball of half its side about its centre
+    ball = bounds_shape("Die", (1.0, 1.0, 1.0), (3.0, 3.0, 3.0), 1.0)
+    assert isinstance(ball, Sphere) and ball.radius == pytest.approx(1.0) and ball.offset == pytest.approx((2, 2, 2))
