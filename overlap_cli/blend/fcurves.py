@@ -19,6 +19,7 @@ from ..curves import (
     is_shared,
     parse_bone_path,
     split_flat,
+    without_close_keys,
 )
 from . import compat
 
@@ -315,7 +316,9 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
             fc.extrapolation = curve.extrapolation
             if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
                 fc.modifiers.new("CYCLES")
-            write_keys(fc, curve.keys, curve.recalc_handles, PLAYBACK_FIELDS)
+            # as the file will hold them: the keys Blender would merge are left out as the pipeline leaves them out
+            keys = without_close_keys(curve.keys)[0] if curve.recalc_handles else curve.keys
+            write_keys(fc, keys, curve.recalc_handles, PLAYBACK_FIELDS)
             sample_fcurve(fc, start, end, points[i])
             if scratch is not None and fc.id_data == scratch[0]:
                 scratch[1].remove(fc)  # two curves may share a data path
