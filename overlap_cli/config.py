@@ -22,7 +22,7 @@ from .errors import ConfigError, suggest
 from .model import SHAPES, SOURCE_KEYS, Bounds, Collider, shape_fields, shape_for
 from .params import range_problem
 from .passes import PASSES
-from .passes.registry import FRAME_MAX, FRAME_MIN
+from .passes.registry import FRAME_MAX, FRAME_MIN, collider_params
 from .passes.registry import params_dict as _params_dict
 
 CONFIG_VERSION = 1
@@ -277,18 +277,17 @@ def _build_params(doc: _Doc, path: tuple, pass_name: str, values: dict, resolve:
     params = info.params(**kwargs)
     for key, message in info.check(params):
         raise doc.error(path + ((key,) if key else ()), message)
-    if collider_groups is not None:
-        for i, group in enumerate(getattr(params, "colliders", ())):
+    for name in collider_params(info) if collider_groups is not None else ():
+        for i, group in enumerate(getattr(params, name)):
             if group not in collider_groups:
                 known = ", ".join(collider_groups) or "none (add a top-level 'colliders:')"
-                raise doc.error(path + ("colliders", i), f"no collider group {group!r}"
+                raise doc.error(path + (name, i), f"no collider group {group!r}"
                                 f"{suggest(group, collider_groups)}; known: {known}")
     if resolve:
         try:
             params = info.resolve(params)
-        except ValueError as exc:
-            raise doc.error(path, f"k={params.k}, m={params.m}, d={params.d} have no time-domain equivalent ({exc}): "
-                            "give frequency_hz and damping_ratio for solver: time") from None
+        except ValueError as exc:  # (the pass's own words: what it could not derive, and what to give instead)
+            raise doc.error(path, str(exc)) from None
     return params
 
 
@@ -305,7 +304,7 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
         return value
     if kind == "bool":
         return _boolean(doc, path, value)
-    if kind == "names":
+    if kind == "colliders":
         return _string_list(doc, path, value) if value != [] else ()
     if kind == "vector":
         return _direction(doc, path, value)

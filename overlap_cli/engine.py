@@ -32,6 +32,7 @@ from .errors import InputError
 from .files import sha256
 from .model import Bounds, bounds_shape
 from .passes import PASSES
+from .passes.registry import collider_params
 from .pipeline import PassResult, run_pipeline
 from .report import file_entry
 
@@ -397,7 +398,9 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
     """The collider groups ``pipeline``'s passes use, each fitted group (``AutoColliders``) made concrete capsules
     on this target's armature (every chain bone left out) and listed in ``report["colliders_fitted"]``. An error
     when a fitted group gets no capsule: a group that collides with nothing is a silent mistake."""
-    used = list(dict.fromkeys(g for p in pipeline for g in getattr(p.params, "colliders", ())))
+    groups_of = {p.index: [g for name in collider_params(PASSES[p.name]) for g in getattr(p.params, name)]
+                 for p in pipeline}
+    used = list(dict.fromkeys(g for groups in groups_of.values() for g in groups))
     out = {}
     chain_bones = [b for bones in chains.values() for b in bones]
     for group in used:
@@ -406,9 +409,8 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
             out[group] = tuple(bounds_shape(s.object, *rig.object_bounds(s.object, s.where), rig.metres_per_unit,
                                             s.where) if isinstance(s, Bounds) else s for s in spec)
             continue
-        hits = [np.max(getattr(p.params, "hit_radius", 0.0)) for p in pipeline  # a number or [root, tip]
-                if group in getattr(p.params, "colliders", ())]
-        clearance = max(hits, default=0.0)
+        clearance = max((PASSES[p.name].joint_radius(p.params) for p in pipeline if group in groups_of[p.index]),
+                        default=0.0)
         fits, meshes = rig.fitted_colliders([list(spec.include), list(spec.exclude), spec.percentile,
                                              spec.min_weight], chain_bones, float(clearance))
         capsules = tuple(f.capsule for f in fits if f.capsule is not None)

@@ -12,8 +12,8 @@ from dataclasses import field
 # The kinds the config loader knows (config._value): ``number`` (a float), ``integer`` (a whole number),
 # ``choice``, ``bool``, ``pair`` (a number or ``[root, tip]``, linear over the chain), ``vector`` (three numbers, a
 # direction: any but the zero vector, normalised where it is used), ``point`` (three numbers, each within the
-# range), ``names`` (a list of names), ``record`` (a mapping holding the fields of the ``record`` type, or null).
-KINDS = ("number", "integer", "choice", "bool", "pair", "vector", "point", "names", "record")
+# range), ``colliders`` (names of the config's top-level collider groups), ``record`` (a mapping holding the fields of the ``record`` type, or null).
+KINDS = ("number", "integer", "choice", "bool", "pair", "vector", "point", "colliders", "record")
 
 
 def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,

@@ -112,7 +112,7 @@ def _property(p: configs.PanelParam):
         return BoolProperty(name=p.label, description=p.description, default=p.default)
     if p.kind == "vector":
         return FloatVectorProperty(name=p.label, description=p.description, size=3, default=tuple(p.default))
-    if p.kind == "names":
+    if p.kind == "colliders":
         return StringProperty(name=p.label, description=p.description + " (comma-separated)",
                               default=", ".join(p.default))
     raise AssertionError(f"parameter kind {p.kind!r} has no panel property")
@@ -145,7 +145,7 @@ def _held(group, name: str, kind: str):
     """A single property's value as plain YAML."""
     if kind == "vector":
         return list(getattr(group, name))
-    if kind == "names":
+    if kind == "colliders":
         return [n.strip() for n in getattr(group, name).split(",") if n.strip()]
     return getattr(group, name)
 
@@ -168,7 +168,7 @@ def values(group, pass_name: str) -> dict:
 
 
 def _show(group, name: str, kind: str, value) -> None:
-    setattr(group, name, ", ".join(value) if kind == "names" else value)
+    setattr(group, name, ", ".join(value) if kind == "colliders" else value)
 
 
 def set_values(group, pass_name: str, params: dict) -> None:

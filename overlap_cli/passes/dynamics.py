@@ -98,7 +98,7 @@ class DynamicsParams:
     evaluate_tolerance: float = param(1e-3, unit="m", low=0.0, high=1.0, option=True, steers_evaluation=True,
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
-    colliders: tuple = param((), kind="names", option=True, help="collider groups (top-level 'colliders:') this pass uses")
+    colliders: tuple = param((), kind="colliders", option=True, help="collider groups (top-level 'colliders:') this pass uses")
     collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
                            help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
                                 "can stay inside, and pass through a collider at speed); swept: continuous, the "
@@ -1070,6 +1070,7 @@ PASS = PassInfo(
     summary="world-space spring chains driven by the body's motion (VRMC_springBone 1.0), colliders, wind",
     check=check,
     reads_world=True,
+    joint_radius=lambda params: float(np.max(params.hit_radius)),  # a number or [root, tip]
     world_bones=lambda params, collider_groups: [s.bone for g in params.colliders for s in collider_groups[g]
                                                  if isinstance(s.source, str)],  # (of this armature)
     # the steps' matrices (S, bones, 4, 4) several times over, and a key per frame per channel

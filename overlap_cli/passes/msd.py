@@ -91,7 +91,11 @@ class MsdParams:
         """
         if self.solver != "time" or None not in (self.frequency_hz, self.damping_ratio):
             return self
-        frequency_hz, damping_ratio = time_constants(self.k, self.m, self.d, PAPER_FPS)
+        try:
+            frequency_hz, damping_ratio = time_constants(self.k, self.m, self.d, PAPER_FPS)
+        except ValueError as exc:
+            raise ValueError(f"k={self.k}, m={self.m}, d={self.d} have no time-domain equivalent ({exc}): give "
+                             "frequency_hz and damping_ratio for solver: time") from None
         return replace(self, frequency_hz=self.frequency_hz if self.frequency_hz is not None else frequency_hz,
                        damping_ratio=self.damping_ratio if self.damping_ratio is not None else damping_ratio)
 

@@ -49,7 +49,8 @@ class PassContext:
 class PassInfo:
     """One pass. ``run(spec, ctx) -> {chain: stats}``; ``check(params) -> [(param or None, message)]`` for rules
     across parameters; ``resolve(params)`` derives values (may raise ValueError); ``warn(params) -> [message]``;
-    ``size``, ``reads_world``, ``world_bones``, ``warn_at``: see below."""
+    ``size``, ``reads_world``, ``world_bones``, ``warn_at``, ``joint_radius``: see below. A parameter of kind
+    ``colliders`` names the config's collider groups the pass collides with (``collider_params``)."""
 
     name: str
     params: type
@@ -70,7 +71,15 @@ class PassInfo:
     world_bones: Callable = lambda params, collider_groups: ()
     # warn_at(params, fps) -> [message]: what running at the scene's frame rate ``fps`` (frames/s) gives to warn.
     warn_at: Callable = lambda params, fps: []
+    # joint_radius(params) -> metres: the most any of its joints keeps off a collider (a collider fitted to the body
+    # is thinned to leave that much room around the chains' rest joints).
+    joint_radius: Callable = lambda params: 0.0
     order: int = 0  # its place in PASSES, ascending (passes/__init__); every pass declares one > 0
+
+
+def collider_params(info: PassInfo) -> list[str]:
+    """The names of ``info``'s parameters that name collider groups (kind ``colliders``)."""
+    return [f.name for f in fields(info.params) if f.metadata["kind"] == "colliders"]
 
 
 def params_dict(params: Any, brief: bool = False) -> dict:

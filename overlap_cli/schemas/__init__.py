@@ -50,7 +50,7 @@ def param_schema(meta: dict, default) -> dict:
                 "description": "one value, or [root, tip] linear down the chain"}
     if kind in ("vector", "point"):
         return {"type": "array", "items": _NUMBER, "minItems": 3, "maxItems": 3}
-    if kind == "names":
+    if kind == "colliders":
         return {"type": "array", "items": {"type": "string"}}
     if kind == "record":
         return {"anyOf": [record_schema(meta["record"]), {"type": "null"}]}

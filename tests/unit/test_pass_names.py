@@ -45,3 +45,16 @@ def test_no_module_outside_passes_names_a_pass():
         if lines:
             found[str(path.relative_to(PACKAGE))] = lines
     assert found == {}, "declare it in the pass's PassInfo instead (passes/registry.py)"
+
+
+PARAMETER_BY_NAME = re.compile(r"""getattr\([\w.]*params,\s*["']""")
+
+
+def test_no_module_outside_passes_reads_a_parameter_by_name():
+    """What a parameter means to the rest of the code its declaration says (its kind, ``steers_evaluation``) or its
+    pass's PassInfo (``joint_radius``), not a name looked up outside the pass."""
+    assert PARAMETER_BY_NAME.search('hits = [getattr(p.params, "hit_radius", 0.0) for p in pipeline]')
+    found = {str(path.relative_to(PACKAGE)): [line.strip() for line in path.read_text(encoding="utf-8").splitlines()
+                                              if PARAMETER_BY_NAME.search(line)]
+             for path in sorted(PACKAGE.rglob("*.py")) if PACKAGE / "passes" not in path.parents}
+    assert {k: v for k, v in found.items() if v} == {}
