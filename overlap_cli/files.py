@@ -48,6 +48,16 @@ def write_text_atomic(target: Path, text: str) -> None:
         temp.unlink(missing_ok=True)
 
 
+def write_png_atomic(target: Path, figure, dpi: int) -> None:
+    """Save a matplotlib ``figure`` as a PNG at ``target``, whole or not at all."""
+    temp = temp_path_for(target, ".png")
+    try:
+        figure.savefig(temp, format="png", dpi=dpi)
+        commit(temp, target)
+    finally:
+        temp.unlink(missing_ok=True)
+
+
 def sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import commit, temp_path_for
+from .files import write_png_atomic
 
 # How each known series is drawn; other labels get matplotlib's colour cycle.
 STYLES = {
@@ -69,10 +69,5 @@ def plot_chain(path_png: Path | str, title: str, frames: Sequence[float] | np.nd
     fig.suptitle(title, fontsize=10)
 
     target = Path(path_png)
-    temp = temp_path_for(target, ".png")
-    try:
-        fig.savefig(temp, format="png", dpi=110)
-        commit(temp, target)
-    finally:
-        temp.unlink(missing_ok=True)
+    write_png_atomic(target, fig, dpi=110)
     return target

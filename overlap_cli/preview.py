@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import numpy as np
 
-from .files import commit, temp_path_for
+from .files import write_png_atomic
 
 # (label, horizontal world axis, vertical world axis) of each view; Blender's front view looks along +Y.
 VIEWS = (("front (X-Z)", 0, 2), ("side (Y-Z)", 1, 2))
@@ -184,10 +184,5 @@ def draw_trails(trails: Trails, path_png: Path | str, title: str) -> Path:
     fig.suptitle(title, fontsize=10)
 
     target = Path(path_png)
-    temp = temp_path_for(target, ".png")
-    try:
-        fig.savefig(temp, format="png", dpi=100)
-        commit(temp, target)
-    finally:
-        temp.unlink(missing_ok=True)
+    write_png_atomic(target, fig, dpi=100)
     return target

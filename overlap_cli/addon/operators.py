@@ -105,6 +105,17 @@ class _Operator:
         self.report({"ERROR"}, message)
         return {"FINISHED"} if changed else {"CANCELLED"}
 
+    def finish(self, context, summary: str, warnings: list[str]) -> set:
+        """Show ``summary`` and ``warnings`` in the panel's results and Blender's reports."""
+        results = _results(context)
+        results.summary = summary
+        results.warnings.clear()
+        for warning in warnings:
+            results.warnings.add().name = warning
+            self.report({"WARNING"}, warning)
+        self.report({"INFO"}, f"overlap: {summary}")
+        return {"FINISHED"}
+
 
 class OVERLAP_OT_apply(_Operator, bpy.types.Operator):
     """Apply the pass to the chain (or a config file's whole pipeline) on the open file, as overlap apply"""
@@ -139,16 +150,10 @@ class OVERLAP_OT_apply(_Operator, bpy.types.Operator):
         except OverlapError as exc:
             return self.fail(exc)
         _refresh(context)
-        results = _results(context)
         t = report["totals"]
-        results.summary = (f"{report['armature']} / {report['action']}: {t['chains']} chain(s), {t['bones']} bones, "
-                           f"{t['keys_before']} -> {t['keys_after']} keys")
-        results.warnings.clear()
-        for warning in report["warnings"]:
-            results.warnings.add().name = warning
-            self.report({"WARNING"}, warning)
-        self.report({"INFO"}, f"overlap: {results.summary}")
-        return {"FINISHED"}
+        return self.finish(context, f"{report['armature']} / {report['action']}: {t['chains']} chain(s), "
+                                    f"{t['bones']} bones, {t['keys_before']} -> {t['keys_after']} keys",
+                           report["warnings"])
 
 
 class OVERLAP_OT_reset(_Operator, bpy.types.Operator):
@@ -270,17 +275,10 @@ class OVERLAP_OT_fit(_Operator, bpy.types.Operator):
         values = props.values(group, pass_name)
         values.update({p["param"]: p["value"] for p in report["params"]})
         props.set_values(group, pass_name, values)
-        results = _results(context)
         fitted = ", ".join(f"{p['param']} {p['value']:.6g}" if isinstance(p["value"], float) else
                            f"{p['param']} {p['value']}" for p in report["params"])
-        results.summary = (f"fit to {name}: MSDeval {report['msdeval_start']:.6g} -> {report['msdeval']:.6g} "
-                           f"({fitted})")
-        results.warnings.clear()
-        for warning in report["warnings"]:
-            results.warnings.add().name = warning
-            self.report({"WARNING"}, warning)
-        self.report({"INFO"}, f"overlap: {results.summary}")
-        return {"FINISHED"}
+        return self.finish(context, f"fit to {name}: MSDeval {report['msdeval_start']:.6g} -> "
+                                    f"{report['msdeval']:.6g} ({fitted})", report["warnings"])
 
 
 class OVERLAP_OT_export_config(_Operator, bpy.types.Operator, ExportHelper):
