@@ -359,12 +359,21 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X."""
     x, y, z = to[:, 0], to[:, 1], to[:, 2]
     opposite = y < -1.0 + 1e-12
-    if opposite.any():
+    flipped = opposite.any()
+    if flipped:
         y = np.where(opposite, 0.0, y)
     k = 1.0 / (1.0 + y)
-    xzk = -x * z * k
-    m = np.stack([1.0 - x * x * k, x, xzk, -x, y, -z, xzk, z, 1.0 - z * z * k], axis=-1).reshape(-1, 3, 3)
-    if opposite.any():
+    m = np.empty((len(to), 9))  # (filled in place: the step loop's innermost cost is numpy's per-call overhead)
+    m[:, 0] = 1.0 - x * x * k
+    m[:, 1] = x
+    m[:, 2] = m[:, 6] = -x * z * k
+    m[:, 3] = -x
+    m[:, 4] = y
+    m[:, 5] = -z
+    m[:, 7] = z
+    m[:, 8] = 1.0 - z * z * k
+    m = m.reshape(-1, 3, 3)
+    if flipped:
         m[opposite] = np.diag([1.0, -1.0, -1.0])
     return m
 
@@ -504,26 +513,37 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     swept = swept and len(colliders) > 0
     if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
         carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+    # per joint, what its update needs beyond the spec's (the same for every step)
+    limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
+    pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
+    stretches = [stretching and bool(stretch[:, i].any()) for i in range(joints)]
+    keep_i, stiff_i = list(keep), list(stiff_dt)
+    rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
+    external_j = np.moveaxis(external, 2, 1)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
+        rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
         for i in range(joints):
-            f_r = p_r @ rigid_r[s, :, i]  # joint i's animated frame (no own scale)
-            head = (p_r @ rigid_t[s, :, i])[:, :, 0] + p_t
+            f_r = p_r @ rigid_r_s[i]  # joint i's animated frame (no own scale)
+            head = (p_r @ rigid_t_s[i])[:, :, 0] + p_t
             if s == 0:
                 bone = f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
                 world_length[i] = np.sqrt((bone * bone).sum(axis=1, keepdims=True))
                 nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
                 before = tail[:, i]
-                nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
-                       + external[s, :, i])
+                axis_y = f_r[:, :, 1]
+                nxt = (before + (before - prev[:, i]) * keep_i[i]
+                       + axis_y / np.sqrt((axis_y * axis_y).sum(axis=-1, keepdims=True)) * stiff_i[i]
+                       + external_s[i])  # (normalize(nonzero=True), written out: the innermost loop)
             reach = world_length[i]
-            if stretching and stretch[:, i].any():  # lengthen toward the integrated distance, the rest as target
+            if stretches[i]:  # lengthen toward the integrated distance, the rest as target
                 apart = np.sqrt(np.sum((nxt - head) ** 2, axis=1, keepdims=True))
                 give = stretch[:, i, None]
                 reach = np.clip(reach + give * (apart - reach), reach, (1.0 + give) * reach)
-            offset = normalize(nxt - head, nonzero=True) * reach
+            offset = nxt - head
+            offset = offset / np.sqrt((offset * offset).sum(axis=-1, keepdims=True)) * reach
             wanted = head + offset
             for k, shape in enumerate(geometry):
                 dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
@@ -540,8 +560,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 offset = got - head
                 for k in range(len(geometry)):
                     pushed[:, collider_group[k]] |= resolved[:, k]
-            limit_i = limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i]))
-            pin_i = pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i]))
+            limit_i, pin_i = limits[i], pins[i]
             if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
                 direction = turned = offset / reach
@@ -555,13 +574,14 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
-            moved0 = s == 0 and state is None and swept and bool(np.any(np.abs(offset - wanted + head) > 0.0))
+            moved0 = s == 0 and swept and state is None and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
                 if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
-                    local = normalize((offset[:, None, :] @ f_r)[:, 0, :], nonzero=True)
+                    local = (offset[:, None, :] @ f_r)[:, 0, :]
+                    local = local / np.sqrt((local * local).sum(axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
                 p_r = f_r @ turn
             else:
