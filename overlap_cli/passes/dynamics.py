@@ -354,24 +354,25 @@ def placed(colliders: list[Collider], world: np.ndarray) -> list:
     return [shape.placed(world[:, k]) for k, shape in enumerate(colliders)]
 
 
+_TURN_PICK = np.array([0, 0, 0, 0, 1, 2, 0, 2, 2])  # _turn_from_y's entries, row-major: x x x x y z x z z
+_TURN_SIGN = np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
+_TURN_CORNERS, _TURN_BY = np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2])
+
+
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
     """Rotation matrices (C,3,3) of the shortest arc taking +Y onto unit vectors ``to`` (C,3) (Rodrigues, written
     out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X."""
-    x, y, z = to[:, 0], to[:, 1], to[:, 2]
+    y = to[:, 1]
     opposite = y < -1.0 + 1e-12
     flipped = opposite.any()
-    if flipped:
-        y = np.where(opposite, 0.0, y)
-    k = 1.0 / (1.0 + y)
-    m = np.empty((len(to), 9))  # (filled in place: the step loop's innermost cost is numpy's per-call overhead)
-    m[:, 0] = 1.0 - x * x * k
-    m[:, 1] = x
-    m[:, 2] = m[:, 6] = -x * z * k
-    m[:, 3] = -x
-    m[:, 4] = y
-    m[:, 5] = -z
-    m[:, 7] = z
-    m[:, 8] = 1.0 - z * z * k
+    k = 1.0 / (1.0 + (np.where(opposite, 0.0, y) if flipped else y))
+    # In few numpy calls (this runs per joint and step): row-major x, x, -x, -x, y, -z, -x, z, z, then the
+    # corners 0, 2, 6, 8 become 1 - x x k, -x z k, -x z k, 1 - z z k, multiplied left to right.
+    m = to[:, _TURN_PICK] * _TURN_SIGN
+    corners = m[:, _TURN_CORNERS] * to[:, _TURN_BY]
+    corners *= k[:, None]
+    corners[:, ::3] = 1.0 - corners[:, ::3]
+    m[:, _TURN_CORNERS] = corners
     m = m.reshape(-1, 3, 3)
     if flipped:
         m[opposite] = np.diag([1.0, -1.0, -1.0])
@@ -520,6 +521,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     keep_i, stiff_i = list(keep), list(stiff_dt)
     rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
     external_j = np.moveaxis(external, 2, 1)
+    add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
@@ -535,7 +537,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 before = tail[:, i]
                 axis_y = f_r[:, :, 1]
                 nxt = (before + (before - prev[:, i]) * keep_i[i]
-                       + axis_y / np.sqrt((axis_y * axis_y).sum(axis=-1, keepdims=True)) * stiff_i[i]
+                       + axis_y / np.sqrt(add(axis_y * axis_y, axis=-1, keepdims=True)) * stiff_i[i]
                        + external_s[i])  # (normalize(nonzero=True), written out: the innermost loop)
             reach = world_length[i]
             if stretches[i]:  # lengthen toward the integrated distance, the rest as target
@@ -543,8 +545,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 give = stretch[:, i, None]
                 reach = np.clip(reach + give * (apart - reach), reach, (1.0 + give) * reach)
             offset = nxt - head
-            offset = offset / np.sqrt((offset * offset).sum(axis=-1, keepdims=True)) * reach
-            wanted = head + offset
+            offset = offset / np.sqrt(add(offset * offset, axis=-1, keepdims=True)) * reach
+            wanted = head + offset if swept else None  # (the swept path's end)
             for k, shape in enumerate(geometry):
                 dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
                 hit = (dist < 0.0) & acting[i, :, k]
@@ -581,7 +583,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
                     local = (offset[:, None, :] @ f_r)[:, 0, :]
-                    local = local / np.sqrt((local * local).sum(axis=-1, keepdims=True))
+                    local = local / np.sqrt(add(local * local, axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
                 p_r = f_r @ turn
             else:
