@@ -591,7 +591,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn
                 else:
-                    local = normalize((f_inv @ offset[:, :, None])[:, :, 0], nonzero=True)
+                    local = (f_inv @ offset[:, :, None])[:, :, 0]
+                    local = local / np.sqrt(add(local * local, axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
                 p_r = f_r @ (turn * scale_col[s, :, i])  # joint i's world matrix: frame, swing, own scale
                 p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row[s, :, i]
