@@ -520,12 +520,14 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     stretches = [stretching and bool(stretch[:, i].any()) for i in range(joints)]
     keep_i, stiff_i = list(keep), list(stiff_dt)
     rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
+    rigid_rt_j, scale_col_j, scale_row_j = (np.moveaxis(a, 2, 1) for a in (rigid_rt, scale_col, scale_row))
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
+        rigid_rt_s, scale_col_s, scale_row_s = rigid_rt_j[s], scale_col_j[s], scale_row_j[s]
         for i in range(joints):
             f_r = p_r @ rigid_r_s[i]  # joint i's animated frame (no own scale)
             head = (p_r @ rigid_t_s[i])[:, :, 0] + p_t
@@ -587,15 +589,15 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turn = _turn_from_y(local)
                 p_r = f_r @ turn
             else:
-                f_inv = rigid_rt[s, :, i] @ p_inv
+                f_inv = rigid_rt_s[i] @ p_inv
                 if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn
                 else:
                     local = (f_inv @ offset[:, :, None])[:, :, 0]
                     local = local / np.sqrt(add(local * local, axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
-                p_r = f_r @ (turn * scale_col[s, :, i])  # joint i's world matrix: frame, swing, own scale
-                p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row[s, :, i]
+                p_r = f_r @ (turn * scale_col_s[i])  # joint i's world matrix: frame, swing, own scale
+                p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row_s[i]
             out_local[s, :, i], out_tail[s, :, i] = local, nxt
             p_t = head
         if s > 0:
