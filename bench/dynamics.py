@@ -437,6 +437,15 @@ def markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+NOTES = "\n## Pass overhead"  # a section of dynamics.md written by hand (bench/dynamics_overhead.py's numbers)
+
+
+def kept_notes(path: Path) -> str:
+    """The hand-written sections at the end of ``path`` (from ``NOTES`` on), kept when the tables are rewritten."""
+    text = path.read_text() if path.exists() else ""
+    return text[text.index(NOTES):] if NOTES in text else ""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=5, help="interleaved rounds per shot")
@@ -451,7 +460,7 @@ def main() -> None:
         results = json.loads((args.results / "dynamics.json").read_text())
         results["targets"] = targets_of(results["rigify"], results["chain5"], results["production"],
                                         results["fps_rms_m"])
-        (args.results / "dynamics.md").write_text(markdown(results))
+        (args.results / "dynamics.md").write_text(markdown(results) + kept_notes(args.results / "dynamics.md"))
         return
     if args.quick:
         args.runs, args.frames, args.production_frames = 1, 40, 20
@@ -466,7 +475,7 @@ def main() -> None:
                "params": preset, "rigify": rigify, "chain5": chain5, "production": production, "fps_rms_m": rms,
                "targets": targets_of(rigify, chain5, production, rms), "quick": args.quick}
     (args.results / "dynamics.json").write_text(json.dumps(results, indent=1) + "\n")
-    text = markdown(results)
+    text = markdown(results) + kept_notes(args.results / "dynamics.md")
     (args.results / "dynamics.md").write_text(text)
     print(text)
     sys.stdout.flush()

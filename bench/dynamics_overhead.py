@@ -7,7 +7,8 @@ its ``simulate`` stands in for this tree's in the *before* rows (everything else
 ``bench/dynamics.py``'s rigify one (six unkeyed 4-bone strands, 250 frames at 24 fps, its preset), built once into
 ``--work``. Each round: the bare ``frame_set`` loop, then ``overlap apply`` with the defaults and with ``evaluate:
 frames``, before and after alternating first. Prints medians (s) and ratios to the floor, and whether the keys the
-two sides wrote (every F-Curve's points and handles) are bit-identical.
+two sides wrote (every F-Curve's points and handles) are bit-identical; then ``simulate`` alone, before and after,
+on the inputs of the defaults' run (the spring without Blender's evaluations around it).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import json
 import os
 import statistics
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -27,18 +29,20 @@ import bpy  # noqa: E402
 import dynamics as bench  # noqa: E402
 import numpy as np  # noqa: E402
 
+from overlap_cli.blend import compat  # noqa: E402
 from overlap_cli.passes import dynamics  # noqa: E402
 
 VARIANTS = {"default": {}, "frames": {"evaluate": "frames"}}
 PRESET = {"stiffness": 0.5, "drag": 0.1, "gravity": 0.3}  # bench/dynamics.py's
 FRAMES = (1, 250)
+SPRING_REPEATS = 15
 
 
 def written_keys(path: Path) -> dict:
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     out = {}
     for action in bpy.data.actions:
-        for fc in getattr(action, "fcurves", ()):
+        for fc in compat.all_fcurves(action):
             arrays = []
             for prop in ("co", "handle_left", "handle_right"):
                 values = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
@@ -70,8 +74,16 @@ def main() -> None:
         dynamics.simulate = simulate[side]  # (run_pass calls the module's)
         return bench.overlap(configs[side][variant])
 
+    captured, after = {}, simulate["after"]
+
+    def capturing(*call, **options):  # the shot's own simulate() call, for the spring's rows
+        captured["call"] = call, options
+        return after(*call, **options)
+
     run("before", "default")  # warm-up
+    simulate["after"] = capturing
     run("after", "default")
+    simulate["after"] = after
     rows: dict = {"floor": [], **{(s, v): [] for v in VARIANTS for s in simulate}}
     for r in range(args.rounds):
         rows["floor"].append(bench.floor(blend, FRAMES))
@@ -90,6 +102,16 @@ def main() -> None:
         a, b = (written_keys(args.work / f"{side}-{variant}.blend") for side in simulate)
         same = a.keys() == b.keys() and all(all(np.array_equal(x, y) for x, y in zip(a[k], b[k])) for k in a)
         print(f"{variant}: keys written before and after bit-identical: {same} ({len(a)} F-Curves)")
+    call, options = captured["call"]
+    spring: dict = {side: [] for side in simulate}
+    for _ in range(SPRING_REPEATS):  # the spring alone, on the defaults' inputs, interleaved
+        for side, function in simulate.items():
+            began = time.perf_counter()
+            function(*call, **options)
+            spring[side].append(time.perf_counter() - began)
+    b, a = (statistics.median(spring[side]) for side in simulate)
+    print(f"simulate() alone on the defaults' inputs, median of {SPRING_REPEATS}: before {b:.4f} s, after {a:.4f} s "
+          f"({a / b:.3f}x)")
     sys.stdout.flush()
     os._exit(0)  # Blender may crash or hang at interpreter exit after rigify
 
