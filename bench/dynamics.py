@@ -5,7 +5,8 @@
     python bench/dynamics.py --table         # bench/dynamics.md again from bench/dynamics.json
 
 Three shots, each measured in rounds that alternate its rows, in one process (medians of the rounds; ratios
-are of medians of the same run: the machine is shared, absolute times swing between runs, ratios less):
+are of medians of the same run: the machine is shared, absolute times swing between runs, ratios less); the
+rigify files are built in a child process first (``build_shots``: rigify's generation slows later evaluations):
 
 - *rigify*: the rigify rig (examples/rigify_scene.py) with six unkeyed 4-bone strands
   added (four hair strands on ``head``, two tails on ``hips``), 250 frames at 24 fps;
@@ -44,6 +45,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -285,9 +287,28 @@ def write_configs(work: Path, stem: str, blend: Path, chains: dict, frames: tupl
     return out
 
 
-def rigify_shot(work: Path, frames: int, rounds: int, params: dict) -> dict:
+def build_shots(work: Path, frames: int, production_frames: int | None) -> dict:
+    """The rigify shot's file (``rigify_strands.blend``) and the production shot's (None: none), built in a child
+    process: generating a rigify rig leaves this process evaluating it about a third slower per frame afterwards
+    (the floor and overlap alike, not evenly), so the rounds run where the files were only opened, as a user's
+    ``overlap apply`` is. Returns the chains and the production shot's evaluated vertices."""
+    listed = work / "built.json"
+    command = [sys.executable, str(Path(__file__).resolve()), "--build-into", str(work), "--frames", str(frames)]
+    command += ["--production-frames", str(production_frames)] if production_frames else ["--no-production"]
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    return json.loads(listed.read_text())
+
+
+def _build_into(work: Path, frames: int, production_frames: int | None) -> None:
+    built = {"rigify": build_scene(work / "rigify_strands.blend", frames)}
+    if production_frames:
+        _, _, chains, vertices = build_production(work, production_frames)
+        built["production"] = {"chains": chains, "vertices": vertices}
+    (work / "built.json").write_text(json.dumps(built))
+
+
+def rigify_shot(work: Path, frames: int, rounds: int, params: dict, chains: dict) -> dict:
     blend = work / "rigify_strands.blend"
-    chains = build_scene(blend, frames)
     span = (1, frames)
     configs = write_configs(work, "rigify", blend, chains, span, params, VARIANTS)
     runs: dict[str, list] = {"floor": [], "peers": [], **{v: [] for v in VARIANTS}}
@@ -321,8 +342,9 @@ def chain5_shot(work: Path, rounds: int, params: dict) -> dict:
             "medians": {k: medians(v) for k, v in runs.items()}, "vs_steps": accuracy}
 
 
-def production_shot(work: Path, frames: int, rounds: int, params: dict) -> dict:
-    heavy, light, chains, vertices = build_production(work, frames)
+def production_shot(work: Path, frames: int, rounds: int, params: dict, built: dict) -> dict:
+    heavy, light = work / "production.blend", work / "production_light.blend"
+    chains, vertices = built["chains"], built["vertices"]
     span = (1, frames)
     configs = {name: write_configs(work, f"production_{name}", blend, chains, span, params,
                                    {"default": {}})["default"] for name, blend in (("heavy", heavy), ("light", light))}
@@ -455,7 +477,12 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="40 frames (production 20), 1 round")
     parser.add_argument("--results", type=Path, default=ROOT / "bench")
     parser.add_argument("--table", action="store_true", help="only write dynamics.md again from dynamics.json")
+    parser.add_argument("--build-into", type=Path, help=argparse.SUPPRESS)  # (build_shots' child process)
     args = parser.parse_args()
+    if args.build_into:
+        _build_into(args.build_into, args.frames, None if args.no_production else args.production_frames)
+        sys.stdout.flush()
+        os._exit(0)  # Blender may crash or hang at interpreter exit after rigify
     if args.table:
         results = json.loads((args.results / "dynamics.json").read_text())
         results["targets"] = targets_of(results["rigify"], results["chain5"], results["production"],
@@ -467,9 +494,11 @@ def main() -> None:
     args.results.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="overlap-dyn-"))
     preset = {"stiffness": 0.5, "drag": 0.1, "gravity": 0.3}  # one value per joint: the peers' spring has no ramps
-    rigify = rigify_shot(work, args.frames, args.runs, preset)
+    built = build_shots(work, args.frames, None if args.no_production else args.production_frames)
+    rigify = rigify_shot(work, args.frames, args.runs, preset, built["rigify"])
     chain5 = chain5_shot(work, args.runs, preset)
-    production = None if args.no_production else production_shot(work, args.production_frames, args.runs, preset)
+    production = None if args.no_production else production_shot(work, args.production_frames, args.runs, preset,
+                                                                  built["production"])
     rms = fps_rms(work)
     results = {"schema": "overlap.bench.dynamics/2", "blender": bpy.app.version_string, "runs": args.runs,
                "params": preset, "rigify": rigify, "chain5": chain5, "production": production, "fps_rms_m": rms,
