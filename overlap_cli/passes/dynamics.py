@@ -355,17 +355,27 @@ def placed(colliders: list[Collider], world: np.ndarray) -> list:
     return [shape.placed(world[:, k]) for k, shape in enumerate(colliders)]
 
 
+_TURN_PICK = np.array([0, 0, 0, 0, 1, 2, 0, 2, 2])  # _turn_from_y's entries, row-major: x x x x y z x z z
+_TURN_SIGN = np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
+_TURN_CORNERS, _TURN_BY = np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2])
+
+
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
     """Rotation matrices (C,3,3) of the shortest arc taking +Y onto unit vectors ``to`` (C,3) (Rodrigues, written
     out: the axis is Y x to = (z, 0, -x)). Straight down (-Y) turns half about X."""
-    x, y, z = to[:, 0], to[:, 1], to[:, 2]
+    y = to[:, 1]
     opposite = y < -1.0 + 1e-12
-    if opposite.any():
-        y = np.where(opposite, 0.0, y)
-    k = 1.0 / (1.0 + y)
-    xzk = -x * z * k
-    m = np.stack([1.0 - x * x * k, x, xzk, -x, y, -z, xzk, z, 1.0 - z * z * k], axis=-1).reshape(-1, 3, 3)
-    if opposite.any():
+    flipped = opposite.any()
+    k = 1.0 / (1.0 + (np.where(opposite, 0.0, y) if flipped else y))
+    # In few numpy calls (this runs per joint and step): row-major x, x, -x, -x, y, -z, -x, z, z, then the
+    # corners 0, 2, 6, 8 become 1 - x x k, -x z k, -x z k, 1 - z z k, multiplied left to right.
+    m = to[:, _TURN_PICK] * _TURN_SIGN
+    corners = m[:, _TURN_CORNERS] * to[:, _TURN_BY]
+    corners *= k[:, None]
+    corners[:, ::3] = 1.0 - corners[:, ::3]
+    m[:, _TURN_CORNERS] = corners
+    m = m.reshape(-1, 3, 3)
+    if flipped:
         m[opposite] = np.diag([1.0, -1.0, -1.0])
     return m
 
@@ -505,27 +515,41 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     swept = swept and len(colliders) > 0
     if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
         carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+    # per joint, what its update needs beyond the spec's (the same for every step)
+    limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
+    pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
+    stretches = [stretching and bool(stretch[:, i].any()) for i in range(joints)]
+    keep_i, stiff_i = list(keep), list(stiff_dt)
+    rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
+    rigid_rt_j, scale_col_j, scale_row_j = (np.moveaxis(a, 2, 1) for a in (rigid_rt, scale_col, scale_row))
+    external_j = np.moveaxis(external, 2, 1)
+    add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
+        rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
+        rigid_rt_s, scale_col_s, scale_row_s = rigid_rt_j[s], scale_col_j[s], scale_row_j[s]
         for i in range(joints):
-            f_r = p_r @ rigid_r[s, :, i]  # joint i's animated frame (no own scale)
-            head = (p_r @ rigid_t[s, :, i])[:, :, 0] + p_t
+            f_r = p_r @ rigid_r_s[i]  # joint i's animated frame (no own scale)
+            head = (p_r @ rigid_t_s[i])[:, :, 0] + p_t
             if s == 0:
                 bone = f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
                 world_length[i] = np.sqrt((bone * bone).sum(axis=1, keepdims=True))
                 nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
                 before = tail[:, i]
-                nxt = (before + (before - prev[:, i]) * keep[i] + normalize(f_r[:, :, 1], nonzero=True) * stiff_dt[i]
-                       + external[s, :, i])
+                axis_y = f_r[:, :, 1]
+                nxt = (before + (before - prev[:, i]) * keep_i[i]
+                       + axis_y / np.sqrt(add(axis_y * axis_y, axis=-1, keepdims=True)) * stiff_i[i]
+                       + external_s[i])  # (normalize(nonzero=True), written out: the innermost loop)
             reach = world_length[i]
-            if stretching and stretch[:, i].any():  # lengthen toward the integrated distance, the rest as target
+            if stretches[i]:  # lengthen toward the integrated distance, the rest as target
                 apart = np.sqrt(np.sum((nxt - head) ** 2, axis=1, keepdims=True))
                 give = stretch[:, i, None]
                 reach = np.clip(reach + give * (apart - reach), reach, (1.0 + give) * reach)
-            offset = normalize(nxt - head, nonzero=True) * reach
-            wanted = head + offset
+            offset = nxt - head
+            offset = offset / np.sqrt(add(offset * offset, axis=-1, keepdims=True)) * reach
+            wanted = head + offset if swept else None  # (the swept path's end)
             for k, shape in enumerate(geometry):
                 dist, direction = shape.signed_distance(head + offset, hit_radius[:, i], step=s)
                 hit = (dist < 0.0) & acting[i, :, k]
@@ -541,8 +565,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 offset = got - head
                 for k in range(len(geometry)):
                     pushed[:, collider_group[k]] |= resolved[:, k]
-            limit_i = limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i]))
-            pin_i = pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i]))
+            limit_i, pin_i = limits[i], pins[i]
             if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
                 direction = turned = offset / reach
@@ -556,24 +579,26 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
-            moved0 = s == 0 and state is None and swept and bool(np.any(np.abs(offset - wanted + head) > 0.0))
+            moved0 = s == 0 and swept and state is None and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
             if rigid_only:
                 if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn  # exactly the animated pose
                 else:
-                    local = normalize((offset[:, None, :] @ f_r)[:, 0, :], nonzero=True)
+                    local = (offset[:, None, :] @ f_r)[:, 0, :]
+                    local = local / np.sqrt(add(local * local, axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
                 p_r = f_r @ turn
             else:
-                f_inv = rigid_rt[s, :, i] @ p_inv
+                f_inv = rigid_rt_s[i] @ p_inv
                 if s == 0 and state is None and not moved0:
                     local, turn = Y_AXIS, identity_turn
                 else:
-                    local = normalize((f_inv @ offset[:, :, None])[:, :, 0], nonzero=True)
+                    local = (f_inv @ offset[:, :, None])[:, :, 0]
+                    local = local / np.sqrt(add(local * local, axis=-1, keepdims=True))
                     turn = _turn_from_y(local)
-                p_r = f_r @ (turn * scale_col[s, :, i])  # joint i's world matrix: frame, swing, own scale
-                p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row[s, :, i]
+                p_r = f_r @ (turn * scale_col_s[i])  # joint i's world matrix: frame, swing, own scale
+                p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row_s[i]
             out_local[s, :, i], out_tail[s, :, i] = local, nxt
             p_t = head
         if s > 0:
