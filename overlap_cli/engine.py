@@ -435,7 +435,8 @@ def run_passes(run: TargetRun, report: dict) -> tuple[dict[str, Curve], list[Pas
     started = time.perf_counter()
     run.timings["sample"] = 0.0
     report["warnings"] += [f"{cid} has F-Curve modifiers ({', '.join(types)}): the passes work on its keys and the "
-                           "modifiers keep acting on the result" for cid, types in run.layered.items() if types]
+                           "modifiers keep acting on the result (what a pass reports as played is its keys' playback)"
+                           for cid, types in run.layered.items() if types]
     new_state, results = run_pipeline(run.curves, run.chains, run.pipeline, run.frame_range, run.sample, fps=run.fps,
                                       rig=run.rig, collider_groups=run.colliders, cyclic=run.config.cyclic)
     run.timings["passes"] = time.perf_counter() - started

@@ -383,8 +383,10 @@ def check_contacts(plan: Plan, report: dict, path: Path) -> None:
         entry = next(e for e in report["passes"] if e["index"] == index)
         for name in p.get("chains", list(plan.chains)):
             arm, chain = plan.chains[name]
-            if chain.constraint or arm.parent_empty:
-                continue  # a constraint changes what plays; an animated parent's matrix is not the rig's own
+            if chain.constraint or arm.parent_empty or chain.modifier not in ("none", "cycles"):
+                # a constraint or a modifier acts on what the keys say, which is what the report measures as played
+                # (it warns of the modifiers: README "Modifiers"); an animated parent's matrix is not the rig's own
+                continue
             ob = bpy.data.objects[arm.object_name]
             scale = ob.scale[0]
             shapes = [c for g in p["colliders"] for c in plan.cfg["colliders"][g]]
