@@ -299,11 +299,18 @@ def tip_errors(sampled, parents: list[int], rests: list, colliders: list, collid
     return out / max(size, 1e-300) * metres_per_unit
 
 
+def step_intervals(frames_step: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per step (frame ``frames_step``): whether it falls between whole frames, and the interval of the whole frames
+    ``at`` (consecutive) it lies in (k: ``at[k]``..``at[k + 1]``)."""
+    between = np.abs(frames_step - np.round(frames_step)) >= 1e-9
+    interval = np.clip(np.floor(frames_step + 1e-9).astype(int) - int(at[0]), 0, len(at) - 2)
+    return between, interval
+
+
 def adaptive_steps(frames_step: np.ndarray, at: np.ndarray, errors: np.ndarray, tolerance: float) -> np.ndarray:
     """Which steps Blender evaluates exactly: those between whole frames (``at``, consecutive) in an interval
     whose estimated error ``errors (F - 1, C)`` exceeds ``tolerance`` for some chain."""
-    between = np.abs(frames_step - np.round(frames_step)) >= 1e-9
-    interval = np.clip(np.floor(frames_step + 1e-9).astype(int) - int(at[0]), 0, len(at) - 2)
+    between, interval = step_intervals(frames_step, at)
     return between & (errors.max(axis=1, initial=0.0)[interval] > tolerance)
 
 
@@ -312,7 +319,7 @@ def steps_between_frames(sampled, at: np.ndarray, frames_step: np.ndarray, exact
     then the steps ``exact`` picks (the following rows, in order); a step at a whole frame is that frame's
     row, every other one is interpolated (``interpolate_matrices``). Returns ``(world, basis)``."""
     count = len(at)
-    whole = np.abs(frames_step - np.round(frames_step)) < 1e-9
+    whole = ~step_intervals(frames_step, at)[0]
     rows = np.searchsorted(at, np.round(frames_step[whole]))
     out = []
     for values in (sampled.world, sampled.basis):
@@ -731,8 +738,7 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         else:
             sampled.world = interpolate_matrices(sampled.world, at, frames_step)
             sampled.basis = interpolate_matrices(sampled.basis, at, frames_step)
-        between = np.abs(frames_step - np.round(frames_step)) >= 1e-9
-        interval = np.clip(np.floor(frames_step + 1e-9).astype(int) - int(at[0]), 0, len(at) - 2)
+        between, interval = step_intervals(frames_step, at)
         interpolated_error = estimate["m"][interval[between & ~exact]].max(axis=0, initial=0.0)
     object_world = sampled.obj[rows] if sampled.obj is not None else np.tile(np.eye(4), (len(whole), 1, 1))
     ctx.timings["evaluate"] = time.perf_counter() - began
