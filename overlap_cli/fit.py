@@ -133,7 +133,7 @@ class Shot:
     and ``played``: {channel id: array} of its curves as read played over the range (default: ``play`` of them).
 
     ``rig``: what a world-space pass (dynamics) asks of the rig, answered from one evaluation (``CachedRig``);
-    ``colliders``: the config's collider groups.
+    ``colliders``: the collider groups as the shot's target resolved them (``engine.TargetRun.colliders``).
 
     ``sample`` is what the pipeline samples with: a curve as read over a window sampled before (``samples``,
     {(channel id, start, end): array}: the caller's, through Blender, or played once) comes from there, any other

@@ -143,7 +143,7 @@ def _read_shot(config: Config, path: Path, reference: Reference, where_reference
 
     rig = fit.CachedRig(run.rig)  # a dynamics pass's evaluation of the body, kept for every candidate
     run_pipeline(run.curves, run.chains, run.pipeline, run.frame_range, recording, fps=run.fps, rig=rig,
-                 collider_groups=config.colliders, cyclic=config.cyclic)
+                 collider_groups=run.colliders, cyclic=config.cyclic)
     rig.freeze()
     start, end = run.frame_range
     probe = fit.Shot(str(path), run.curves, run.chains, run.frame_range, reference={c: None for c in run.curves})
@@ -152,7 +152,7 @@ def _read_shot(config: Config, path: Path, reference: Reference, where_reference
     played = dict(zip(refs, run.sample([run.curves[c] for c in refs], start, end))) if refs else {}
     curves = {cid: c.with_keys({n: np.array(c.keys[n]) for n in KEY_FIELDS}) for cid, c in run.curves.items()}
     shot = fit.Shot(str(path), curves, run.chains, run.frame_range, refs, fps=run.fps, cyclic=config.cyclic,
-                    samples=samples, played=played, rig=rig, colliders=config.colliders)
+                    samples=samples, played=played, rig=rig, colliders=run.colliders)
     entry.update(armature=run.target.armature.name, action=run.target.action.name, frame_range=[start, end],
                  fps=run.fps, channels=len(refs), missing_in_reference=missing)
     backup.drop_originals(run.originals)
@@ -201,7 +201,7 @@ def _blender_msdeval(config: Config, fitted, path: Path, shot: fit.Shot, in_memo
     run.timings["sample"] = 0.0
     pipeline = tuple(p for p in fitted if p.index in {q.index for q in run.pipeline})
     state, _ = run_pipeline(run.curves, run.chains, pipeline, run.frame_range, run.sample, fps=run.fps,
-                            rig=run.rig, collider_groups=config.colliders, cyclic=config.cyclic)
+                            rig=run.rig, collider_groups=run.colliders, cyclic=config.cyclic)
     ids = sorted(shot.reference)
     start, end = run.frame_range
     values = run.sample([state[c] for c in ids], start, end)

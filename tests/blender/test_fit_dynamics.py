@@ -106,3 +106,26 @@ def test_a_pair_is_fitted_as_its_two_numbers_and_written_as_a_pair(shots):
     assert report["msdeval"] < 0.1 * report["msdeval_start"]
     fitted = load_config(folder / "pair_fitted.yaml").pipeline[0].params
     assert fitted.stiffness == tuple(p["value"] for p in report["params"]) and fitted.drag == KNOWN["drag"]
+
+
+def test_a_fit_collides_with_the_shapes_the_target_resolves(shots):
+    """A collider given as an object's bounds (no shape of its own) is made a shape when the shot is read; the fit's
+    candidates and its check through Blender collide with that shape, as apply does."""
+    folder, shot, ref = shots
+    bpy.ops.wm.open_mainfile(filepath=str(shot), load_ui=False)
+    box = bpy.data.meshes.new("Box")
+    box.from_pydata([(x, y, z) for x in (-0.1, 0.1) for y in (-0.1, 0.1) for z in (-0.3, 0.3)], [], [])
+    ball = bpy.data.objects.new("Box", box)
+    ball.location = (0.0, 0.0, 0.5)
+    bpy.context.scene.collection.objects.link(ball)
+    with_box = folder / "with_box.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(with_box))
+    config = _config(folder, with_box, START, "fit_box.yaml")
+    content = yaml.safe_load(config.read_text())
+    content["colliders"] = {"box": [{"object": "Box"}]}
+    content["pipeline"][0]["colliders"] = ["box"]
+    config.write_text(yaml.safe_dump(content, sort_keys=False))
+    report = fit_files(load_config(config), [with_box], Reference("Swing", ref), names=["stiffness"], starts=1,
+                       max_evaluations=8, budget_s=600.0)
+    assert not [w for w in report["warnings"] if "not Blender's" in w], report["warnings"]
+    assert np.isfinite(report["msdeval"]) and report["evaluations"] > 0
