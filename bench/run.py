@@ -56,6 +56,18 @@ NOTES = (
 )
 
 
+def _header(python: str, version: str, argv) -> dict:
+    """A results file's schema, creation time and the command that made it."""
+    return {"schema": SCHEMA, "created": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+            "command": shlex.join([Path(python).name, "bench/run.py", *(argv if argv is not None else sys.argv[1:])])}
+
+
+def _environment(python: str, version: str) -> dict:
+    """Where a run ran: Blender, Python, the machine."""
+    return {"blender": version, "python": platform.python_version(), "executable": python, "cpus": os.cpu_count(),
+            "platform": platform.platform()}
+
+
 def log(message: str) -> None:
     print(f"bench: {message}", file=sys.stderr, flush=True)
 
@@ -366,12 +378,9 @@ def main(argv: list[str] | None = None) -> int:
     startup["import_bpy_inprocess_s"] = raw["chain5"]["import_bpy_s"]
     startup["import_overlap_jobs_inprocess_s"] = raw["chain5"]["import_overlap_jobs_s"]
     results = {
-        "schema": SCHEMA,
-        "created": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-        "command": shlex.join([Path(python).name, "bench/run.py", *(argv if argv is not None else sys.argv[1:])]),
-        "environment": {"blender": version, "python": platform.python_version(), "executable": python,
-                        "cpus": os.cpu_count(), "platform": platform.platform(),
-                        "overlap_cli": raw["chain5"]["overlap_cli"], "sample_timer": raw["chain5"]["sample_timer"]},
+        **_header(python, version, argv),
+        "environment": {**_environment(python, version), "overlap_cli": raw["chain5"]["overlap_cli"],
+                        "sample_timer": raw["chain5"]["sample_timer"]},
         "plan": {"runs": plan.runs, "target_runs": plan.target_runs, "cli_runs": plan.cli_runs,
                  "rigify": plan.rigify, "bake": plan.bake, "naive": plan.naive, "configs": list(plan.configs),
                  "quick": quick},
@@ -425,12 +434,8 @@ def startup_only(python: str, envs: dict, plan: scenarios.Plan, argv: list[str] 
                                                   tmp / f"rigify_{RIGIFY_CLI_CONFIG}.yaml"), data / "rigify.blend")
     log("overlap apply wall time vs bare bpy open+save (cold: one process each)")
     results = {
-        "schema": SCHEMA,
-        "created": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-        "command": shlex.join([Path(python).name, "bench/run.py", *(argv if argv is not None else sys.argv[1:])]),
-        "environment": {"blender": version, "python": platform.python_version(), "executable": python,
-                        "cpus": os.cpu_count(), "platform": platform.platform(),
-                        "overlap_cli": str(overlap_package(python, envs["bytecode"]))},
+        **_header(python, version, argv),
+        "environment": {**_environment(python, version), "overlap_cli": str(overlap_package(python, envs["bytecode"]))},
         "plan": {"cli_runs": plan.cli_runs, "rigify": plan.rigify},
         "startup": startup,
         "cli": cold_startup(python, envs, cases, tmp, plan.cli_runs),
