@@ -20,7 +20,7 @@ import yaml
 from .curves import TRANSFORM_PROPS
 from .errors import ConfigError, suggest
 from .model import SHAPES, SOURCE_KEYS, Bounds, Collider, shape_fields, shape_for
-from .params import range_problem
+from .params import frame_text, range_problem
 from .passes import PASSES
 from .passes.registry import FRAME_MAX, FRAME_MIN, collider_params
 from .passes.registry import params_dict as _params_dict
@@ -312,6 +312,8 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
         return _vector(doc, path, value, meta)
     if kind == "record":
         return _record(doc, path, value, meta["record"])
+    if kind == "frames":
+        return _frames(doc, path, value, meta["choices"])
     if kind == "integer":
         if isinstance(value, bool) or not isinstance(value, int):
             raise doc.error(path, f"expected a whole number {meta['low']}..{meta['high']}, got {_describe(value)}")
@@ -321,6 +323,22 @@ def _value(doc: _Doc, path: tuple, spec, value: Any) -> Any:
             raise doc.error(path, f"expected a number or [root, tip], got {_describe(value)}")
         return tuple(_in_range(doc, path + (i,), meta, _number(doc, path + (i,), v)) for i, v in enumerate(value))
     return _in_range(doc, path, meta, _number(doc, path, value))
+
+
+def _frames(doc: _Doc, path: tuple, value: Any, words: tuple) -> tuple | str:
+    """A list of whole frames and ``"first-last"`` ranges (``params.frame_entry``), or one of ``words``."""
+    if isinstance(value, str) and value in words:
+        return value
+    if not isinstance(value, (list, tuple)):
+        either = "".join(f" or {w!r}" for w in words)
+        raise doc.error(path, f"expected a list of frames and 'first-last' ranges{either}, got {_describe(value)}")
+    out = []
+    for i, entry in enumerate(value):
+        try:
+            out.append(frame_text(entry))
+        except ValueError as exc:
+            raise doc.error(path + (i,), str(exc)) from None
+    return tuple(out)
 
 
 def _in_range(doc: _Doc, path: tuple, meta: dict, value: float) -> float:

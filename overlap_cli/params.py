@@ -7,13 +7,15 @@ declaration, and the listings, the panel and the report schema read the same dec
 
 from __future__ import annotations
 
+import re
 from dataclasses import field
 
 # The kinds the config loader knows (config._value): ``number`` (a float), ``integer`` (a whole number),
 # ``choice``, ``bool``, ``pair`` (a number or ``[root, tip]``, linear over the chain), ``vector`` (three numbers, a
 # direction: any but the zero vector, normalised where it is used), ``point`` (three numbers, each within the
-# range), ``colliders`` (names of the config's top-level collider groups), ``record`` (a mapping holding the fields of the ``record`` type, or null).
-KINDS = ("number", "integer", "choice", "bool", "pair", "vector", "point", "colliders", "record")
+# range), ``colliders`` (names of the config's top-level collider groups), ``record`` (a mapping holding the fields of the ``record`` type, or null),
+# ``frames`` (a list of whole frames and ``"first-last"`` ranges, ``frame_entry``, or one of the words in ``choices``).
+KINDS = ("number", "integer", "choice", "bool", "pair", "vector", "point", "colliders", "record", "frames")
 
 
 def param(default, *, kind: str = "number", unit: str = "", low: float | None = None, high: float | None = None,
@@ -61,3 +63,28 @@ def range_problem(value: float, low: float | None, high: float | None, low_open:
     if high is not None and not value <= high:
         return f"must be <= {number_text(high)}{unit} (got {value}){whole}"
     return None
+
+
+_FRAME_RANGE = re.compile(r"\s*(-?\d+)\s*-\s*(-?\d+)\s*")
+
+
+def frame_entry(value) -> tuple[int, int]:
+    """One entry of a ``frames`` value as ``(first, last)``: a whole frame (``12``), or a string ``"first-last"``
+    of two whole frames, first <= last (``"40-60"``, ``"-5--2"``). ValueError saying what is wrong."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value, value
+    if isinstance(value, str):
+        match = _FRAME_RANGE.fullmatch(value)
+        if match is None:
+            raise ValueError(f"{value!r} is not a frame range: give 'first-last' with whole frames, e.g. '40-60'")
+        first, last = int(match[1]), int(match[2])
+        if last < first:
+            raise ValueError(f"range {value!r} ends before it starts")
+        return first, last
+    raise ValueError(f"expected a whole frame or a 'first-last' range, got {value!r}")
+
+
+def frame_text(value) -> int | str:
+    """A ``frames`` entry as a config writes it back: a frame as itself, a range as ``"first-last"``."""
+    first, last = frame_entry(value)
+    return first if isinstance(value, int) else f"{first}-{last}"

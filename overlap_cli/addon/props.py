@@ -115,6 +115,9 @@ def _property(p: configs.PanelParam):
     if p.kind == "colliders":
         return StringProperty(name=p.label, description=p.description + " (comma-separated)",
                               default=", ".join(p.default))
+    if p.kind == "frames":
+        return StringProperty(name=p.label, description=p.description + " (comma-separated, e.g. 12, 40-60)",
+                              default=_frames_text(p.default))
     raise AssertionError(f"parameter kind {p.kind!r} has no panel property")
 
 
@@ -141,12 +144,28 @@ def _annotations(pass_name: str) -> dict:
     return out
 
 
+def _frames_text(value) -> str:
+    """A ``frames`` value as the panel's text: ``keyed``, or ``12, 40-60``."""
+    return value if isinstance(value, str) else ", ".join(str(v) for v in value)
+
+
+def _frames_value(text: str):
+    """The panel's text of a ``frames`` value as plain YAML: a word as itself, else its entries (whole frames as
+    numbers; the config checks them)."""
+    entries = [e.strip() for e in text.split(",") if e.strip()]
+    if len(entries) == 1 and entries[0].isalpha():
+        return entries[0]
+    return [int(e) if e.lstrip("-").isdigit() else e for e in entries]
+
+
 def _held(group, name: str, kind: str):
     """A single property's value as plain YAML."""
     if kind == "vector":
         return list(getattr(group, name))
     if kind == "colliders":
         return [n.strip() for n in getattr(group, name).split(",") if n.strip()]
+    if kind == "frames":
+        return _frames_value(getattr(group, name))
     return getattr(group, name)
 
 
@@ -168,7 +187,8 @@ def values(group, pass_name: str) -> dict:
 
 
 def _show(group, name: str, kind: str, value) -> None:
-    setattr(group, name, ", ".join(value) if kind == "colliders" else value)
+    setattr(group, name, ", ".join(value) if kind == "colliders" else _frames_text(value) if kind == "frames"
+            else value)
 
 
 def set_values(group, pass_name: str, params: dict) -> None:

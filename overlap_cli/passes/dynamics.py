@@ -49,6 +49,7 @@ import numpy as np
 from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
 from ..model import Collider, Wind, bone_data_path, mode_channels
+from ..params import frame_entry
 from ..rotations import (
     angle_of,
     euler_to_matrix,
@@ -66,10 +67,12 @@ from .registry import PassInfo, param
 from .sparse import KEY_MODES, fit_chain
 
 EVALUATIONS = ("adaptive", "steps", "frames")
+PIN_KEYED = "keyed"  # pin_frames: at the frames where each chain bone has keys of its own
 COLLISIONS = ("vrm", "swept")
 SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
 OUTSIDE_ROUNDS = 12  # swept collision: the most times a joint goes round the colliders to get out of all
 Y_AXIS = np.array([0.0, 1.0, 0.0])
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])  # the quaternion of no swing
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
 STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
@@ -113,6 +116,13 @@ class DynamicsParams:
     pin: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
                                help="weight of the joint's animated pose: its swing is scaled by 1 - pin each step "
                                     "(1: the keys win)")
+    pin_frames: tuple | str = param((), kind="frames", choices=(PIN_KEYED,), option=True,
+                                    help="frames at which the keys win (weight 1, eased in and out over pin_fade): "
+                                         "whole frames and 'first-last' ranges within the shot, e.g. [12, '40-60'], "
+                                         "or keyed: each chain bone at its own keys' frames")
+    pin_fade: float = param(2.0, unit="frames", low=0.0, high=1000.0, option=True,
+                            help="pin_frames: how many frames the weight takes to ease from 1 to 0 on either side "
+                                 "(smoothstep; 0: the pinned frames alone)")
     wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
@@ -126,6 +136,29 @@ def along_chain(value, count: int) -> np.ndarray:
         t = np.arange(count) / (count - 1) if count > 1 else np.zeros(count)
         return value[0] + (value[1] - value[0]) * t
     return np.full(count, float(value))
+
+
+def pin_intervals(entries) -> np.ndarray:
+    """``pin_frames`` entries (whole frames and ``"first-last"`` ranges) as ``(first, last)`` rows ``(K, 2)``."""
+    return np.array([frame_entry(e) for e in entries], dtype=np.float64).reshape(-1, 2)
+
+
+def frame_pin_weights(at, intervals: np.ndarray, fade: float, period: float | None = None) -> np.ndarray:
+    """The weight of the animated pose at (fractional) frames ``at (T,)``: 1 within the pinned ``intervals``
+    ``(K, 2)`` (first and last frame, inclusive), easing to 0 over ``fade`` frames on either side as
+    ``x^2 (3 - 2 x)``, ``x = 1 - d / fade``, ``d`` the frames to the nearest interval (0 from ``d = fade`` on;
+    ``fade`` 0: 1 within an interval, 0 elsewhere). ``period`` (frames): a loop, the intervals repeat."""
+    at = np.asarray(at, dtype=np.float64)
+    if not len(intervals):
+        return np.zeros(at.shape)
+    if period:
+        intervals = np.concatenate([intervals - period, intervals, intervals + period])
+    apart = np.maximum(intervals[None, :, 0] - at[:, None], at[:, None] - intervals[None, :, 1])
+    d = np.maximum(apart, 0.0).min(axis=1)
+    if fade <= 0.0:
+        return (d <= 1e-9).astype(np.float64)
+    x = np.clip(1.0 - d / fade, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 # --------------------------------------------------------------------------- time
@@ -338,6 +371,7 @@ class SimResult:
     contacts: np.ndarray  # (C, G) steps with a push by a collider of group g
     penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (world units)
     state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
+    stretch: np.ndarray | None = None  # (S, C, N) each bone's Y-scale factor that plays its tail (None: all 1)
 
 
 def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -477,8 +511,14 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     Each joint's update, in order: integration (and the length: rigid, or with ``stretch (C,N)`` in 0..1 the
     distance ``L + stretch (r - L)`` kept within ``L .. (1 + stretch) L``, ``r`` the integrated one, ``L`` the
     rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
-    the animated direction kept within it); ``pin (C,N)`` (the swing's angle scaled by ``1 - pin``). None:
-    off (rigid, no limit, no pin), the spec's update exactly.
+    the animated direction kept within it); ``pin (C,N)`` or per step ``(S,C,N)`` (the swing's angle, and a
+    stretched joint's lengthening, scaled by ``1 - pin``). None: off (rigid, no limit, no pin), the spec's
+    update exactly.
+
+    A stretched joint lengthens as Blender plays a Y scale ``stretch`` (the result's, ``(S,C,N)``) on its bone:
+    its children's heads, and their frames (inheriting the scale fully, so a bent child's frame is sheared),
+    follow; every joint after a stretched one in its chain gets the factor that plays its own length under that
+    frame (1 where nothing above or at it stretches: no scale).
 
     Everything that does not depend on the spring's state is computed for all
     steps at once; the loop over steps and joints (the spec's order: each joint
@@ -515,16 +555,21 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     columns = np.linalg.norm(parent_r, axis=-2)
     rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
                       and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
-    parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     stretching = stretch is not None and bool(np.any((stretch > 0.0) & real))
     limiting = angle_limit is not None and bool(np.any((angle_limit < np.pi) & real))  # (padding joints: 0)
+    pin = None if pin is None else np.broadcast_to(pin, (steps, chains, joints))  # per step
     pinning = pin is not None and bool(np.any((pin > 0.0) & real))
+    if stretching:  # a stretched bone scales its frame along its Y: the frames below it are no rotations
+        rigid_only = False
+        scaled = np.logical_or.accumulate(stretch > 0.0, axis=1) & real  # (C, N): from the first stretched joint on
+        out_stretch = np.ones((steps, chains, joints))
+    parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     swept = swept and len(colliders) > 0
     if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
         carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
     # per joint, what its update needs beyond the spec's (the same for every step)
     limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
-    pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
+    pins = [pinning and bool(np.any((pin[:, :, i] > 0.0) & real[:, i])) for i in range(joints)]
     stretches = [stretching and bool(stretch[:, i].any()) for i in range(joints)]
     keep_i, stiff_i = list(keep), list(stiff_dt)
     rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
@@ -536,11 +581,13 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
         rigid_rt_s, scale_col_s, scale_row_s = rigid_rt_j[s], scale_col_j[s], scale_row_j[s]
+        plain = p_r if stretching and s == 0 else None  # (step 0, stretching: the frames with no stretch in them)
         for i in range(joints):
             f_r = p_r @ rigid_r_s[i]  # joint i's animated frame (no own scale)
             head = (p_r @ rigid_t_s[i])[:, :, 0] + p_t
             if s == 0:
-                bone = f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
+                f_plain = f_r if plain is None else plain @ rigid_r_s[i]  # the rest length: with no stretch above
+                bone = f_plain[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
                 world_length[i] = np.sqrt((bone * bone).sum(axis=1, keepdims=True))
                 nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
@@ -580,8 +627,11 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turned = _toward(turned, axis, angle_limit[:, i])
                 if pin_i:
                     angle = np.arccos(np.clip(np.sum(turned * axis, axis=1), -1.0, 1.0))
-                    turned = _toward(turned, axis, (1.0 - pin[:, i]) * angle)
+                    turned = _toward(turned, axis, (1.0 - pin[s, :, i]) * angle)
                 offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
+                if pin_i and stretches[i]:  # the pin holds the length too: its lengthening scaled by 1 - pin
+                    held = world_length[i] + (1.0 - pin[s, :, i, None]) * (reach - world_length[i])
+                    offset, reach = offset / reach * held, held
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
@@ -606,12 +656,22 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turn = _turn_from_y(local)
                 p_r = f_r @ (turn * scale_col_s[i])  # joint i's world matrix: frame, swing, own scale
                 p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row_s[i]
+                if plain is not None:
+                    plain = f_plain @ (turn * scale_col_s[i])
+                if stretching and scaled[:, i].any():  # the Y scale that plays the tail at nxt: reach over length
+                    factor = np.where(scaled[:, i], reach[:, 0] / (np.sqrt(add(p_r[:, :, 1] * p_r[:, :, 1], axis=-1))
+                                                                   * length[:, i]), 1.0)
+                    p_r, p_inv = p_r.copy(), p_inv.copy()
+                    p_r[:, :, 1] *= factor[:, None]
+                    p_inv[:, 1, :] /= factor[:, None]
+                    out_stretch[s, :, i] = factor
             out_local[s, :, i], out_tail[s, :, i] = local, nxt
             p_t = head
         if s > 0:
             contacts += pushed
     out_local[:, ~real] = Y_AXIS
-    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()))
+    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()),
+                     out_stretch if stretching else None)
 
 
 def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES, tolerance: float = WARMUP_TOLERANCE
@@ -773,13 +833,20 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
     gravity_dir = normalize(params.gravity_dir)
+    pin_steps = pin_frames = per_joint["pin"]  # (C, N); with pin_frames per step (S,C,N) and whole frame (F,C,N)
+    held = None  # (F, C, N): whole frames whose keys are the animated pose (pin_frames)
+    if params.pin_frames:
+        weight_s, weight_f = _frame_pins(params, ctx, names, frames_step, whole, where, cyclic)
+        pin_steps = 1.0 - (1.0 - per_joint["pin"]) * (1.0 - weight_s)  # both pins: the swing scaled by each
+        pin_frames = 1.0 - (1.0 - per_joint["pin"]) * (1.0 - weight_f)
+        held = (pin_frames >= 1.0) & (length > 0)
 
     def cycle(state):
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
                         per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], gravity_dir, wind, dt,
                         colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
                         state, swept=params.collision == "swept", angle_limit=np.radians(per_joint["angle_limit"]),
-                        stretch=per_joint["stretch"], pin=per_joint["pin"])
+                        stretch=per_joint["stretch"], pin=pin_steps)
 
     _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
                   ctx.warnings, size)
@@ -799,6 +866,17 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     lower, frac = frame_blend((whole - start) / ctx.fps / dt)
     upper = np.minimum(lower + 1, len(frames_step) - 1)
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
+    stretch_f = None  # (F, C, N): each bone's Y-scale factor, blended linearly between the steps (None: all 1)
+    if result.stretch is not None:
+        stretch_f = result.stretch[lower] + (result.stretch[upper] - result.stretch[lower]) * frac[:, None, None]
+    if held is not None:  # the keys win there exactly
+        swing_f[held] = IDENTITY
+        if stretch_f is not None:
+            stretch_f[held] = 1.0
+    basis_fs = basis_f  # the animated local matrices with the stretch in, as its scale keys play them
+    if stretch_f is not None:
+        basis_fs = basis_f.copy()
+        basis_fs[..., :3, 1] *= stretch_f[..., None]
     acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
     between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
     swept = params.collision == "swept"
@@ -808,9 +886,13 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     if swept:  # and every frame's, onto the colliders' surfaces as Blender places them there
         between = np.ones(len(whole), dtype=bool)
     if colliders and between.any():
-        swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
+        swing_f = _resolve_frames(parent_f, rest, basis_fs, length, swing_f, geometry_f, per_joint["hit_radius"],
                                   acting, between, swept, np.where(length > 0, np.radians(per_joint["angle_limit"]),
-                                                                   np.pi), per_joint["pin"])
+                                                                   np.pi), pin_frames)
+        if held is not None:
+            swing_f[held] = IDENTITY
+    # every bone from a chain's first stretched one on plays its length by a Y scale (simulate)
+    result_scaled = np.logical_or.accumulate(per_joint["stretch"] > 0.0, axis=1) & (length > 0)
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -838,6 +920,9 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                 keys_list = [new_keys(whole, chain_values[i][:, j]) for j in range(width)]
             for j in range(width):
                 _put(ctx, bone, prop, j, keys_list[j], start, end)
+            if stretch_f is not None and result_scaled[c, i]:
+                values = _stretch_values(ctx, bone, stretch_f[:, c, i], basis_f[:, c, i], cyclic)
+                _put(ctx, bone, "scale", 1, new_keys(whole, values), start, end)
             stats["deviation_deg"][bone] = {"max": float(deviation[:, i].max()), "mean": float(deviation[:, i].mean())}
         for g, group in enumerate(groups):
             stats["contacts"][group] = int(result.contacts[c, g])
@@ -847,12 +932,14 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         rotation = np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
                                                                  np.column_stack([v, np.zeros(len(v))])))
                              for m, v in zip(rests[c].modes, played)], axis=1)[:, None]  # (F, 1, n, 3, 3)
-        tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_f[:, c:c + 1, :n], length[c:c + 1, :n],
+        tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_fs[:, c:c + 1, :n], length[c:c + 1, :n],
                             rotation)[:, 0]
         _measure_played(stats, tails, geometry_f, collider_group, groups, per_joint["hit_radius"][c, :n], units,
                         whole, bones, f"{where}: chain {chain!r}", ctx.warnings, why)
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
+        if stretch_f is not None:
+            stats["stretch_scale_max"] = float(stretch_f[:, c, :n].max())
         if cyclic:
             tails = result.tail[:, c, :counts[c]]
             stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max()) / units
@@ -929,7 +1016,7 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
     tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
     the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
     parent's new pose: the key at such a frame is the collision-resolved pose there. As in a step, pins and
-    limits win over the push: it turns a joint only ``1 - pin (C,N)`` of the way, and no farther from the
+    limits win over the push: it turns a joint only ``1 - pin`` (``(C,N)`` or per frame ``(F,C,N)``) of the way, and no farther from the
     animated direction than ``angle_limit (C,N)`` (radians; None: neither).
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
@@ -956,11 +1043,11 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
             if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
-        if pushed.any() and pin is not None and np.any(pin[:, i] > 0.0):  # the way back to the blended pose
+        if pushed.any() and pin is not None and np.any(pin[..., i] > 0.0):  # the way back to the blended pose
             before = normalize(world[..., :3, 1])
             after = normalize(tail - head)
             apart = np.arccos(np.clip(np.sum(before * after, axis=-1), -1.0, 1.0))
-            tail = head + _toward(after, before, (1.0 - pin[:, i]) * apart) * reach
+            tail = head + _toward(after, before, (1.0 - pin[..., i]) * apart) * reach
         if pushed.any() and angle_limit is not None and np.any(angle_limit[:, i] < np.pi):
             axis = normalize(frame[..., :3, 1])  # the joint's animated direction
             tail = head + _toward(normalize(tail - head), axis, np.broadcast_to(angle_limit[:, i], pushed.shape)
@@ -1026,6 +1113,51 @@ def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end
     return values
 
 
+def _stretch_values(ctx, bone: str, factor: np.ndarray, basis: np.ndarray, cyclic: bool) -> np.ndarray:
+    """A stretched bone's Y scale at whole frames ``(F,)``: the stretch ``factor (F,)`` times its own, its curve
+    as Blender plays it, or where it has none the pose's (the Y column of its animated local matrices ``basis
+    (F,4,4)``): the keys that play the simulated length."""
+    start, end = ctx.frame_range
+    cid = channel_id(bone_data_path(bone, "scale"), 1)
+    own = (ctx.sample([ctx.state[cid]], start, end)[0] if cid in ctx.state
+           else np.linalg.norm(basis[:, :3, 1], axis=-1))
+    values = own * factor
+    if cyclic:
+        values[-1] = values[0]
+    return values
+
+
+def _frame_pins(params, ctx, names: list[str], frames_step: np.ndarray, whole: np.ndarray, where: str,
+                cyclic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The ``pin_frames`` weight (``frame_pin_weights``) of each chain joint at the steps ``(S,C,N)`` and at the
+    whole frames ``(F,C,N)``: the listed frames, each within the shot (else an error naming the entry), or
+    (``keyed``) each bone's own keys' frames within the range (a warning when a chain has none)."""
+    start, end = ctx.frame_range
+    joints = max(len(ctx.chains[c]) for c in names)
+    period = float(end - start) if cyclic else None
+    at = np.concatenate([frames_step, whole])
+    out = np.zeros((len(at), len(names), joints))
+    if params.pin_frames == PIN_KEYED:
+        for c, chain in enumerate(names):
+            for i, bone in enumerate(ctx.chains[chain]):
+                times = np.unique(np.concatenate([np.zeros(0)] + [curve.times for curve in ctx.state.values()
+                                                                   if curve.bone == bone]))
+                times = times[(times >= start - 1e-9) & (times <= end + 1e-9)]
+                out[:, c, i] = frame_pin_weights(at, np.column_stack([times, times]), params.pin_fade, period)
+            if not out[:, c].any():
+                ctx.warnings.append(f"{where}: pin_frames: keyed, but no bone of chain {chain!r} has keys of its own "
+                                    f"in frames {start}..{end}: nothing is pinned")
+    else:
+        intervals = pin_intervals(params.pin_frames)
+        for k, (first, last) in enumerate(intervals):
+            if first < start or last > end:
+                what = f"frame {first:g}" if first == last else f"frames {first:g}-{last:g}"
+                raise InputError(f"{what} outside the shot's frame range {start}..{end}: pin frames within it",
+                                 where=f"{where}.pin_frames[{k}]")
+        out[:] = frame_pin_weights(at, intervals, params.pin_fade, period)[:, None, None]
+    return out[:len(frames_step)], out[len(frames_step):]
+
+
 def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int) -> None:
     """Replace ``bone.prop[index]``'s keys over ``start..end`` (keys outside stay); create the channel if absent."""
     path = bone_data_path(bone, prop)
@@ -1046,6 +1178,9 @@ def check(params: DynamicsParams) -> list[tuple[str | None, str]]:
         problems.append(("gravity_dir", "must not be the zero vector"))
     if params.wind is not None and params.wind.strength and not np.linalg.norm(params.wind.dir) > 0:
         problems.append(("wind", "dir must not be the zero vector"))
+    if params.keys == "sparse" and np.max(params.stretch) > 0.0:
+        problems.append(("stretch", "is written as dense Y-scale keys, which keys: sparse does not fit: give "
+                                    "keys: dense, or stretch: 0"))
     return problems
 
 
@@ -1083,7 +1218,10 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                               'seam_error_m': {'type': 'number'},
                               'warmup_cycles': {'type': 'integer', 'minimum': 0},
                               'start_state_change_m': {'type': 'number'},
-                              'sparse_max_direction_error_deg': {'type': 'number'}},
+                              'sparse_max_direction_error_deg': {'type': 'number'},
+                              'stretch_scale_max': {'type': 'number',
+                                              'description': 'stretch: the largest Y-scale factor written on a '
+                                                             'chain bone (1: none)'}},
                'required': ['steps',
                             'step_s',
                             'deviation_deg',

@@ -52,6 +52,11 @@ def param_schema(meta: dict, default) -> dict:
         return {"type": "array", "items": _NUMBER, "minItems": 3, "maxItems": 3}
     if kind == "colliders":
         return {"type": "array", "items": {"type": "string"}}
+    if kind == "frames":
+        return {"anyOf": [{"enum": list(meta["choices"])},
+                          {"type": "array", "items": {"anyOf": [{"type": "integer"},
+                                                                {"type": "string", "pattern": r"^-?\d+--?\d+$"}]}}],
+                "description": "whole frames and 'first-last' ranges, or " + ", ".join(meta["choices"])}
     if kind == "record":
         return {"anyOf": [record_schema(meta["record"]), {"type": "null"}]}
     if kind == "mapping":  # a wind (config._value)
