@@ -180,3 +180,38 @@ def test_a_pinned_frame_outside_the_shot_is_an_error_naming_the_entry(shot, tmp_
     assert "pipeline[0].pin_frames[1]" in caught.value.where and "\n" not in str(caught.value)
     assert "frames 40-90 outside the shot's frame range 1..49" in str(caught.value)
     assert not out.exists()
+
+
+SPHERE = {"bone": "body", "offset": [0.0, -0.12, -0.45], "radius": 0.12}
+
+
+def test_with_colliders_the_played_depths_are_the_stretched_chain_s_and_check_is_up_to_date(shot, tmp_path,
+                                                                                             make_config):
+    """At 60 Hz on 24 fps (whole frames blended between steps and pushed out of the sphere with the stretch in),
+    swept: the depth the report gives is the depth Blender plays, the stretched tail staying outside the ball;
+    overlap check finds the file up to date."""
+    from mathutils import Vector
+
+    from overlap_cli.commands import check as checks
+
+    out = tmp_path / "out.blend"
+    params = {**STRETCHY, "hit_radius": 0.03, "collision": "swept", "colliders": ["hips"]}
+    cfg_path = make_config({"input": str(shot), "output": str(out), "report": str(out.with_suffix(".json")),
+                            "chains": {"tail": TAIL}, "colliders": {"hips": [SPHERE]},
+                            "pipeline": [{"pass": "dynamics", **params}]}, name="hips.yaml")
+    cfg = load_config(cfg_path)
+    stats = apply(cfg, Paths(cfg.input, cfg.output, cfg.report))["passes"][0]["chains"]["tail"]
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
+    deepest, lengths = 0.0, []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(frame)
+        centre = rig.matrix_world @ rig.pose.bones["body"].matrix @ Vector(SPHERE["offset"])
+        for b in TAIL:
+            pb = rig.pose.bones[b]
+            deepest = max(deepest, SPHERE["radius"] + 0.03 - ((rig.matrix_world @ pb.tail) - centre).length)
+            lengths.append((pb.tail - pb.head).length / rig.data.bones[b].length)
+    assert stats["contacts_played"]["hips"] > 0 and max(lengths) > 1.02  # it touches, stretched
+    assert stats["max_penetration_played_m"] == pytest.approx(max(deepest, 0.0), abs=1e-5)
+    assert deepest < 1e-5
+    assert checks.check_file(cfg, out)["status"] == checks.UP_TO_DATE
