@@ -9,8 +9,11 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
     next_tail = head + normalize(next_tail - head) length            # rigid length (or stretched: stretch)
     each collider: push next_tail out of (shape + hit_radius), then back to the length
     collision: swept: the path over the step, relative to each collider, resolved at its first contact
-    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin
+    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin (pin_frames:
+                by 1 - its eased weight at those frames too; a stretch's lengthening as well)
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
+    scale[1]  = animated Y scale * the factor that plays the stretched (or rigid) length, from a chain's first
+                stretched bone on (its frame sheared by the stretch above it, inherited in full)
 
 (docs/SPEC.md gives the update exactly, in that order: integration, collision, limits, pins.)
 
@@ -112,10 +115,10 @@ class DynamicsParams:
     stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
                                    help="the joint may lengthen along the bone, to (1 + stretch) times its length, "
                                         "keeping that fraction of the change per step (the length pulls back; "
-                                        "0: rigid)")
+                                        "0: rigid); written as Y-scale keys")
     pin: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
-                               help="weight of the joint's animated pose: its swing is scaled by 1 - pin each step "
-                                    "(1: the keys win)")
+                               help="weight of the joint's animated pose: its swing, and its stretch, are scaled "
+                                    "by 1 - pin each step (1: the keys win)")
     pin_frames: tuple | str = param((), kind="frames", choices=(PIN_KEYED,), option=True,
                                     help="frames at which the keys win (weight 1, eased in and out over pin_fade): "
                                          "whole frames and 'first-last' ranges within the shot, e.g. [12, '40-60'], "
