@@ -45,18 +45,20 @@ def _apply(make_config, blend, out, **params):
 
 
 def _simulated(path, step_hz: float, params: dict) -> tuple[np.ndarray, np.ndarray]:
-    """simulate() on the scene as Blender evaluates it at each step (the body's world matrix at the step's
-    subframe; the unkeyed tail at rest): the steps' frames and the tails ``(S, 4, 3)``."""
+    """simulate() on the scene as Blender evaluates it at each step (the body's world matrix and the tail bones'
+    local matrices at the step's subframe): the steps' frames and the tails ``(S, 4, 3)``."""
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     scene = bpy.context.scene
     rig = bpy.data.objects["Rig"]
     frames = scene.frame_start + np.arange(int((scene.frame_end - scene.frame_start) * step_hz / FPS) + 1) \
         * FPS / step_hz
     parent = np.empty((len(frames), 1, 4, 4))
+    basis = np.empty((len(frames), 1, len(TAIL), 4, 4))
     for s, frame in enumerate(frames):
         whole = int(np.floor(frame + 1e-9))
         scene.frame_set(whole, subframe=float(frame - whole))
         parent[s, 0] = np.array(rig.matrix_world @ rig.pose.bones["body"].matrix)
+        basis[s, 0] = [np.array(rig.pose.bones[b].matrix_basis) for b in TAIL]
     bones = [rig.data.bones[n] for n in TAIL]
     rest = np.array([[np.array(b.parent.matrix_local.inverted() @ b.matrix_local) for b in bones]])
     n = len(bones)
@@ -65,7 +67,6 @@ def _simulated(path, step_hz: float, params: dict) -> tuple[np.ndarray, np.ndarr
     def along(v):
         return (v[0] + (v[1] - v[0]) * ramp if isinstance(v, list) else np.full(n, float(v)))[None]
 
-    basis = np.tile(np.eye(4), (len(frames), 1, n, 1, 1))
     result = simulate(parent, rest, basis, np.array([[b.length for b in bones]]), along(params["stiffness"]),
                       along(params["drag"]), along(params["gravity"]), along(0.0), (0.0, 0.0, -1.0),
                       np.zeros((len(frames), 3)), 1.0 / step_hz, [], np.zeros((len(frames), 0, 4, 4)),
@@ -215,3 +216,30 @@ def test_with_colliders_the_played_depths_are_the_stretched_chain_s_and_check_is
     assert stats["max_penetration_played_m"] == pytest.approx(max(deepest, 0.0), abs=1e-5)
     assert deepest < 1e-5
     assert checks.check_file(cfg, out)["status"] == checks.UP_TO_DATE
+
+
+def test_a_bone_with_scale_keys_of_its_own_plays_them_times_its_stretch_and_reset_restores_them(shot, tmp_path,
+                                                                                                make_config):
+    """tail.002 keyed to grow 1 -> 1.3 along its Y (its world length is taken at the first frame, as the spec's
+    rigid length): the joints still play where simulate() puts them, its scale curve is replaced over the range
+    and reset gives back the animator's keys exactly."""
+    keyed, out, reset = tmp_path / "scaled.blend", tmp_path / "out.blend", tmp_path / "reset.blend"
+    bpy.ops.wm.open_mainfile(filepath=str(shot), load_ui=False)
+    pb = bpy.data.objects["Rig"].pose.bones["tail.002"]
+    for frame, y in ((1, 1.0), (49, 1.3)):
+        pb.scale = (1.0, y, 1.0)
+        pb.keyframe_insert("scale", frame=frame, group="tail.002")
+    bpy.ops.wm.save_as_mainfile(filepath=str(keyed))
+    report = _apply(make_config, keyed, out, **STRETCHY, step_hz=24, evaluate="steps")
+    assert any("tail.002" in w and "scaled" in w for w in report["warnings"])
+    frames, simulated = _simulated(keyed, 24, STRETCHY)
+    heads, tails = _played_joints(out)
+    assert np.abs(tails - simulated).max() < 1e-5 and np.abs(heads[:, 1:] - simulated[:, :-1]).max() < 1e-5
+    before, after = file_curves(keyed), file_curves(out)
+    y = ("Swing", 'pose.bones["tail.002"].scale', 1)
+    assert len(after[y]["co"]) == 49 and not np.array_equal(after[y]["co"], before[y]["co"])
+    reset_file(out, reset)
+    restored = file_curves(reset)
+    assert set(restored) == set(before)
+    for key, keys in before.items():
+        assert all(np.array_equal(keys[n], restored[key][n]) for n in keys), key
