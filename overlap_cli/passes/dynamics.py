@@ -633,8 +633,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turned = _toward(turned, axis, (1.0 - pin[s, :, i]) * angle)
                 offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
                 if pin_i and stretches[i]:  # the pin holds the length too: its lengthening scaled by 1 - pin
-                    held = world_length[i] + (1.0 - pin[s, :, i, None]) * (reach - world_length[i])
-                    offset, reach = offset / reach * held, held
+                    kept = world_length[i] + (1.0 - pin[s, :, i, None]) * (reach - world_length[i])
+                    offset, reach = offset / reach * kept, kept
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
                 dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
@@ -1019,8 +1019,8 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
     tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
     the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
     parent's new pose: the key at such a frame is the collision-resolved pose there. As in a step, pins and
-    limits win over the push: it turns a joint only ``1 - pin`` (``(C,N)`` or per frame ``(F,C,N)``) of the way, and no farther from the
-    animated direction than ``angle_limit (C,N)`` (radians; None: neither).
+    limits win over the push: it turns a joint only ``1 - pin`` (``(C,N)``, or per frame ``(F,C,N)``) of the
+    way, and no farther from the animated direction than ``angle_limit (C,N)`` (radians; None: neither).
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
     rigid = rest[None] @ moving
@@ -1223,8 +1223,8 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                               'start_state_change_m': {'type': 'number'},
                               'sparse_max_direction_error_deg': {'type': 'number'},
                               'stretch_scale_max': {'type': 'number',
-                                              'description': 'stretch: the largest Y-scale factor written on a '
-                                                             'chain bone (1: none)'}},
+                                                    'description': 'stretch: the largest Y-scale factor written '
+                                                                   'on a chain bone (1: none)'}},
                'required': ['steps',
                             'step_s',
                             'deviation_deg',
