@@ -377,19 +377,19 @@ def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_
     bones = [b for b in collider_fit.selected(skin.deform_bones(armature), spec.include, spec.exclude)
              if b not in set(chain)]
     vertices, meshes = skin.bone_vertices(armature, bones)
-    segments = skin.rest_segments(armature, bones + [b for b in chain if b in armature.data.bones])
-    joints = np.array([segments[b][1] for b in chain if b in segments]).reshape(-1, 3)
+    frames = skin.rest_frames(armature, bones + [b for b in chain if b in armature.data.bones])
+    joints = np.array([rest[:3, 3] + length * rest[:3, 1] for b in chain if b in frames
+                       for rest, length in [frames[b]]]).reshape(-1, 3)  # each chain bone's rest tail
     fits = []
     for bone in bones:
-        head, tail = segments[bone]
+        rest, length = frames[bone]
         got = vertices.get(bone)
         if got is None:
             fits.append(collider_fit.Fit(bone, None, 0, "no vertex of the armature's meshes is weighted to it"))
             continue
-        fit = collider_fit.fit_capsule(bone, got.points, got.weights, head, tail, percentile=spec.percentile,
+        fit = collider_fit.fit_capsule(bone, got.points, got.weights, rest, length, percentile=spec.percentile,
                                        min_weight=spec.min_weight, metres_per_unit=metres_per_unit)
-        fits.append(collider_fit.clear_of(fit, head, tail, joints, clearance=clearance,
-                                          metres_per_unit=metres_per_unit))
+        fits.append(collider_fit.clear_of(fit, rest, joints, clearance=clearance, metres_per_unit=metres_per_unit))
     return fits, meshes
 
 
@@ -422,7 +422,8 @@ def resolved_colliders(config: Config, pipeline, *, rig: RecordedRig, chains: di
             raise InputError(f"collider group {group!r} (auto) fits no capsule: {why}", where=spec.where)
         report.setdefault("colliders_fitted", []).append({
             "armature": label, "group": group, "meshes": meshes,
-            "colliders": [f.capsule.as_dict() | {"vertices": f.points} for f in fits if f.capsule is not None],
+            "colliders": [f.capsule.as_dict() | {"vertices": f.points, "axis": f.axis} for f in fits
+                          if f.capsule is not None],
             "skipped": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is None],
             "thinned": [{"bone": f.bone, "why": f.why} for f in fits if f.capsule is not None and f.why]})
         out[group] = capsules

@@ -38,12 +38,13 @@ def deform_bones(armature) -> list[str]:
     return [b.name for b in armature.data.bones if b.use_deform]
 
 
-def rest_segments(armature, bones) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Each of ``bones``' rest head and tail in the armature's space."""
+def rest_frames(armature, bones) -> dict[str, tuple[np.ndarray, float]]:
+    """Each of ``bones``' rest matrix in the armature's space (``Bone.matrix_local``, 4x4: its axes and head) and
+    its rest length (the tail is that far along its Y axis)."""
     out = {}
     for name in bones:
         bone = armature.data.bones[name]
-        out[name] = (np.array(bone.head_local, dtype=np.float64), np.array(bone.tail_local, dtype=np.float64))
+        out[name] = (np.array(bone.matrix_local, dtype=np.float64), float(bone.length))
     return out
 
 

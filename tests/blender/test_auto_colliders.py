@@ -2,11 +2,14 @@
 bone to the meshes skinned to the armature, and a tail that gravity pulls into the torso stays out of the mesh
 itself at every played frame (checked here against the evaluated mesh with mathutils' BVH tree, which overlap
 does not use), where without the colliders it ends inside it. ``overlap colliders`` writes the same fit as YAML a
-config reads; ``overlap check`` sees a changed body. On the glTF Fox, the capsules reaching its tail's rest
-joints are thinned clear of them.
+config reads; ``overlap check`` sees a changed body.
 
 The body: a torso cylinder (radius 0.15 m, 32 sides) weighted to 'body' in one mesh, two leg cylinders (0.06 m)
-weighted to 'leg.L' and 'leg.R' in another; a 3-bone tail starts 5 cm off the torso (+Y) and gravity pulls it down and in."""
+weighted to 'leg.L' and 'leg.R' in another; a 3-bone tail starts 5 cm off the torso (+Y) and gravity pulls it down and in.
+
+The glTF Fox: its bones' tails are the importer's guesses, so its capsules follow its vertices' axes, not the
+bones; they clear the tail's rest joints; and, its tail bones pointed along the tail, the running Fox's tail stays
+out of its body with auto colliders and goes into it without (``inside_mesh``: winding number and BVH)."""
 
 from __future__ import annotations
 
@@ -192,6 +195,7 @@ def test_check_sees_a_changed_body(runs):
 
 
 FOX_TAIL = ["b_Tail01_012", "b_Tail02_013", "b_Tail03_014"]
+FOX_FRAMES = range(0, 29)  # action 'Run': frames 0-27.8
 
 
 def _segment_distance(point, head, tail) -> float:
@@ -200,7 +204,13 @@ def _segment_distance(point, head, tail) -> float:
     return (point - (head if t < 0 else tail if t > 1 else foot)).length
 
 
-def test_on_the_fox_capsules_reaching_the_tails_rest_joints_are_thinned_clear_of_them(fox_untailed_blend, tmp_path):
+def _capsule_segment(bone, capsule, metres):
+    """A fitted capsule's two ends (its bone's space, metres) in the armature's space and units."""
+    return [bone.matrix_local @ (Vector(p) / metres) for p in (capsule["offset"], capsule["tail"])]
+
+
+def test_on_the_fox_capsules_follow_the_body_not_the_guessed_bones_and_clear_the_tails_rest_joints(
+        fox_untailed_blend, tmp_path):
     shutil.copy(fox_untailed_blend, tmp_path / "fox.blend")
     config = tmp_path / "fox.yaml"
     config.write_text(yaml.safe_dump({
@@ -211,20 +221,95 @@ def test_on_the_fox_capsules_reaching_the_tails_rest_joints_are_thinned_clear_of
     assert done.returncode == 0, done.stderr
     fitted = json.loads((tmp_path / "out.json").read_text())["colliders_fitted"][0]
     assert fitted["meshes"] == ["fox"]
-    thinned = {t["bone"] for t in fitted["thinned"]}
-    assert {"b_LeftLeg01_015", "b_RightLeg01_019"} <= thinned
     assert not {c["bone"] for c in fitted["colliders"]} & set(FOX_TAIL)
+    by_bone = {c["bone"]: c for c in fitted["colliders"]}
+    # the importer guessed the tails (glTF stores none): along their rest segments the capsules were 21-27 cm thick
+    # round bones pointing out of the body; along their vertices the torso's and head's are 11-15 cm
+    for bone in ("b_Spine01_02", "b_Spine02_03", "b_Neck_04", "b_Head_05"):
+        assert by_bone[bone]["axis"] == "vertices" and by_bone[bone]["radius"] < 0.16, bone
+    assert max(c["radius"] for c in fitted["colliders"]) < 0.16
+    # the guessed tail of the tail's first bone lies in the hips: their capsule is cut short of it, or left out
+    assert "b_Hip_01" in {t["bone"] for t in fitted["thinned"] + fitted["skipped"]}
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "fox.blend"), load_ui=False)
     bones = bpy.data.objects["root"].data.bones
     joints = [bones[b].tail_local for b in FOX_TAIL]
     metres = bpy.context.scene.unit_settings.scale_length  # 0.01: the Fox is in centimetres
     for c in fitted["colliders"]:
-        bone = bones[c["bone"]]
-        room = min(_segment_distance(Vector(j), bone.head_local, bone.tail_local) for j in joints) * metres
+        ends = _capsule_segment(bones[c["bone"]], c, metres)
+        room = min(_segment_distance(Vector(j), *ends) for j in joints) * metres
         assert c["radius"] <= room - 0.02 + 1e-6, c["bone"]  # clear of every rest joint by the hit radius (float32 bones)
-        assert c["tail"][1] == pytest.approx(bone.length * metres, rel=1e-6)
-        if c["bone"] in thinned:
-            assert c["radius"] == pytest.approx(room - 0.02, abs=1e-6)
+
+
+def fox_along_its_tail(source, path):
+    """The untailed Fox ``source`` with its tail bones pointing along its tail, playing 'Run' (frames 0-28), saved
+    to ``path``. The glTF importer guesses the bones' tails (glTF stores none): the tail's point forward and
+    down, the first one's into the hips, so the joints the dynamics simulates (the bones' tails) lie in the body at
+    rest, where no collider may push them out. Each tail bone is made to end at the next one's head, the last one
+    going on as far again; the tail bones have no keys, so the body plays as it did and the skin at rest is the
+    same (a rest pose deforms nothing)."""
+    from overlap_cli.blend import compat
+
+    bpy.ops.wm.open_mainfile(filepath=str(source), load_ui=False)
+    rig = bpy.data.objects["root"]
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    bones = rig.data.edit_bones
+    heads = [bones[b].head.copy() for b in FOX_TAIL]
+    for bone, head in zip(FOX_TAIL, heads[1:] + [2 * heads[-1] - heads[-2]]):
+        bones[bone].tail = head
+    bpy.ops.object.mode_set(mode="OBJECT")
+    compat.assign_action(rig, bpy.data.actions["Run"])
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = FOX_FRAMES[0], FOX_FRAMES[-1]
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def fox_tail_deepest(path) -> float:
+    """Blender plays ``path``: the deepest (m) a tail joint (each tail bone's tail) is inside the Fox's body at any
+    frame of FOX_FRAMES: the evaluated mesh but the tail's own skin (the vertices a tail bone moves most), the
+    hole it leaves closed (``inside_mesh``)."""
+    from inside_mesh import depths_inside, dominant_bone_vertices
+
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene, rig, fox = bpy.context.scene, bpy.data.objects["root"], bpy.data.objects["fox"]
+    tail_skin = dominant_bone_vertices(fox, FOX_TAIL)
+    deepest = 0.0
+    for frame in FOX_FRAMES:
+        scene.frame_set(frame)
+        joints = [rig.matrix_world @ rig.pose.bones[b].tail for b in FOX_TAIL]
+        depths = depths_inside(fox, bpy.context.evaluated_depsgraph_get(), joints, leave_out=tail_skin)
+        deepest = max(deepest, float(depths.max()))
+    return deepest * scene.unit_settings.scale_length
+
+
+@pytest.fixture(scope="module")
+def fox_runs(fox_untailed_blend, tmp_path_factory):
+    """The Fox (``fox_along_its_tail``) running, its tail loose and pulled down and forward (toward its hind legs),
+    applied with ``colliders: {body: auto}`` (swept collision) and with no colliders."""
+    folder = tmp_path_factory.mktemp("fox_auto_colliders")
+    fox_along_its_tail(fox_untailed_blend, folder / "fox.blend")
+    out = {}
+    for name, colliders in (("auto", {"body": "auto"}), ("none", {})):
+        text = {"version": 1, "input": "fox.blend", "output": f"{name}.blend", "report": f"{name}.json",
+                "armature": "root", "action": "Run", "chains": {"tail": {"root": FOX_TAIL[0]}},
+                "pipeline": [{"pass": "dynamics", "preset": "tail", "stiffness": 0.2, "gravity": 3.0,
+                              "gravity_dir": [0, -0.5, -1], "collision": "swept", "colliders": list(colliders)}]}
+        if colliders:
+            text["colliders"] = colliders
+        (folder / f"{name}.yaml").write_text(yaml.safe_dump(text, sort_keys=False))
+        done = run_overlap("apply", folder / f"{name}.yaml", cwd=folder)
+        assert done.returncode == 0, done.stderr
+        out[name] = folder / f"{name}.blend"
+    return folder, out
+
+
+def test_on_the_running_fox_the_tail_stays_out_of_the_body_with_auto_colliders_and_goes_in_without(fox_runs):
+    folder, out = fox_runs
+    assert fox_tail_deepest(out["none"]) > 0.02  # 2.7 cm into the hips and thighs: the test can fail
+    assert fox_tail_deepest(out["auto"]) < 1e-4
+    fitted = json.loads((folder / "auto.json").read_text())["colliders_fitted"][0]
+    assert [t["bone"] for t in fitted["thinned"]] == ["b_Hip_01"]  # the tail's root joint is beside the hips' end
+    assert "shortened" in fitted["thinned"][0]["why"]
 
 
 def test_an_auto_group_on_an_armature_that_deforms_no_mesh_is_a_one_line_error(work, make_config):
