@@ -743,7 +743,8 @@ def fit_(config, files, inputs, reference_action, reference_file, output, report
               help="Fit only deform bones matching this pattern (fnmatch; repeatable; default: every one).")
 @click.option("--exclude", multiple=True, metavar="PATTERN", help="Leave out bones matching this pattern (repeatable).")
 @click.option("--percentile", type=click.FloatRange(0, 100, min_open=True), default=90.0, show_default=True,
-              help="Radius: this percentile of the bone's vertices' distances to it.")
+              help="Radius: this percentile of the bone's vertices' distances to its capsule's segment (and that "
+                   "segment's ends along the vertices' axis).")
 @click.option("--min-weight", type=click.FloatRange(0, 1, min_open=True), default=0.5, show_default=True,
               help="A vertex counts for the bones that move it at least this much (their share of it).")
 @guarded
