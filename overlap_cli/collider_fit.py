@@ -119,7 +119,7 @@ def fit_capsule(bone: str, points: np.ndarray, weights: np.ndarray, rest: np.nda
             low, high = high, low
         head, tail, radius, axis = low, high, along, "vertices"
     if not radius > 0.0:
-        return Fit(bone, None, len(kept), "its vertices lie on the bone (radius 0)")
+        return Fit(bone, None, len(kept), "its vertices lie on one line (radius 0)")
     to_bone = rest[:3, :3].T  # the rest frame is orthonormal: its inverse rotation is its transpose
     ends = [tuple(float(x) * metres_per_unit for x in to_bone @ (p - rest[:3, 3])) for p in (head, tail)]
     if axis == "rest":  # exactly the bone's segment, not its round trip through the frame

@@ -14,8 +14,10 @@ out of its body with auto colliders and goes into it without (``inside_mesh``: w
 from __future__ import annotations
 
 import json
+import math
 import shutil
 
+import numpy as np
 import pytest
 import yaml
 
@@ -192,6 +194,31 @@ def test_check_sees_a_changed_body(runs):
     bpy.ops.wm.save_mainfile()
     done = run_overlap("check", config, folder / "fatter.blend", cwd=folder)
     assert done.returncode == 1 and "moves differently" in done.stdout, done.stdout + done.stderr
+
+
+def test_the_inside_check_the_tests_use_tells_a_balls_inside_and_depth():
+    from inside_mesh import depths_inside
+
+    scenes.reset_scene()
+    mesh = bpy.data.meshes.new("Ball")
+    ob = bpy.data.objects.new("Ball", mesh)
+    bpy.context.scene.collection.objects.link(ob)
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=32, v_segments=16, radius=1.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    ob.location = (2.0, 0.0, 0.0)  # world points, world depths
+    bpy.context.view_layer.update()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    depths = depths_inside(ob, depsgraph, [(2.0, 0.0, 0.5), (2.9, 0.0, 0.0), (2.0, 0.0, 1.5), (0.5, 0.0, 0.0)])
+    assert depths[0] == pytest.approx(0.5, abs=0.01) and depths[1] == pytest.approx(0.1, abs=0.01)
+    assert depths[2] == 0.0 and depths[3] == 0.0  # outside, above and beside
+    # the vertices above z = 0.9 left out (rings every 11.25 degrees: the faces down to the ring at cos(33.75°) =
+    # 0.831 go): the hole is closed flat there, so a point under it is inside, as deep as it is under it, and a
+    # point where the cap was is not
+    cap = np.array([v.co.z > 0.9 for v in mesh.vertices])
+    depths = depths_inside(ob, depsgraph, [(2.0, 0.0, 0.7), (2.0, 0.0, 0.9)], leave_out=cap)
+    assert depths[0] == pytest.approx(math.cos(math.radians(33.75)) - 0.7, abs=1e-4) and depths[1] == 0.0
 
 
 FOX_TAIL = ["b_Tail01_012", "b_Tail02_013", "b_Tail03_014"]

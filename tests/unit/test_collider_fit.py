@@ -141,11 +141,17 @@ def test_vertices_under_the_weight_threshold_do_not_count():
     assert wider.points == 100 and collider_fit.segment_distances([(0.5, 0.0, 0.5)], *ends)[0] <= wider.capsule.radius
 
 
-def test_too_few_vertices_or_none_off_the_bone_fit_nothing():
+def test_too_few_vertices_or_none_off_one_line_fit_nothing():
     few = fit("b", [(1, 0, 0)] * 3, [1.0] * 3, (0, 0, 0), (0, 1, 0))
     assert few.capsule is None and few.points == 3 and "fewer than 4" in few.why
     on = fit("b", [(0, y, 0) for y in (0.1, 0.2, 0.3, 0.4)], [1.0] * 4, (0, 0, 0), (0, 1, 0))
-    assert on.capsule is None and "radius 0" in on.why
+    assert on.capsule is None and "lie on one line (radius 0)" in on.why
+    # on a line off the bone: along it from the 10th to the 90th percentile (0.05 to 0.45), the two end points
+    # 0.05 beyond the ends, the 90th percentile of [0, 0, 0, 0, 0.05, 0.05] (rank 4.5) the radius
+    line = fit("b", [(1, 0.1 * k, 0) for k in range(6)], [1.0] * 6, (0, 0, 0), (0, 1, 0), x_hint=(1, 0, 0))
+    assert line.axis == "vertices" and line.capsule.radius == pytest.approx(0.05)
+    ends = sorted([line.capsule.offset, line.capsule.tail])  # the bone's frame is the points' here (X, Y, Z)
+    assert ends[0] == pytest.approx((1.0, 0.05, 0.0)) and ends[1] == pytest.approx((1.0, 0.45, 0.0))
 
 
 def test_bones_are_selected_by_include_and_exclude_patterns():
