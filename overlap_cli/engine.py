@@ -371,15 +371,16 @@ def fit_auto_colliders(armature, spec: AutoColliders, *, chain_bones=(), metres_
                        clearance: float = 0.0):
     """The fits (``collider_fit.Fit``, one per deform bone ``spec`` selects, the ``chain_bones`` left out: a
     collider may not be simulated) of the meshes ``armature`` deforms, and those meshes' names. A capsule is
-    thinned to keep ``clearance`` (metres, the joints' hit radius) from the rest tail of every chain bone (a
-    dynamics joint), skipped where that leaves it nothing (``collider_fit.clear_of``)."""
+    thinned or shortened to keep ``clearance`` (metres, the joints' hit radius) from the rest tail of every chain
+    bone (a dynamics joint), skipped where that leaves it nothing (``collider_fit.clear_of``)."""
     chain = list(dict.fromkeys(chain_bones))
     bones = [b for b in collider_fit.selected(skin.deform_bones(armature), spec.include, spec.exclude)
              if b not in set(chain)]
     vertices, meshes = skin.bone_vertices(armature, bones)
     frames = skin.rest_frames(armature, bones + [b for b in chain if b in armature.data.bones])
-    joints = np.array([rest[:3, 3] + length * rest[:3, 1] for b in chain if b in frames
-                       for rest, length in [frames[b]]]).reshape(-1, 3)  # each chain bone's rest tail
+    # each chain bone's rest tail (a joint): its head, its length along its Y axis
+    joints = np.array([frames[b][0][:3, 3] + frames[b][1] * frames[b][0][:3, 1] for b in chain if b in frames])
+    joints = joints.reshape(-1, 3)
     fits = []
     for bone in bones:
         rest, length = frames[bone]
