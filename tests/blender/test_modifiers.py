@@ -37,8 +37,14 @@ def _add(kind, fc):
     elif kind == "NOISE":
         mod.strength, mod.scale = 0.3, 5.0
     elif kind == "ENVELOPE":
-        mod.control_points.add(30)
-        mod.control_points[0].min, mod.control_points[0].max = -0.2, 0.4
+        # One control point at frame 30 squeezing the default -1..1 band to -0.2..0.4. Its bounds go in with
+        # foreach_set, never as attributes: setting a control point's attribute runs Blender's FModifier update
+        # on the 16-byte point as if it were the whole modifier (a read past its end, rna_FModifier_update),
+        # which segfaults when the heap beyond happens to read as a Cycles modifier (seen on 5.2).
+        points = mod.control_points
+        points.add(30)
+        points.foreach_set("min", [-0.2])
+        points.foreach_set("max", [0.4])
     elif kind == "LIMITS":
         mod.use_max_y, mod.max_y = True, 0.6
     elif kind == "STEPPED":
