@@ -45,6 +45,7 @@ def _add(kind, fc):
         points.add(30)
         points.foreach_set("min", [-0.2])
         points.foreach_set("max", [0.4])
+        assert (points[0].frame, points[0].min, points[0].max) == pytest.approx((30.0, -0.2, 0.4))  # reading is safe
     elif kind == "LIMITS":
         mod.use_max_y, mod.max_y = True, 0.6
     elif kind == "STEPPED":
