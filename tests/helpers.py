@@ -55,10 +55,11 @@ def curves_in_memory() -> dict:
 
 
 def run_overlap(*args, cwd=None, env=None, timeout=300):
-    """Run ``python -m overlap_cli`` as a subprocess (the console script's code path, os._exit included)."""
+    """Run ``python -m overlap_cli`` as a subprocess (the console script's code path, os._exit included); a crash
+    in it prints its Python stack (faulthandler), as pytest's own does in the test process."""
     import os
     import subprocess
     import sys
 
     return subprocess.run([sys.executable, "-m", "overlap_cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=timeout, env={**os.environ, **(env or {})})
+                          cwd=cwd, timeout=timeout, env={**os.environ, "PYTHONFAULTHANDLER": "1", **(env or {})})
