@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import functools
 import re
+import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import numpy as np
+from .lazy import np
 
 # Blender's integer codes for the key enums we create, as foreach_get/foreach_set see them
 # (checked on 4.2 and 5.2: eBezTriple_Handle and eBezTriple_KeyframeType in DNA_curve_types.h).
@@ -21,25 +22,58 @@ INTERP_CONSTANT, INTERP_LINEAR, INTERP_BEZIER = 0, 1, 2
 HANDLE_FREE, HANDLE_AUTO, HANDLE_VECTOR, HANDLE_ALIGNED, HANDLE_AUTO_CLAMPED = 0, 1, 2, 3, 4
 KEYTYPE_KEYFRAME, KEYTYPE_EXTREME, KEYTYPE_BREAKDOWN, KEYTYPE_GENERATED = 0, 1, 2, 5
 
+
+class _KeyFields(Mapping):
+    """``KEY_FIELDS``: the key attributes' names in order, each ``(width, numpy scalar type)`` when read. The types
+    are given by name, so that the table exists before numpy is imported (``lazy``)."""
+
+    def __init__(self, fields: dict[str, tuple[int, str]]):
+        self._named = fields
+        self._typed: dict[str, tuple[int, type]] | None = None
+
+    def _fields(self) -> dict[str, tuple[int, type]]:
+        if self._typed is None:
+            self._typed = {name: (width, getattr(np, kind)) for name, (width, kind) in self._named.items()}
+        return self._typed
+
+    def __getitem__(self, name: str) -> tuple[int, type]:
+        return self._fields()[name]
+
+    def __iter__(self):
+        return iter(self._named)
+
+    def __len__(self) -> int:
+        return len(self._named)
+
+    def __contains__(self, name) -> bool:
+        return name in self._named
+
+    def items(self):
+        return self._fields().items()
+
+    def values(self):
+        return self._fields().values()
+
+
 # Key attribute -> (width, numpy dtype). Everything that defines a key, so that a
 # backup of these arrays restores the key exactly. Selection is kept too: an
 # animator's selection is part of the file they hand us.
-KEY_FIELDS: dict[str, tuple[int, type]] = {
-    "co": (2, np.float64),
-    "handle_left": (2, np.float64),
-    "handle_right": (2, np.float64),
-    "interpolation": (1, np.int32),
-    "handle_left_type": (1, np.int32),
-    "handle_right_type": (1, np.int32),
-    "easing": (1, np.int32),
-    "type": (1, np.int32),
-    "back": (1, np.float64),
-    "amplitude": (1, np.float64),
-    "period": (1, np.float64),
-    "select_control_point": (1, np.bool_),
-    "select_left_handle": (1, np.bool_),
-    "select_right_handle": (1, np.bool_),
-}
+KEY_FIELDS: Mapping[str, tuple[int, type]] = _KeyFields({
+    "co": (2, "float64"),
+    "handle_left": (2, "float64"),
+    "handle_right": (2, "float64"),
+    "interpolation": (1, "int32"),
+    "handle_left_type": (1, "int32"),
+    "handle_right_type": (1, "int32"),
+    "easing": (1, "int32"),
+    "type": (1, "int32"),
+    "back": (1, "float64"),
+    "amplitude": (1, "float64"),
+    "period": (1, "float64"),
+    "select_control_point": (1, "bool_"),
+    "select_left_handle": (1, "bool_"),
+    "select_right_handle": (1, "bool_"),
+})
 
 ROTATION_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 TRANSFORM_PROPS = ("location", *ROTATION_PROPS, "scale")
@@ -264,7 +298,7 @@ def select_keys(keys: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.n
 
 # Blender merges two keys of a curve less than this many frames apart whenever it recalculates the curve's
 # handles (``FCurve.update``; BEZT_BINARYSEARCH_THRESH), keeping one key's frame and the other's value.
-KEY_MERGE_FRAMES = float(np.float32(0.01))  # compared in float32, as Blender stores and compares frames
+KEY_MERGE_FRAMES = struct.unpack("f", struct.pack("f", 0.01))[0]  # float32, as Blender stores and compares frames
 
 
 def without_close_keys(keys: Mapping[str, np.ndarray]) -> tuple[Mapping[str, np.ndarray], np.ndarray]:

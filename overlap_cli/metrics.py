@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import numpy as np
+from .lazy import np
 
 
 def msdeval(processed: np.ndarray, reference: np.ndarray) -> np.ndarray:

@@ -13,8 +13,7 @@ from __future__ import annotations
 from dataclasses import MISSING, dataclass, field, fields, replace
 from typing import ClassVar
 
-import numpy as np
-
+from .lazy import np
 from .params import param
 from .rotations import normalize
 

@@ -8,7 +8,7 @@ call. Conventions are Blender's: a matrix rotates column vectors, Euler order
 
 from __future__ import annotations
 
-import numpy as np
+from .lazy import np
 
 EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 AXIS = {"X": 0, "Y": 1, "Z": 2}

@@ -41,13 +41,13 @@ local transforms come from Blender's evaluation at every step (``ctx.rig``).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
+from ..lazy import np
 from ..model import Collider, Wind, bone_data_path, mode_channels
 from ..rotations import (
     angle_of,
@@ -69,7 +69,7 @@ EVALUATIONS = ("adaptive", "steps", "frames")
 COLLISIONS = ("vrm", "swept")
 SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
 OUTSIDE_ROUNDS = 12  # swept collision: the most times a joint goes round the colliders to get out of all
-Y_AXIS = np.array([0.0, 1.0, 0.0])
+Y_AXIS = (0.0, 1.0, 0.0)  # a bone's own axis, a tuple: numpy takes it where it wants an array (no numpy at import)
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
 STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
@@ -362,9 +362,12 @@ def placed(colliders: list[Collider], world: np.ndarray) -> list:
     return [shape.placed(world[:, k]) for k, shape in enumerate(colliders)]
 
 
-_TURN_PICK = np.array([0, 0, 0, 0, 1, 2, 0, 2, 2])  # _turn_from_y's entries, row-major: x x x x y z x z z
-_TURN_SIGN = np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
-_TURN_CORNERS, _TURN_BY = np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2])
+@functools.cache
+def _turn_tables() -> tuple[np.ndarray, ...]:
+    """_turn_from_y's index and sign tables (pick: its entries, row-major x x x x y z x z z; sign; corners; by),
+    built on first use: no numpy at import (``lazy``)."""
+    return (np.array([0, 0, 0, 0, 1, 2, 0, 2, 2]), np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0]),
+            np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2]))
 
 
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
@@ -376,11 +379,12 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     k = 1.0 / (1.0 + (np.where(opposite, 0.0, y) if flipped else y))
     # In few numpy calls (this runs per joint and step): row-major x, x, -x, -x, y, -z, -x, z, z, then the
     # corners 0, 2, 6, 8 become 1 - x x k, -x z k, -x z k, 1 - z z k, multiplied left to right.
-    m = to[:, _TURN_PICK] * _TURN_SIGN
-    corners = m[:, _TURN_CORNERS] * to[:, _TURN_BY]
+    pick, sign, at, by = _turn_tables()
+    m = to[:, pick] * sign
+    corners = m[:, at] * to[:, by]
     corners *= k[:, None]
     corners[:, ::3] = 1.0 - corners[:, ::3]
-    m[:, _TURN_CORNERS] = corners
+    m[:, at] = corners
     m = m.reshape(-1, 3, 3)
     if flipped:
         m[opposite] = np.diag([1.0, -1.0, -1.0])
@@ -1042,9 +1046,10 @@ def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int
 
 def check(params: DynamicsParams) -> list[tuple[str | None, str]]:
     problems = []
-    if not np.linalg.norm(params.gravity_dir) > 0:
+    # Squares summed as numpy's norm does before its root (> 0 alike, NaN not), without numpy: presets run this.
+    if not sum(x * x for x in params.gravity_dir) > 0:
         problems.append(("gravity_dir", "must not be the zero vector"))
-    if params.wind is not None and params.wind.strength and not np.linalg.norm(params.wind.dir) > 0:
+    if params.wind is not None and params.wind.strength and not sum(x * x for x in params.wind.dir) > 0:
         problems.append(("wind", "dir must not be the zero vector"))
     return problems
 

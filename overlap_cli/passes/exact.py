@@ -19,9 +19,8 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
-
 from ..curves import INTERP_BEZIER, INTERP_CONSTANT, INTERP_LINEAR, Curve, bezier_at
+from ..lazy import np
 from .solvers import cubic_driven_step
 
 

@@ -40,9 +40,8 @@ import math
 from collections import defaultdict
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys_per_frame, select_keys
+from ..lazy import np
 from ..metrics import lag_frames, seam_error
 from ..rotations import hemisphere_continuous, normalize, qmul
 from . import exact

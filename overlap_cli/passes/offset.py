@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..curves import (
     TRANSFORM_PROPS,
     Curve,
@@ -20,6 +18,7 @@ from ..curves import (
     split_flat,
     split_segment,
 )
+from ..lazy import np
 from .registry import PassInfo, param
 
 FALLOFFS = ("linear", "ease_in", "ease_out")

@@ -12,8 +12,7 @@ from collections.abc import Callable
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
-import numpy as np
-
+from ..lazy import np
 from ..params import KINDS, number_text, param, range_problem, range_text  # noqa: F401 (a pass declares with param)
 
 # Blender's frame limits (MINAFRAME, MAXFRAME): a config's frame_range lies within them.

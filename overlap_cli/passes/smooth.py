@@ -22,9 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..curves import ROTATION_PROPS, Curve, concat_keys, new_keys_per_frame, select_keys
+from ..lazy import np
 from ..rotations import hemisphere_continuous, normalize
 from .msd import chain_window
 from .registry import PassInfo, param

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from ..lazy import np
 
 PAPER_FPS = 24.0  # the paper's per-frame constants are taken as tuned at this rate (SPEC "Frame-rate")
 

@@ -14,11 +14,11 @@ both sides) and are ALIGNED: Blender keeps them when it recomputes handles.
 
 from __future__ import annotations
 
+import functools
 import math
 
-import numpy as np
-
 from ..curves import HANDLE_ALIGNED, bezier_at, new_keys
+from ..lazy import np
 from ..rotations import axis_angle_to_quat, euler_to_matrix, quat_to_matrix
 from .solvers import frame_slopes
 
@@ -58,9 +58,11 @@ def fit_frames(values: np.ndarray, tolerance: float, cyclic: bool = False) -> tu
     return index, slopes
 
 
-# Handle lengths tried per segment, as fractions of its length (their sum stays <= 1: Blender then plays the
-# segment exactly as given, with no handle correction).
-_GRID = np.linspace(0.05, 0.95, 19)
+@functools.cache
+def _grid() -> np.ndarray:
+    """Handle lengths tried per segment, as fractions of its length (their sum stays <= 1: Blender then plays the
+    segment exactly as given, with no handle correction). Built on first use: no numpy at import (``lazy``)."""
+    return np.linspace(0.05, 0.95, 19)
 
 
 def _bezier_frames(x0, h1, h2, x1, y0, m0, m1, y1, frames: np.ndarray) -> np.ndarray:
@@ -86,7 +88,8 @@ def _fit_segment(values, ta: float, ya: float, ma, tb: float, yb: float, mb):
     if not len(frames):
         return np.full(count, span / 3), np.full(count, span / 3), np.zeros(count), frames
     wanted = values[frames.astype(int)]
-    f1, f2 = np.meshgrid(_GRID, _GRID, indexing="ij")
+    grid = _grid()
+    f1, f2 = np.meshgrid(grid, grid, indexing="ij")
     keep = f1 + f2 <= 1.0
     f1, f2 = f1[keep][None], f2[keep][None]  # (1, G): every candidate starts from the same grid
     rows = np.arange(count)
@@ -100,7 +103,7 @@ def _fit_segment(values, ta: float, ya: float, ma, tb: float, yb: float, mb):
         best_h1 = np.where(better, np.broadcast_to(h1, error.shape)[at], best_h1)
         best_h2 = np.where(better, np.broadcast_to(h2, error.shape)[at], best_h2)
         best_error = np.where(better, error[at], best_error)
-        offsets = (_GRID[1] - _GRID[0]) / (4 ** (level + 1)) * np.arange(-4, 5)
+        offsets = (grid[1] - grid[0]) / (4 ** (level + 1)) * np.arange(-4, 5)
         g1 = np.clip(best_h1[:, None] / span + offsets, 0.01, 0.99)
         g2 = np.clip(best_h2[:, None] / span + offsets, 0.01, 0.99)
         f1, f2 = np.repeat(g1, len(offsets), axis=1), np.tile(g2, (1, len(offsets)))  # meshgrid "ij", raveled
@@ -178,19 +181,23 @@ def free_fit(values: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarr
     return (times, np.array([keys[t][0] for t in times]), np.array([keys[t][1] for t in times]), right, left)
 
 
-# A key that replaces two (``_merge_added``) tries these times the curve's own slope at its frame. The curve's
-# first or last key beside it may lean its slope by these times the chord between the pair's neighbours, tried
-# with the few (_LEANED) slopes of the new key that fit best unleaned.
-_KEY_SLOPES = np.linspace(-0.5, 2.5, 13)
-_END_LEANS = np.linspace(-0.3, 0.3, 13)
+@functools.cache
+def _slopes_tried() -> tuple[np.ndarray, np.ndarray]:
+    """(key slopes, end leans): a key that replaces two (``_merge_added``) tries the key slopes times the curve's
+    own slope at its frame. The curve's first or last key beside it may lean its slope by the end leans times the
+    chord between the pair's neighbours, tried with the few (_LEANED) slopes of the new key that fit best unleaned.
+    Built on first use: no numpy at import (``lazy``)."""
+    return np.linspace(-0.5, 2.5, 13), np.linspace(-0.3, 0.3, 13)
+
+
 _LEANED = 3
 
 
 def _merge_added(values, slopes, keys, segments: dict, fixed: set, tolerance: float) -> None:
     """Replace two neighbouring added keys (not in ``fixed``) by one wherever one can do: at a whole frame from 3
-    before the first of them to the second, on the curve, its slope free (``_KEY_SLOPES``), with the segments
+    before the first of them to the second, on the curve, its slope free (``_slopes_tried``), with the segments
     to both neighbours within ``tolerance``. A neighbour that is the curve's first or last key may lean its
-    slope (``_END_LEANS``): nothing plays beyond it. Changes ``keys`` (time -> value, slope) and ``segments``
+    slope (``_slopes_tried``): nothing plays beyond it. Changes ``keys`` (time -> value, slope) and ``segments``
     (time -> handle lengths of the segment from it) in place.
     """
     ends = {0.0, float(len(values) - 1)}
@@ -219,10 +226,11 @@ def _one_for_two(values, slopes, keys, prev: float, a: float, b: float, after: f
     segment from ``prev`` no longer fits with any slope: it only grows from there."""
     (y_prev, m_prev), (y_after, m_after) = keys[prev], keys[after]
     chord = (y_after - y_prev) / (after - prev)
-    prev_slopes = m_prev + (_END_LEANS * chord if prev in ends else 0.0)
-    after_slopes = m_after + (_END_LEANS * chord if after in ends else 0.0)
+    key_slopes, end_leans = _slopes_tried()
+    prev_slopes = m_prev + (end_leans * chord if prev in ends else 0.0)
+    after_slopes = m_after + (end_leans * chord if after in ends else 0.0)
     for m in range(max(math.floor(prev) + 1, int(a) - 3), int(b) + 1):
-        y, own = values[m], slopes[m] * _KEY_SLOPES
+        y, own = values[m], slopes[m] * key_slopes
         error, slope_prev, h1, h2 = _fit_beside(values, (float(m), y, own), (prev, y_prev, m_prev, prev_slopes),
                                                 True, tolerance)
         fits = np.flatnonzero(error <= tolerance)

@@ -61,10 +61,12 @@ def test_presets_imports_no_blender(tmp_path, args):
     assert not {"overlap_cli.blend", "overlap_cli.engine"} & modules
 
 
-@pytest.mark.xfail(strict=True, reason="the pass table is the pass modules, which import numpy (and curves, model) at "
-                   "their top: presets would need the passes' parameter declarations apart from their maths")
-def test_presets_imports_no_numpy(tmp_path):
-    assert imported(modules_after(tmp_path, "presets"), ("numpy",)) == []
+@pytest.mark.parametrize("args", [["presets"], ["presets", "--passes", "--json"]])
+def test_presets_imports_no_numpy(tmp_path, args):
+    # The pass table is the pass modules; they bind numpy through overlap_cli.lazy, which imports it on first use.
+    modules = modules_after(tmp_path, *args)
+    assert "overlap_cli.passes.dynamics" in modules
+    assert imported(modules, ("numpy",)) == []
 
 
 def test_checking_an_up_to_date_file_imports_none_of_applys_work(work, make_config, tmp_path):
