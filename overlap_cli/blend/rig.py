@@ -163,8 +163,6 @@ class BlenderRig:
         switch = playing != (self.action, compat.slot_identifier(self.slot))
         pose = self.obj.pose.bones
         still_basis = {i: np.array(pose[b].matrix_basis) for i, b in enumerate(chain_bones) if b in still}
-        # Each frame reads every pose bone's matrices in one call (foreach_get: Blender's float32, column-major,
-        # so transposed; the same floats as one bone's matrix read at a time, at a fraction of the Python cost).
         row = {pb.name: r for r, pb in enumerate(pose)}
         others = {w: tuple(b) for w, b in enumerate(world_bones) if isinstance(b, (tuple, list))}  # (JSON: lists)
         linked = [bpy.context.scene.objects[name] for name in dict.fromkeys(name for name, _ in others.values())]
@@ -172,8 +170,8 @@ class BlenderRig:
         world_rows = [row[world_bones[w]] for w in world_at]
         moving_at = [i for i in range(len(chain_bones)) if i not in still_basis]
         moving_rows = [row[chain_bones[i]] for i in moving_at]
-        buffer = np.empty((len(row), 4, 4), dtype=np.float32)
-        flat = buffer.reshape(-1)
+        read_world = _PoseMatrices("matrix", world_rows, list(row))  # each frame: these rows of the pose
+        read_basis = _PoseMatrices("matrix_basis", moving_rows, list(row))
 
         def sample(at) -> RigSamples:
             object_world = np.empty((len(at), 4, 4))
@@ -190,13 +188,11 @@ class BlenderRig:
                 else:
                     obj = scratch.frame_set(int(whole), float(frame - whole))
                 pose = obj.pose.bones
-                object_world[e] = obj.matrix_world
+                _read_matrix(obj, "matrix_world", object_world[e])
                 if world_rows:
-                    pose.foreach_get("matrix", flat)
-                    local[e, world_at] = buffer[world_rows].transpose(0, 2, 1)
+                    local[e, world_at] = read_world(pose)
                 if moving_rows:
-                    pose.foreach_get("matrix_basis", flat)
-                    basis[e, moving_at] = buffer[moving_rows].transpose(0, 2, 1)
+                    basis[e, moving_at] = read_basis(pose)
                 for w, (name, bone) in others.items():  # as the armature's: the original, or the scratch's copy
                     other = bpy.data.objects[name] if scratch is None else scratch.evaluated(name)
                     other_world[e, w] = other.matrix_world
@@ -208,12 +204,19 @@ class BlenderRig:
                 world[:, at_others] = other_world[:, at_others] @ local[:, at_others]
             return RigSamples(world, basis, object_world, np.asarray(at, dtype=np.float64))
 
-        scratch = None
+        scratch, settled = None, False  # settled: the scene evaluated at its frame, as it will be saved
+        _keep_walks(True)
         try:
             with held_signals():  # (an interruption in here lands once `scratch` is known, for the finally)
                 if switch:  # (assigning makes Blender rebuild the rig's relations: only when it must)
                     compat.assign_action(self.obj, self.action, compat.slot_identifier(self.slot))
                 why = next(filter(None, (_DependencyScene.unsuitable(o, scene) for o in [self.obj, *linked])), None)
+                if why is None and not switch:
+                    # The scene's own evaluation at its frame (what the file saves of it), before the scratch scene
+                    # rather than after: the scratch scene's evaluations change nothing of the file's data, and its
+                    # links make Blender rebuild the scene's relations at its next evaluation (~25 ms on rigify).
+                    scene.frame_set(kept[0], subframe=kept[1])
+                    settled = True
                 scratch = _DependencyScene(self.obj, scene, linked) if why is None else None
             self.evaluation = {"way": "dependencies"} if scratch else {"way": "scene", "why": why}
             samples = sample(frames)
@@ -225,6 +228,7 @@ class BlenderRig:
                 self.evaluation["ids"] = scratch.evaluated_ids()
         finally:
             with held_signals():  # all of it, whatever arrives meanwhile (delivered after)
+                _keep_walks(False)
                 if scratch is not None:
                     scratch.remove()
                 if not switch:
@@ -235,7 +239,8 @@ class BlenderRig:
                     anim.action = None
                 else:
                     compat.assign_action(self.obj, *playing)
-                scene.frame_set(kept[0], subframe=kept[1])  # the whole scene, as before: the file as it was
+                if not settled:
+                    scene.frame_set(kept[0], subframe=kept[1])  # the whole scene, as before: the file as it was
         return samples
 
 
@@ -258,8 +263,11 @@ class BlenderRig:
                 count = len(points)
                 if count < 2:
                     continue
-                kinds, co = np.empty(count, dtype=np.int32), np.empty(2 * count, dtype=np.float64)
+                kinds = np.empty(count, dtype=np.int32)
                 points.foreach_get("interpolation", kinds)  # (the enum as its items' values)
+                if not (kinds[:-1] == constant).any():
+                    continue  # (most curves: their keys need not be read)
+                co = np.empty(2 * count, dtype=np.float64)
                 points.foreach_get("co", co)
                 frame, value = co[0::2], co[1::2]
                 steps = (kinds[:-1] == constant) & (value[1:] != value[:-1])
@@ -356,6 +364,39 @@ class _DependencyScene:
             bpy.data.scenes.remove(scene, do_unlink=True)
 
 
+class _PoseMatrices:
+    """``read(pose) -> (len(rows), 4, 4)``: a 4x4 matrix property ``prop`` ("matrix", "matrix_basis") of the pose
+    bones at ``rows`` of a pose whose bones are ``names``, the floats Blender holds (float32, stored column-major,
+    hence transposed). A few bones are read one by one, each property raw (``_read_matrix``); many, in one
+    ``foreach_get`` of the whole pose: the same floats either way, whichever costs less."""
+
+    def __init__(self, prop: str, rows: list[int], names: list[str]):
+        self.prop, self.rows = prop, rows
+        self.bones = [names[r] for r in rows] if len(rows) * _BONE_READS_PER_POSE_READ < len(names) else None
+        self.buffer = np.empty((len(rows) if self.bones is not None else len(names), 4, 4), dtype=np.float32)
+
+    def __call__(self, pose) -> np.ndarray:
+        if self.bones is None:
+            pose.foreach_get(self.prop, self.buffer.reshape(-1))
+            return self.buffer[self.rows].transpose(0, 2, 1)
+        for k, name in enumerate(self.bones):
+            pose[name].path_resolve(self.prop, False).foreach_get(self.buffer[k].reshape(-1))
+        return self.buffer.transpose(0, 2, 1)
+
+
+# A whole-pose read costs about what 1/16 of its bones read one by one do: on rigify (706 bones), after a frame_set,
+# 74-138 us (4.5, 5.2; "matrix", "matrix_basis") against ~18 us for the frame's first bone and ~1.3 us each after.
+_BONE_READS_PER_POSE_READ = 16
+
+
+def _read_matrix(struct, prop: str, out: np.ndarray) -> None:
+    """``out`` (4x4) = ``struct``'s 4x4 float32 matrix property ``prop``, read raw (stored column-major, so
+    transposed): the same floats as ``out[:] = struct.<prop>`` without building a mathutils Matrix (~30x dearer)."""
+    values = np.empty(16, dtype=np.float32)
+    struct.path_resolve(prop, False).foreach_get(values)
+    out[...] = values.reshape(4, 4).T
+
+
 def _a(word: str) -> str:
     return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
 
@@ -367,10 +408,22 @@ def _constraint_kinds(obj) -> set[str]:
     return kinds
 
 
+_walks: dict[int, list] | None = None  # while ``BlenderRig.evaluate`` runs: ``_dependencies``' answers, by object
+
+
+def _keep_walks(keep: bool) -> None:
+    """Keep ``_dependencies``' answers from now (an evaluation asks twice of the same objects, ~5 ms a walk on
+    rigify), or forget them (the file may change after)."""
+    global _walks
+    _walks = {} if keep else None
+
+
 def _dependencies(obj) -> list:
     """``obj`` and the IDs its evaluation can read, transitively (a superset of Blender's own relations, for
     ``_DependencyScene.unsuitable``): parents, what constraints and modifiers point at, drivers' variables, an
     object's data and shape keys."""
+    if _walks is not None and obj.as_pointer() in _walks:
+        return _walks[obj.as_pointer()]
     seen, todo, out = set(), [obj], []
     while todo:
         ident = todo.pop()
@@ -394,6 +447,8 @@ def _dependencies(obj) -> list:
         anim = getattr(ident, "animation_data", None)
         for fc in anim.drivers if anim else ():
             todo += [t.id for v in fc.driver.variables for t in v.targets]
+    if _walks is not None:
+        _walks[obj.as_pointer()] = out
     return out
 
 
@@ -404,7 +459,8 @@ def _pointed_ids(struct) -> list:
     rna = struct.bl_rna
     names = _POINTERS.get(rna.identifier)
     if names is None:
-        names = _POINTERS[rna.identifier] = tuple(p.identifier for p in rna.properties if p.type == "POINTER")
+        names = _POINTERS[rna.identifier] = tuple(p.identifier for p in rna.properties
+                                                  if p.type == "POINTER" and p.identifier != "rna_type")  # (no ID)
     values = (getattr(struct, name) for name in names)
     return [v for v in values if isinstance(v, bpy.types.ID)]
 
