@@ -9,8 +9,8 @@ item 2).
 ``--work`` by a child process (``dynamics.build_shots``). Each round: the bare ``frame_set`` loop, then ``overlap
 apply`` with the defaults, before and after alternating first. Prints medians (s), the ratios to the floor, the
 evaluations' split (the scratch scene's ``frame_set`` calls, first and others, and the rest of
-``BlenderRig.evaluate``: its fixed costs), and whether the keys the two sides wrote are bit-identical; writes the
-rounds to ``--json`` if given.
+``BlenderRig.evaluate``: its fixed costs; and the whole apply's CPU seconds, all threads), and whether the keys the
+two sides wrote are bit-identical; writes the rounds to ``--json`` if given.
 """
 
 from __future__ import annotations
@@ -81,9 +81,11 @@ def main() -> None:
     def run(side: str) -> dict:
         engine.BlenderRig = sides[side].BlenderRig  # (read_target builds the rig from engine's name)
         calls[side].clear()
+        cpu = time.process_time()
         out = bench.overlap(configs[side])
         first, *others = calls[side]
-        out.update(first_frame_set=first, frame_sets=sum(others), fixed=out["evaluate"] - first - sum(others))
+        out.update(first_frame_set=first, frame_sets=sum(others), fixed=out["evaluate"] - first - sum(others),
+                   apply_cpu=time.process_time() - cpu)
         return out
 
     for side in sides:  # warm-up (first-call costs: imports, probes)
@@ -96,12 +98,13 @@ def main() -> None:
     engine.BlenderRig = after_rig.BlenderRig
     floor = statistics.median(rows["floor"])
     print(f"Blender {bpy.app.version_string}, {args.rounds} rounds; floor (250 frame_set) {floor:.3f} s")
-    keys = ("process", "evaluate", "first_frame_set", "frame_sets", "fixed", "simulate")
+    keys = ("process", "evaluate", "first_frame_set", "frame_sets", "fixed", "simulate", "apply_cpu")
     medians = {side: {k: statistics.median(x[k] for x in rows[side]) for k in keys} for side in sides}
     for side, m in medians.items():
         print(f"{side:6s} process {m['process']:.3f} ({m['process'] / floor:.3f}x the floor)  evaluate "
               f"{m['evaluate']:.3f} = first frame_set {m['first_frame_set'] * 1e3:.1f} ms + {rows[side][0]['evaluated_frames'] - 1}"
-              f" more {m['frame_sets']:.3f} s + the rest {m['fixed'] * 1e3:.1f} ms;  simulate {m['simulate']:.3f}")
+              f" more {m['frame_sets']:.3f} s + the rest {m['fixed'] * 1e3:.1f} ms;  simulate {m['simulate']:.3f};  "
+              f"the whole apply's CPU {m['apply_cpu']:.3f} s")
     a, b = (written_keys(args.work / f"{side}-default.blend") for side in sides)
     same = a.keys() == b.keys() and all(all(np.array_equal(x, y) for x, y in zip(a[k], b[k])) for k in a)
     print(f"keys written before and after bit-identical: {same} ({len(a)} F-Curves)")
