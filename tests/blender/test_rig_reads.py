@@ -89,8 +89,9 @@ def _file_data(rig) -> dict:
 
 def test_the_file_data_after_evaluating_as_after_evaluating_the_whole_scene(shot, monkeypatch):
     """The action's keys are changed in memory first (as a re-apply puts a processed action back to its originals),
-    so what the scene last evaluated is out of date: both ways leave the scene evaluated at its frame again."""
-    data = {}
+    so what the scene last evaluated is out of date: both ways leave the scene evaluated at its frame again, and
+    answer the same floats."""
+    data, answers = {}, {}
     for way in ("dependencies", "scene"):
         if way == "scene":
             monkeypatch.setattr(blend_rig._DependencyScene, "unsuitable", staticmethod(lambda obj, scene: "forced"))
@@ -101,9 +102,11 @@ def test_the_file_data_after_evaluating_as_after_evaluating_the_whole_scene(shot
             point.handle_left[1] += 0.25
             point.handle_right[1] += 0.25
         stale = _file_data(rig)
-        blender_rig.evaluate(FRAMES, [None, "body"], scenes.TAIL4)
+        answers[way] = blender_rig.evaluate(FRAMES, [None, "body"], scenes.TAIL4)
         assert blender_rig.evaluation["way"] == way
         assert bpy.context.scene.frame_current == 5 and bpy.context.scene.frame_subframe == pytest.approx(0.5)
         data[way] = _file_data(rig)
         assert data[way] != stale  # (the key change shows: the test can tell an unevaluated scene)
     assert data["dependencies"] == data["scene"]
+    a, b = answers["dependencies"], answers["scene"]
+    assert np.array_equal(a.world, b.world) and np.array_equal(a.basis, b.basis)
