@@ -252,19 +252,22 @@ def shape_for(keys) -> type[Collider]:
 
 # World-space shapes, one step per row of their arrays. ``signed_distance(points, hit, step)``: how far ``points``
 # (C,3) are outside the shape grown by ``hit`` (negative inside), and the unit direction that pushes them out; at
-# one ``step``, or with ``step=None`` at every step against points ``(S, C, 3)``. For continuous collision each
+# one ``step``, or with ``step=None`` at every step against points ``(S, C, 3)``; ``distance``: the first alone. For continuous collision each
 # also gives ``first_contact(a, b, hit, step)``: the earliest fraction t in [0, 1] of the straight path
 # ``a + t (b - a)`` (the joint's motion relative to the shape, in the shape's place at the step) at which the
 # point enters the grown shape (0: ``a`` is inside already; inf: it never goes inside, a graze included), the
 # quadratic (a plane: the sign change) solved; and ``project_out(points, head, reach, hit, step)``: the point at
 # distance ``reach`` from ``head`` nearest each point and outside the grown shape (the point itself when it is
-# outside; when no such point exists, the one least inside).
+# outside; when no such point exists, the one least inside). ``bounds()`` gives a region holding the shape at
+# every step, for a broad phase: ``("capsule", a (S, 3), b (S, 3), radius (S,))``, the points within the radius
+# of the segment a - b (a ball: a = b), or ``("half", point (S, 3), unit normal (S, 3))``, the points behind the
+# plane; grown by a joint radius g, the shape lies in the region grown by g.
 GRID = 16  # a capsule's projection: segment points tried before the search narrows
 TINY = 1e-300  # a denominator's floor: a zero-length path or segment divides by it, not by zero
 
 
 def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.sum(u * v, axis=-1)
+    return np.add.reduce(u * v, axis=-1)  # (np.sum's own reduction, without its Python wrapper: a hot path)
 
 
 def _sphere_entry(m: np.ndarray, d: np.ndarray, radius) -> np.ndarray:
@@ -309,6 +312,11 @@ def _out_of_ball(points, head, reach, centre, radius, onto: bool = False) -> np.
     return np.where((inside | onto)[..., None], _keep_below(points, head, reach, axis, height, onto), points)
 
 
+def _length(v: np.ndarray) -> np.ndarray:
+    """The lengths of vectors ``v`` (..., 3), as ``np.linalg.norm(v, axis=-1)`` computes them, bit for bit."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
+
+
 def _nearest_on_segment(points, a, b) -> np.ndarray:
     seg = b - a
     t = np.clip(_dot(points - a, seg) / np.maximum(_dot(seg, seg), TINY), 0.0, 1.0)
@@ -322,13 +330,19 @@ class PlacedSphere:
 
     def signed_distance(self, points: np.ndarray, hit, step: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         d = points - _per_step(self.centre, step)
-        return np.linalg.norm(d, axis=-1) - (_per_step(self.radius, step) + hit), normalize(d)
+        return _length(d) - (_per_step(self.radius, step) + hit), normalize(d)
+
+    def distance(self, points: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        return _length(points - _per_step(self.centre, step)) - (_per_step(self.radius, step) + hit)
 
     def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
         return _sphere_entry(a - _per_step(self.centre, step), b - a, _per_step(self.radius, step) + hit)
 
     def project_out(self, points, head, reach, hit, step: int | None = None) -> np.ndarray:
         return _out_of_ball(points, head, reach, _per_step(self.centre, step), _per_step(self.radius, step) + hit)
+
+    def bounds(self) -> tuple:
+        return "capsule", self.centre, self.centre, self.radius
 
 
 @dataclass
@@ -339,7 +353,14 @@ class PlacedCapsule:
 
     def signed_distance(self, points: np.ndarray, hit, step: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         d = points - _nearest_on_segment(points, _per_step(self.a, step), _per_step(self.b, step))
-        return np.linalg.norm(d, axis=-1) - (_per_step(self.radius, step) + hit), normalize(d)
+        return _length(d) - (_per_step(self.radius, step) + hit), normalize(d)
+
+    def distance(self, points: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        d = points - _nearest_on_segment(points, _per_step(self.a, step), _per_step(self.b, step))
+        return _length(d) - (_per_step(self.radius, step) + hit)
+
+    def bounds(self) -> tuple:
+        return "capsule", self.a, self.b, self.radius
 
     def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
         """The earliest entry into the side (the infinite cylinder's, where it lies along the segment) or either
@@ -356,7 +377,7 @@ class PlacedCapsule:
         along = _dot(m + np.where(np.isfinite(side), side, 0.0)[..., None] * d, axis)
         side = np.where((along >= 0.0) & (along <= size) & (size > 0.0), side, np.inf)
         caps = np.minimum(_sphere_entry(m, d, radius), _sphere_entry(a - end1, d, radius))
-        inside = self.signed_distance(a, hit, step)[0] < 0.0
+        inside = self.distance(a, hit, step) < 0.0
         return np.where(inside, 0.0, np.minimum(side, caps))
 
     def project_out(self, points, head, reach, hit, step: int | None = None, rounds: int = 24) -> np.ndarray:
@@ -366,7 +387,7 @@ class PlacedCapsule:
         the others; what is left inside goes out of the ball about the segment's point nearest it."""
         end0, end1 = _per_step(self.a, step), _per_step(self.b, step)
         radius = _per_step(self.radius, step) + hit
-        inside = self.signed_distance(points, hit, step)[0] < 0.0
+        inside = self.distance(points, hit, step) < 0.0
         if not np.any(inside):
             return points
 
@@ -404,8 +425,14 @@ class PlacedPlane:
         point, normal = _per_step(self.point, step), _per_step(self.normal, step)
         return np.sum((points - point) * normal, axis=-1) - hit, np.broadcast_to(normal, points.shape)
 
+    def distance(self, points: np.ndarray, hit, step: int | None = None) -> np.ndarray:
+        return np.sum((points - _per_step(self.point, step)) * _per_step(self.normal, step), axis=-1) - hit
+
+    def bounds(self) -> tuple:
+        return "half", self.point, self.normal
+
     def first_contact(self, a: np.ndarray, b: np.ndarray, hit, step: int | None = None) -> np.ndarray:
-        start, end = self.signed_distance(a, hit, step)[0], self.signed_distance(b, hit, step)[0]
+        start, end = self.distance(a, hit, step), self.distance(b, hit, step)
         crossing = start / np.maximum(start - end, TINY)
         return np.where(start < 0.0, 0.0, np.where(end < 0.0, np.clip(crossing, 0.0, 1.0), np.inf))
 

@@ -411,7 +411,7 @@ def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUT
     for _ in range(rounds):
         for k, shape in enumerate(geometry):
             point = np.where(acting[..., k, None], shape.project_out(point, head, reach, skin, step), point)
-        if all(not np.any((shape.signed_distance(point, skin, step)[0] < -SKIN * reach) & acting[..., k])
+        if all(not np.any((shape.distance(point, skin, step) < -SKIN * reach) & acting[..., k])
                for k, shape in enumerate(geometry)):
             break
     return point
@@ -462,9 +462,120 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     return np.where(flagged[:, None], point, got), resolved
 
 
+BROAD_MARGIN = 1e-7  # the broad phase's room, relative to the coordinates' size: far above rounding (1e-16)
+
+
+def chain_extent(parent_r, rigid_r, rigid_t, scale, reach) -> np.ndarray:
+    """How far each joint's tail, and the sphere of its reach, may lie from its chain's root head in any pose,
+    per step: ``(S, C, N)``. The heads' offsets ``rigid_t (S,C,N,3,1)`` (in the parent bone's frame) stretched by
+    the largest the frames above may stretch (spectral norms of ``parent_r (S,C,3,3)``, ``rigid_r (S,C,N,3,3)``
+    and the largest of each bone's axis ``scale (S,C,N,3)``: the swings turn, nothing more), plus the most the
+    joint reaches, ``reach (C, N)``."""
+    frame = np.linalg.norm(parent_r, ord=2, axis=(-2, -1))  # (S, C): the parent's
+    stretch = np.linalg.norm(rigid_r, ord=2, axis=(-2, -1)) * scale.max(axis=-1)  # (S, C, N)
+    offset = np.sqrt(np.sum(rigid_t[..., 0] ** 2, axis=-1))  # (S, C, N)
+    out = np.empty(offset.shape)
+    heads = np.zeros(frame.shape)
+    for i in range(offset.shape[2]):
+        if i > 0:
+            heads = heads + frame * offset[..., i]  # head i from head i - 1 through joint i - 1's frame
+        frame = frame * stretch[..., i]
+        out[..., i] = heads + reach[:, i]
+    return out
+
+
+class BroadPhase:
+    """Which colliders each joint of any chain can touch at each step, for ``_sweep``, from each collider's
+    bounds (``bounds()``: a capsule or ball, or a plane's half-space) and how far each joint may lie from its
+    chain's root head (``chain_extent``), all steps at once. A collider no joint i can reach at step s (neither
+    its paths over the step relative to the collider, nor the sphere of its reach about its head, where
+    ``_outside`` may take it) changes nothing in ``_sweep``: its first contacts are inf, its projections leave
+    every point where it is; so ``_sweep`` over the others gives the same tails bit for bit, and over none is
+    not called (it would return the spec's result). The tests keep ``BROAD_MARGIN`` of the coordinates' size of
+    room, so rounding never clears a collider ``first_contact`` or ``project_out`` would find."""
+
+    def __init__(self, geometry, carry: np.ndarray | None):
+        self.count = len(geometry)
+        bounds = [shape.bounds() for shape in geometry]
+        self.capsules = [k for k, b in enumerate(bounds) if b[0] == "capsule"]
+        self.halves = [k for k, b in enumerate(bounds) if b[0] == "half"]
+        if len(self.capsules) + len(self.halves) != self.count:
+            raise ValueError(f"unknown collider bounds: {sorted({b[0] for b in bounds})}")
+        sizes = []
+        if self.capsules:  # (Kc, S, ...): the segment's ends, its middle, the radius and the ball about the middle
+            self.a, self.b, self.radius = (np.stack([bounds[k][j] for k in self.capsules], axis=1) for j in (1, 2, 3))
+            self.middle = 0.5 * (self.a + self.b)
+            self.ball = 0.5 * np.sqrt(np.sum((self.b - self.a) ** 2, axis=-1)) + self.radius
+            sizes.append(np.abs(self.middle).max(axis=(1, 2)) + self.ball.max(axis=1))
+        if self.halves:
+            self.point, self.normal = (np.stack([bounds[k][j] for k in self.halves], axis=1) for j in (1, 2))
+            sizes.append(np.abs(self.point).max(axis=(1, 2)))
+        self.size = np.max(sizes, axis=0)  # (S,) the colliders' coordinates' size at each step
+        if carry is not None:
+            self.carry_r, self.carry_t = carry[..., :3, :3], carry[..., :3, 3]
+
+    def near(self, root_head: np.ndarray, extent: np.ndarray, hit: np.ndarray, real: np.ndarray) -> list:
+        """Per step, per joint, the colliders (indices, in order) that joint of some chain may touch: row 0 all of
+        them, from step 1 on those not clear. Every tail and reach of joint i of chain c at step s lies within
+        ``extent[s, c, i]`` of its chain's root head ``root_head[s, c]`` ``(S, C, 3)``, so its paths over the
+        step lie within the ball about the middle of the two steps' balls (the earlier one carried by the
+        collider: its centre moved, its radius times the motion's largest stretch) through both; clear when
+        that ball is, of the collider grown by ``hit (C, N)`` plus a skin of the extent (the largest reach); the
+        joints not ``real (C, N)`` (padding) touch nothing."""
+        stretch = np.linalg.norm(self.carry_r, ord=2, axis=(-2, -1))  # (S-1, K)
+        carried = np.einsum("skij,scj->skci", self.carry_r, root_head[:-1]) + self.carry_t[:, :, None]  # (S-1,K,C,3)
+        now = root_head[1:, None]  # (S-1, 1, C, 3)
+        earlier = stretch[:, :, None, None] * extent[:-1, None]  # (S-1, K, C, N)
+        middle = 0.5 * (carried + now)
+        radius = (0.5 * np.sqrt(np.sum((carried - now) ** 2, axis=-1))[..., None]
+                  + np.maximum(earlier, extent[1:, None]))  # (S-1, K, C, N)
+        size = (self.size[1:, None, None, None] + np.abs(middle).max(axis=-1)[..., None] + radius)
+        room = radius + hit[None, None] + SKIN * extent[1:, None] + BROAD_MARGIN * size
+        clear = np.ones(radius.shape, dtype=bool)
+        if self.capsules:
+            c = self.capsules
+            apart = np.sqrt(np.sum((middle[:, c] - self.middle[1:, :, None]) ** 2, axis=-1))
+            clear[:, c] = apart[..., None] - self.ball[1:, :, None, None] > room[:, c]
+        if self.halves:
+            h = self.halves
+            height = np.sum((middle[:, h] - self.point[1:, :, None]) * self.normal[1:, :, None], axis=-1)
+            clear[:, h] = height[..., None] > room[:, h]
+        reached = np.swapaxes(~(clear | ~real).all(axis=2), 1, 2).tolist()  # (S-1, N, K)
+        every = list(range(self.count))
+        return [[every] * extent.shape[2]] + [[[k for k in every if row[k]] for row in step] for step in reached]
+
+    def may_enter(self, step: int, colliders: list[int], previous: np.ndarray, got: np.ndarray, grace: np.ndarray
+                  ) -> bool:
+        """Whether the path of some chain's joint over ``step`` (1 on), relative to one of ``colliders``, from its
+        tail at the step before ``previous`` (C, 3) carried by the collider's motion to the spec's result ``got``
+        (C, 3), may enter the collider grown by ``grace`` (C,) (``_sweep``'s contacts: the joint radius less the
+        skin); a capsule's by the ball about its segment's middle. Not: ``_sweep`` would return ``got``."""
+        capsules = [j for j, k in enumerate(self.capsules) if k in colliders]
+        halves = [j for j, k in enumerate(self.halves) if k in colliders]
+        pick = [self.capsules[j] for j in capsules] + [self.halves[j] for j in halves]
+        starts = np.einsum("kij,cj->kci", self.carry_r[step - 1, pick], previous) + self.carry_t[step - 1, pick, None]
+        size = self.size[step] + float(np.abs(starts).max()) + float(np.abs(got).max())
+        room = grace + BROAD_MARGIN * size  # (C,)
+        if capsules:
+            middle = self.middle[step, capsules][:, None]  # (Kc, 1, 3)
+            d = got - starts[:len(capsules)]
+            t = np.clip(np.sum((middle - starts[:len(capsules)]) * d, axis=-1)
+                        / np.maximum(np.sum(d * d, axis=-1), 1e-300), 0.0, 1.0)
+            off = starts[:len(capsules)] + t[..., None] * d - middle
+            if (np.sum(off * off, axis=-1) <= (self.ball[step, capsules][:, None] + room) ** 2).any():
+                return True
+        if halves:
+            point, normal = self.point[step, halves][:, None], self.normal[step, halves][:, None]
+            lowest = np.minimum(np.sum((starts[len(capsules):] - point) * normal, axis=-1),
+                                np.sum((got - point) * normal, axis=-1))
+            if (lowest <= room).any():
+                return True
+        return False
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
              colliders: list[Collider], collider_world, collider_group, chain_groups, state=None, *,
-             swept: bool = False, angle_limit=None, stretch=None, pin=None) -> SimResult:
+             swept: bool = False, angle_limit=None, stretch=None, pin=None, broad_phase: bool = True) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
 
     ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
@@ -478,7 +589,9 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     distance ``L + stretch (r - L)`` kept within ``L .. (1 + stretch) L``, ``r`` the integrated one, ``L`` the
     rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
     the animated direction kept within it); ``pin (C,N)`` (the swing's angle scaled by ``1 - pin``). None:
-    off (rigid, no limit, no pin), the spec's update exactly.
+    off (rigid, no limit, no pin), the spec's update exactly. ``broad_phase`` (swept): sweep each joint only
+    against the colliders ``BroadPhase`` finds it can touch, the same tails bit for bit (False: every collider,
+    every step; to compare).
 
     Everything that does not depend on the spring's state is computed for all
     steps at once; the loop over steps and joints (the spec's order: each joint
@@ -522,6 +635,9 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     swept = swept and len(colliders) > 0
     if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
         carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+        broad = BroadPhase(geometry, carry) if broad_phase else None
+        every = list(range(len(geometry)))
+    near = None  # (swept) per step and joint, the colliders it may touch: with the broad phase, known after step 0
     # per joint, what its update needs beyond the spec's (the same for every step)
     limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
     pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
@@ -532,6 +648,10 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
+        if s == 1 and swept and broad is not None:  # (the joints' world lengths are taken at step 0)
+            most = world_length[..., 0].T * (1.0 + (stretch if stretching else 0.0))  # (C, N)
+            near = broad.near((parent_r @ rigid_t[:, :, 0])[..., 0] + parent_t,
+                              chain_extent(parent_r, rigid_r, rigid_t, scale, most), hit_radius, real)
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
@@ -566,12 +686,18 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     pushed[:, collider_group[k]] |= hit
             if swept:
                 got = head + offset
-                start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
-                                             + carry[s - 1, k, :3, 3] for k in range(len(geometry))]
-                got, resolved = _sweep(geometry, acting[i], s, head, reach, start, wanted, got, hit_radius[:, i])
+                sweep = every if near is None else near[s][i]
+                if sweep and near is not None and s > 0 and not broad.may_enter(
+                        s, sweep, tail[:, i], got, hit_radius[:, i] - SKIN * reach[:, 0]):
+                    sweep = []
+                if sweep:
+                    start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
+                                                 + carry[s - 1, k, :3, 3] for k in sweep]
+                    got, resolved = _sweep([geometry[k] for k in sweep], acting[i][:, sweep], s, head, reach, start,
+                                           wanted, got, hit_radius[:, i])
+                    for j, k in enumerate(sweep):
+                        pushed[:, collider_group[k]] |= resolved[:, j]
                 offset = got - head
-                for k in range(len(geometry)):
-                    pushed[:, collider_group[k]] |= resolved[:, k]
             limit_i, pin_i = limits[i], pins[i]
             if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
@@ -584,7 +710,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                 offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
-                dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
+                dist = shape.distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             moved0 = s == 0 and swept and state is None and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
