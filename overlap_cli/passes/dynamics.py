@@ -99,11 +99,12 @@ class DynamicsParams:
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="colliders", option=True, help="collider groups (top-level 'colliders:') this pass uses")
-    collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
-                           help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
-                                "can stay inside, and pass through a collider at speed); swept: continuous, the "
-                                "joint's path over each step against the collider's motion, resolved at the first "
-                                "contact: no joint ends a step or a whole frame inside, or passes through")
+    collision: str = param("swept", kind="choice", choices=COLLISIONS, option=True,
+                           help="swept: continuous, the joint's path over each step against the collider's "
+                                "motion, resolved at the first contact: no joint ends a step or a whole frame "
+                                "inside, or passes through (where the spec's result does neither, it is kept); "
+                                "vrm: the spec's push out at the end of a step, then back to the length, bit for "
+                                "bit (a joint can stay inside, and pass through a collider at speed)")
     angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
                                        help="most a joint swings from its animated direction (a cone; 180: none)")
     stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,

@@ -126,7 +126,7 @@ def vrm_reference(path, first: int, last: int, params: dict, sphere: dict) -> tu
 
 def test_an_unkeyed_chain_follows_the_body_as_the_vrm_spec_says(tail_blends, tmp_path, make_config):
     out = tmp_path / "out.blend"
-    report = _apply(_config(make_config, tail_blends[60], out, step_hz=60))
+    report = _apply(_config(make_config, tail_blends[60], out, step_hz=60, collision="vrm"))  # (the spec's push)
     first, last = report["frame_range"]
     expected, deepest = vrm_reference(tail_blends[60], first, last, PARAMS, SPHERE)
     played = _played_tails(out, range(first, last + 1))

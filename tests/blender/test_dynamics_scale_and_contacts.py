@@ -199,7 +199,8 @@ def _through_ball(make_config, tmp_path, blend, params):
     return {"bone": "root", "offset": [float(x) for x in centre], "radius": 0.03}, i + 1
 
 
-THROUGH_PARAMS = {"stiffness": 0.5, "drag": 0.2, "gravity": 1.0, "hit_radius": 0.0, "step_hz": 60}
+THROUGH_PARAMS = {"stiffness": 0.5, "drag": 0.2, "gravity": 1.0, "hit_radius": 0.0, "step_hz": 60,
+                  "collision": "vrm"}  # (the spec's steps: swept finds the contact on the way between them)
 
 
 def test_the_report_says_what_plays_and_a_frame_between_steps_plays_out_of_the_collider(tmp_path, make_config):
@@ -221,7 +222,8 @@ def test_a_chain_that_plays_inside_a_collider_is_reported_as_played_and_warned(k
     """The steps' push-then-keep-the-length (the spec's) leaves the tail inside the floor and the ball: the report
     gives the depth Blender plays, the frames that touch, and a warning."""
     blend = build_floor_tail(tmp_path / "inside.blend")
-    params = {"stiffness": 0.3, "drag": 0.2, "gravity": 4.0, "hit_radius": 0.02, "step_hz": 60, "keys": keys}
+    params = {"stiffness": 0.3, "drag": 0.2, "gravity": 4.0, "hit_radius": 0.02, "step_hz": 60, "keys": keys,
+              "collision": "vrm"}
     out = tmp_path / "inside.out.blend"
     report = _apply(make_config, blend, out, {"floor": [FLOOR], "ball": [BALL]}, params)
     got = played(out, [FLOOR, BALL], 0.02)

@@ -1,6 +1,7 @@
-"""``collision: swept`` against the VRMC_springBone conformance scene (issue 24 item 1): it is the spec's update
-(tests/blender/test_dynamics.py's independent reference) at every frame until the first step the spec leaves a
-tail inside the hips' sphere, and from there on it plays outside it at every frame, where the spec does not."""
+"""The default collision (``swept``) against the VRMC_springBone conformance scene (issue 24 item 1): it is the
+spec's update (tests/blender/test_dynamics.py's independent reference, which runs ``collision: vrm``) at every
+frame until the first step the spec leaves a tail inside the hips' sphere, and from there on it plays outside it
+at every frame, where the spec does not."""
 
 from __future__ import annotations
 
@@ -32,9 +33,10 @@ def _inside(path, frames, tails) -> np.ndarray:
     return np.array(out)
 
 
-def test_swept_is_the_spec_until_the_spec_leaves_a_tail_inside(tail60, tmp_path, make_config):
+def test_the_default_is_the_spec_until_the_spec_leaves_a_tail_inside(tail60, tmp_path, make_config):
     out = tmp_path / "swept.blend"
-    report = _apply(_config(make_config, tail60, out, step_hz=60, collision="swept"))
+    report = _apply(_config(make_config, tail60, out, step_hz=60))  # no collision given
+    assert report["passes"][0]["params"]["collision"] == "swept"  # the default
     first, last = report["frame_range"]
     frames = range(first, last + 1)
     expected, deepest = vrm_reference(tail60, first, last, PARAMS, SPHERE)
