@@ -28,8 +28,11 @@ kinematics on Blender's evaluation of the rig at that frame, against the collide
 there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
 gets its blended pose pushed out of the colliders, joint by joint as a step does,
 so its key is the collision-resolved pose at that frame (``collision: swept``: every
-whole frame, to the nearest point at the bone's length outside them all; what lies
-between frames, Blender's interpolation of the keys, is not checked).
+whole frame, to the nearest point at the bone's length outside them all). Between
+whole frames the keys are played as Blender plays them (``play.curve_values``) at
+the steps there and measured the same way (``contacts_played_subframes``,
+``max_penetration_played_subframes_m``); swept, a step where they play inside a
+collider is keyed with its simulated pose (``_hold_between_frames``).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -46,9 +49,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
+from ..curves import KEY_MERGE_FRAMES, Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
 from ..model import Collider, Wind, bone_data_path, mode_channels
+from ..play import curve_values
 from ..rotations import (
     angle_of,
     euler_to_matrix,
@@ -75,6 +79,8 @@ WARMUP_MAX_CYCLES = 200
 STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
 KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
+SUBFRAME_ROUNDS = 4  # swept: the most times the keys are played at the steps between frames and keyed where inside
+SUBFRAME_ROOM = 0.05  # frames: a step between frames nearer a key than this is not keyed (Blender merges at 0.01)
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
 LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
@@ -938,6 +944,9 @@ def run_pass(spec, ctx) -> dict[str, dict]:
         swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
                                   acting, between, swept, np.where(length > 0, np.radians(per_joint["angle_limit"]),
                                                                    np.pi), per_joint["pin"])
+    # the steps between whole frames, where what the keys play is checked (swept: and keyed where it is inside)
+    sub = (np.abs(frames_step - np.round(frames_step)) >= 1e-9) & (frames_step < end)
+    geometry_s = placed(colliders, collider_world[sub])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -970,6 +979,13 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
         n = counts[c]
+        depth_s, stats["subframe_keys"], _ = _hold_between_frames(
+            ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
+            basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
+            result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size,
+            fix=swept and bool(colliders))
+        _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,
+                         f"{where}: chain {chain!r}", ctx.warnings, why)
         played = chain_values if params.keys == "dense" else _played_values(ctx, bones, rests[c].modes, start, end)
         rotation = np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
                                                                  np.column_stack([v, np.zeros(len(v))])))
@@ -1099,6 +1115,92 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
     return out
 
 
+def _played_at(ctx, bones: list[str], modes, frames: np.ndarray) -> list[np.ndarray]:
+    """Each bone's rotation channels as its curves in ``ctx.state`` play at ``frames`` (any, fractional) without
+    Blender (``play.curve_values``), ``(T, width)``; a channel with no curve plays the bone's pose value."""
+    out = []
+    for bone, mode in zip(bones, modes):
+        prop, width = mode_channels(mode)
+        fixed = ctx.rig.rotation_value(bone)
+        columns = []
+        for j in range(width):
+            curve = ctx.state.get(channel_id(bone_data_path(bone, prop), j))
+            columns.append(curve_values(curve, frames) if curve is not None else np.full(len(frames), fixed[j]))
+        out.append(np.stack(columns, axis=1))
+    return out
+
+
+def _played_rotations(modes, values: list[np.ndarray]) -> np.ndarray:
+    """Channel values ``(T, width)`` per bone -> local rotation matrices ``(T, 1, n, 3, 3)``."""
+    return np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
+                                                         np.column_stack([v, np.zeros(len(v))])))
+                     for m, v in zip(modes, values)], axis=1)[:, None]
+
+
+def _depths(geometry, tails: np.ndarray, hit) -> np.ndarray:
+    """How deep each of ``tails (T, n, 3)`` is inside each collider placed at the T times (negative: outside),
+    ``(K, T, n)``."""
+    return np.stack([-shape.distance(tails, hit) for shape in geometry]) if geometry else np.zeros((0,) + tails.shape[:2])
+
+
+def _hold_between_frames(ctx, bones: list[str], modes, frames: np.ndarray, parent, rest, basis, length, geometry,
+                         hit, swing_s, tail_s, skin, fix: bool) -> tuple[np.ndarray, int, int]:
+    """What a chain's written keys play at the steps between whole frames ``frames (T,)``, and (``fix``) the
+    keys that keep it outside the colliders there. The curves in ``ctx.state`` are played there as Blender plays
+    them (``_played_at``) and posed down the chain on the rig at the steps (``parent (T,1,4,4)``, ``basis
+    (T,1,n,4,4)``, ``rest``, ``length``); where a joint plays deeper than ``skin (n,)`` inside one of the
+    colliders placed there (``geometry``, grown by ``hit (n,)``) and the step's simulated pose (``swing_s
+    (T,n,4)``, tails ``tail_s (T,n,3)``) is outside them all, every bone of the chain gets a key at that step
+    with its simulated pose, and the curves are played again: new keys move the auto handles of the keys beside
+    them, so up to ``SUBFRAME_ROUNDS`` times. A step within ``SUBFRAME_ROOM`` frames of a key is not keyed.
+    Returns the depths as played at last ``(K, T, n)``, the steps keyed and the rounds run."""
+    rotation_s = matrix_to_quat(_split_basis(basis)[0][:, 0, :, :3, :3])  # (T, n, 4) animated local rotations
+    simulated_out = (_depths(geometry, tail_s, hit) <= skin).all(axis=(0, 2))  # (T,)
+    keyed = np.zeros(len(frames), dtype=bool)
+    rounds = 0
+    while True:
+        values = _played_at(ctx, bones, modes, frames)
+        tails = _pose_tails(parent, rest, basis, length, _played_rotations(modes, values))[:, 0]
+        depth = _depths(geometry, tails, hit)
+        inside = (depth > skin).any(axis=(0, 2)) & simulated_out & ~keyed
+        if not fix or rounds == SUBFRAME_ROUNDS or not inside.any():
+            return depth, int(keyed.sum()), rounds
+        rounds += 1
+        for i, (bone, mode) in enumerate(zip(bones, modes)):
+            prop, width = mode_channels(mode)
+            q = qmul(rotation_s[inside, i], swing_s[inside, i])
+            new = rotation_values(mode, q, values[i][inside])  # each nearest what plays there now
+            for j in range(width):
+                cid = channel_id(bone_data_path(bone, prop), j)
+                curve = ctx.state[cid]
+                times = frames[inside]
+                near = np.abs(np.asarray(curve.times)[None, :] - times[:, None]).min(axis=1) < SUBFRAME_ROOM
+                if near.all():
+                    continue
+                ctx.state[cid] = curve.with_keys(concat_keys([curve.keys, new_keys(times[~near], new[~near, j])]),
+                                                 recalc_handles=True)
+        keyed |= inside  # (tried: a step near a key is left as it plays)
+
+
+def _measure_between(stats: dict, depth: np.ndarray, collider_group, groups, units: float, frames, bones,
+                     label: str, warnings: list[str], why: str) -> None:
+    """Contacts and penetration of a chain as its keys play at the steps between whole frames, ``depth (K,T,n)``
+    at ``frames (T,)`` (``_hold_between_frames``), into ``stats`` (``contacts_played_subframes.<group>``: steps with
+    a joint on or inside a collider of the group; ``max_penetration_played_subframes_m``), and a warning when it
+    plays inside a collider there."""
+    touching = {group: np.zeros(depth.shape[1], dtype=bool) for group in groups}
+    for k in range(len(depth)):
+        touching[groups[collider_group[k]]] |= (depth[k] > -CONTACT_TOLERANCE_M * units).any(axis=1)
+    stats["contacts_played_subframes"] = {group: int(hits.sum()) for group, hits in touching.items()}
+    deepest = float(max(depth.max(initial=0.0), 0.0)) / units
+    stats["max_penetration_played_subframes_m"] = deepest
+    if deepest > PLAYED_TOLERANCE_M:
+        k, t, i = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        warnings.append(f"{label} plays inside collider group {groups[collider_group[k]]!r} between frames: bone "
+                        f"{bones[i]!r}'s tail {deepest:.3g} m deep at frame {frames[t]:.4g} "
+                        f"(max_penetration_played_subframes_m; {why})")
+
+
 def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[np.ndarray]:
     """Each bone's rotation channels as Blender plays the keys just written, at whole frames ``(F, width)``."""
     out = []
@@ -1202,6 +1304,25 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                                                            'description': 'deepest a tail is inside a collider at '
                                                                           'a whole frame as the written keys play '
                                                                           "(m, the armature's space)"},
+                              'contacts_played_subframes': {'type': 'object',
+                                                            'additionalProperties': {'type': 'integer',
+                                                                                     'minimum': 0},
+                                                            'description': 'per collider group: steps between '
+                                                                           'whole frames at which a joint, as the '
+                                                                           'written keys play, is on or inside '
+                                                                           'one of its colliders'},
+                              'max_penetration_played_subframes_m': {'type': 'number',
+                                                                     'minimum': 0,
+                                                                     'description': 'deepest a tail is inside a '
+                                                                                    'collider at a step between '
+                                                                                    'whole frames as the written '
+                                                                                    "keys play (m, the armature's "
+                                                                                    'space)'},
+                              'subframe_keys': {'type': 'integer',
+                                                'minimum': 0,
+                                                'description': 'steps between whole frames keyed with the '
+                                                               'simulated pose, where the keys played inside a '
+                                                               'collider (collision: swept)'},
                               'interpolation_error_m': {'type': 'number',
                                                         'minimum': 0,
                                                         'description': 'estimated most a joint is off exact '
@@ -1218,6 +1339,9 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                             'max_penetration_m',
                             'contacts_played',
                             'max_penetration_played_m',
+                            'contacts_played_subframes',
+                            'max_penetration_played_subframes_m',
+                            'subframe_keys',
                             'interpolation_error_m']}
 
 PASS = PassInfo(

@@ -280,4 +280,5 @@ def test_wind_moves_the_tail_the_same_way_every_run(tail_blends, tmp_path, make_
     _apply(_config(make_config, tail_blends[24], calm))
     still = _curves(calm)[0]
     assert all(np.array_equal(runs[0][k]["co"], runs[1][k]["co"]) for k in runs[0])
-    assert any(not np.allclose(runs[0][k]["co"], still[k]["co"]) for k in still)
+    assert any(runs[0][k]["co"].shape != still[k]["co"].shape or not np.allclose(runs[0][k]["co"], still[k]["co"])
+               for k in still)  # (keys between frames, where a collider is touched, may differ in number)

@@ -133,3 +133,61 @@ def test_a_spinning_jumping_body_never_plays_through_a_swept_tail(spin_blend, tm
     assert stats["max_penetration_played_m"] == pytest.approx(max(max(after["depth"].values()), 0.0), abs=1e-5)
     assert stats["contacts_played"] == after["touching"]
     assert new["warnings"] == []  # none plays inside, and no floating-point trouble on the way
+
+
+def played_between(path, steps_per_frame: int) -> dict:
+    """Blender plays ``path`` at the steps between whole frames (``frame_set(f, subframe=j / steps_per_frame)``):
+    per shape, the deepest a tail is inside it (grown by the joint radius) and the steps a tail touches it."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene = bpy.context.scene
+    rig = bpy.data.objects["Rig"]
+    depth = dict.fromkeys(SHAPES, -math.inf)
+    touching = {name: 0 for name in SHAPES}
+    for frame in range(scene.frame_start, scene.frame_end):
+        for j in range(1, steps_per_frame):
+            scene.frame_set(frame, subframe=j / steps_per_frame)
+            tails = [rig.matrix_world @ rig.pose.bones[b].tail for b in TAIL]
+            for name, shape in SHAPES.items():
+                world = rig.matrix_world @ rig.pose.bones[shape["bone"]].matrix
+                inside = max(HIT - _distance(shape, world.inverted() @ t) for t in tails)
+                depth[name] = max(depth[name], inside)
+                touching[name] += inside > -1e-5
+    return {"depth": depth, "touching": touching}
+
+
+QUARTERS = {**PARAMS, "step_hz": 4 * FPS, "evaluate": "steps"}  # a step at every quarter frame, each evaluated
+
+
+def _apply_quarters(make_config, blend, out, **overrides):
+    cfg_path = make_config({
+        "input": str(blend), "output": str(out), "report": str(out.with_suffix(".json")),
+        "chains": {"tail": TAIL},
+        "colliders": {name: [shape] for name, shape in SHAPES.items()},
+        "pipeline": [{"pass": "dynamics", **QUARTERS, "colliders": list(SHAPES), **overrides}],
+    }, name=f"{out.stem}.yaml")
+    cfg = load_config(cfg_path)
+    return apply(cfg, Paths(cfg.input, cfg.output, cfg.report))["passes"][0]
+
+
+def test_the_swept_keys_play_outside_every_collider_at_the_steps_between_frames(spin_blend, tmp_path, make_config):
+    """Steps at quarter frames: Blender playing the written file at every quarter frame finds no tail inside a
+    collider deeper than the skin, and the report's depths and contacts between frames are what it finds; the
+    spec's push (vrm, whose keys are the spec's and not added to) plays centimetres inside there."""
+    old = _apply_quarters(make_config, spin_blend, tmp_path / "vrm.blend", collision="vrm")
+    before = played_between(tmp_path / "vrm.blend", 4)
+    assert max(before["depth"].values()) > 0.01 and old["chains"]["tail"]["subframe_keys"] == 0
+    assert old["chains"]["tail"]["max_penetration_played_subframes_m"] == pytest.approx(
+        max(before["depth"].values()), abs=1e-4)
+
+    new = _apply_quarters(make_config, spin_blend, tmp_path / "swept.blend")
+    stats = new["chains"]["tail"]
+    after = played_between(tmp_path / "swept.blend", 4)
+    for name in SHAPES:
+        assert after["depth"][name] < 1e-5, (name, after["depth"])  # (the skin: 2.5e-7 m; float32 keys)
+        assert after["touching"][name] > 0, after
+    assert stats["subframe_keys"] > 0
+    assert stats["max_penetration_played_subframes_m"] == pytest.approx(max(max(after["depth"].values()), 0.0),
+                                                                        abs=1e-5)
+    assert stats["contacts_played_subframes"] == after["touching"]
+    assert max(played(tmp_path / "swept.blend")["depth"].values()) < 1e-5  # and at the whole frames still
+    assert new["warnings"] == []

@@ -233,6 +233,6 @@ def test_a_chain_that_plays_inside_a_collider_is_reported_as_played_and_warned(k
     assert stats["max_penetration_played_m"] == pytest.approx(max(got["depth"]), abs=1e-5)
     assert max(got["depth"]) > 1e-2
     group = "floor" if got["depth"][0] >= got["depth"][1] else "ball"
-    warned = [w for w in report["passes"][0]["warnings"] if "plays inside collider" in w]
+    warned = [w for w in report["passes"][0]["warnings"] if "plays inside collider" in w and "between frames" not in w]
     assert len(warned) == 1 and f"group {group!r}" in warned[0], report["passes"][0]["warnings"]
     assert f"{max(got['depth']):.3g} m deep" in warned[0]
