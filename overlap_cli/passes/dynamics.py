@@ -345,6 +345,8 @@ class SimResult:
     contacts: np.ndarray  # (C, G) steps with a push by a collider of group g
     penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (world units)
     state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
+    near: np.ndarray | None = None  # (S,) steps at which some joint, simulated or as any pose plays, may touch a
+    # collider (BroadPhase; None: every step)
 
 
 def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -472,12 +474,13 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
 BROAD_MARGIN = 1e-7  # the broad phase's room, relative to the coordinates' size: far above rounding (1e-16)
 
 
-def chain_extent(parent_r, rigid_r, rigid_t, scale, reach) -> np.ndarray:
+def chain_extent(parent_r, rigid_r, rigid_t, scale, reach, length=None) -> np.ndarray:
     """How far each joint's tail, and the sphere of its reach, may lie from its chain's root head in any pose,
     per step: ``(S, C, N)``. The heads' offsets ``rigid_t (S,C,N,3,1)`` (in the parent bone's frame) stretched by
     the largest the frames above may stretch (spectral norms of ``parent_r (S,C,3,3)``, ``rigid_r (S,C,N,3,3)``
     and the largest of each bone's axis ``scale (S,C,N,3)``: the swings turn, nothing more), plus the most the
-    joint reaches, ``reach (C, N)``."""
+    joint reaches, ``reach (C, N)``; with ``length (C, N)``, at least its bone's length through its own frame, as
+    any pose of the rig at the step places its tail (the keys as they play)."""
     frame = np.linalg.norm(parent_r, ord=2, axis=(-2, -1))  # (S, C): the parent's
     stretch = np.linalg.norm(rigid_r, ord=2, axis=(-2, -1)) * scale.max(axis=-1)  # (S, C, N)
     offset = np.sqrt(np.sum(rigid_t[..., 0] ** 2, axis=-1))  # (S, C, N)
@@ -487,7 +490,7 @@ def chain_extent(parent_r, rigid_r, rigid_t, scale, reach) -> np.ndarray:
         if i > 0:
             heads = heads + frame * offset[..., i]  # head i from head i - 1 through joint i - 1's frame
         frame = frame * stretch[..., i]
-        out[..., i] = heads + reach[:, i]
+        out[..., i] = heads + (reach[:, i] if length is None else np.maximum(reach[:, i], frame * length[:, i]))
     return out
 
 
@@ -640,11 +643,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     limiting = angle_limit is not None and bool(np.any((angle_limit < np.pi) & real))  # (padding joints: 0)
     pinning = pin is not None and bool(np.any((pin > 0.0) & real))
     swept = swept and len(colliders) > 0
-    if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
-        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+    broad = None
+    if len(colliders) and steps > 1:  # each collider's motion over a step, as a transform: where a point riding on
+        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # it goes (S-1, K, 4, 4)
         broad = BroadPhase(geometry, carry) if broad_phase else None
-        every = list(range(len(geometry)))
-    near = None  # (swept) per step and joint, the colliders it may touch: with the broad phase, known after step 0
+    every = list(range(len(geometry)))
+    near = None  # per step and joint, the colliders it may touch: with the broad phase, known after step 0
     # per joint, what its update needs beyond the spec's (the same for every step)
     limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
     pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
@@ -655,10 +659,10 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
-        if s == 1 and swept and broad is not None:  # (the joints' world lengths are taken at step 0)
+        if s == 1 and broad is not None:  # (the joints' world lengths are taken at step 0)
             most = world_length[..., 0].T * (1.0 + (stretch if stretching else 0.0))  # (C, N)
             near = broad.near((parent_r @ rigid_t[:, :, 0])[..., 0] + parent_t,
-                              chain_extent(parent_r, rigid_r, rigid_t, scale, most), hit_radius, real)
+                              chain_extent(parent_r, rigid_r, rigid_t, scale, most, length * real), hit_radius, real)
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
@@ -744,7 +748,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
         if s > 0:
             contacts += pushed
     out_local[:, ~real] = Y_AXIS
-    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()))
+    touching = None if near is None else np.array([any(joint) for joint in near])
+    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()), touching)
 
 
 def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES, tolerance: float = WARMUP_TOLERANCE
@@ -946,6 +951,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                                                                    np.pi), per_joint["pin"])
     # the steps between whole frames, where what the keys play is checked (swept: and keyed where it is inside)
     sub = (np.abs(frames_step - np.round(frames_step)) >= 1e-9) & (frames_step < end)
+    if result.near is not None:  # (the others: no pose of the rig there reaches a collider)
+        sub &= result.near
     geometry_s = placed(colliders, collider_world[sub])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
@@ -979,11 +986,12 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
         n = counts[c]
-        depth_s, stats["subframe_keys"], _ = _hold_between_frames(
-            ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
-            basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
-            result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size,
-            fix=swept and bool(colliders))
+        depth_s, stats["subframe_keys"], _ = np.zeros((len(colliders), 0, n)), 0, 0
+        if colliders and sub.any():
+            depth_s, stats["subframe_keys"], _ = _hold_between_frames(
+                ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
+                basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
+                result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size, fix=swept)
         _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,
                          f"{where}: chain {chain!r}", ctx.warnings, why)
         played = chain_values if params.keys == "dense" else _played_values(ctx, bones, rests[c].modes, start, end)
