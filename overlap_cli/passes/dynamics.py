@@ -638,7 +638,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     the animated direction kept within it); ``pin (C,N)`` or per step ``(S,C,N)`` (the swing's angle, and a
     stretched joint's lengthening, scaled by ``1 - pin``). None: off (rigid, no limit, no pin), the spec's
     update exactly. ``broad_phase`` (swept): sweep each joint only against the colliders ``BroadPhase`` finds it
-    can touch, the same tails bit for bit (False: every collider, every step; to compare).
+    can touch, the same tails bit for bit (False, or with a stretch: every collider, every step).
 
     A stretched joint lengthens as Blender plays a Y scale ``stretch`` (the result's, ``(S,C,N)``) on its bone:
     its children's heads, and their frames (inheriting the scale fully, so a bent child's frame is sheared),
@@ -706,10 +706,11 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
-        if s == 1 and broad is not None:  # (the joints' world lengths are taken at step 0)
-            most = world_length[..., 0].T * (1.0 + (stretch if stretching else 0.0))  # (C, N)
+        if s == 1 and broad is not None and not stretching:  # (the joints' world lengths are taken at step 0;
+            # a stretch scales the frames below it by factors chain_extent does not bound: every collider then)
             near = broad.near((parent_r @ rigid_t[:, :, 0])[..., 0] + parent_t,
-                              chain_extent(parent_r, rigid_r, rigid_t, scale, most, length * real), hit_radius, real)
+                              chain_extent(parent_r, rigid_r, rigid_t, scale, world_length[..., 0].T, length * real),
+                              hit_radius, real)
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]

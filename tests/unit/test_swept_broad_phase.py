@@ -1,6 +1,6 @@
 """The swept collision's broad phase (``BroadPhase``, ``chain_extent``): the simulation gives the same tails,
 swings and contacts bit for bit with it as without it (every collider swept at every step) on random shots —
-chains moving, scaled and stretching, fast colliders of every shape grazing and crossing them — while it leaves
+chains moving and scaled, fast colliders of every shape grazing and crossing them — while it leaves
 most of the work out; and the extent it bounds each joint by holds on the simulated tails."""
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def _motion(rng, count: int, speed: float, spin: float, scale: tuple[float, floa
 
 def _shot(seed: int):
     """A random shot: 3 chains of up to 4 joints (one shorter, padded) under moving parents, the last chain's
-    bones scaled on their own axes and stretching, and 6 colliders (2 of each shape) flying through them."""
+    bones scaled on their own axes, and 6 colliders (2 of each shape) flying through them."""
     rng = np.random.RandomState(seed)
     parent = _motion(rng, CHAINS, speed=3.0, spin=6.0, scale=(0.8, 1.3))
     rest = np.tile(np.eye(4), (CHAINS, JOINTS, 1, 1))
@@ -62,8 +62,7 @@ def _shot(seed: int):
     world[:, :4, 2, 3] -= 0.4  # the balls and capsules fly through the strands' middles
     world[:, 4:, :3, 3] *= 0.3  # the planes move less and keep their side
     one = np.ones((CHAINS, JOINTS))
-    stretch = np.zeros((CHAINS, JOINTS))
-    stretch[2] = 0.3
+    stretch = np.zeros((CHAINS, JOINTS))  # (a stretch turns the broad phase off: the last test)
     params = dict(stiffness=0.6 * one, drag=0.2 * one, gravity=3.0 * one, hit_radius=rng.uniform(0.0, 0.03, (CHAINS, JOINTS)))
     return (parent, rest, basis, length, params, shapes, world), dict(stretch=stretch)
 
@@ -117,7 +116,7 @@ def test_a_broad_phase_too_tight_is_caught(monkeypatch):
 def test_the_extent_bounds_every_joint_from_its_root_head():
     """``chain_extent`` against the simulated tails: each tail's distance from its chain's root head is at most
     its extent at every step, the reach taken as ``simulate`` does (its world length at step 0 times
-    ``1 + stretch``), and the bound is not loose by orders (within 3x where a tail comes nearest it)."""
+    ``1 + stretch``, here 0), and the bound is not loose by orders (within 3x where a tail comes nearest it)."""
     shot, options = _shot(1)
     parent, rest, basis, length, params, shapes, world = shot
     result = _run(shot, options, broad_phase=True)
@@ -137,3 +136,14 @@ def test_the_extent_bounds_every_joint_from_its_root_head():
     apart = np.linalg.norm(result.tail - root[:, :, None], axis=-1)
     assert (apart[:, real] <= extent[:, real] * (1 + 1e-12)).all()
     assert (apart[:, real] / extent[:, real]).max() > 1.0 / 3.0
+
+
+def test_a_stretch_sweeps_every_collider_at_every_step(monkeypatch):
+    """A stretch scales the frames below it by factors the extent does not bound: no broad phase then."""
+    shot, options = _shot(0)
+    options["stretch"][2] = 0.3
+    calls = []
+    sweep = dynamics._sweep
+    monkeypatch.setattr(dynamics, "_sweep", lambda geometry, *rest: calls.append(len(geometry)) or sweep(geometry, *rest))
+    result = _run(shot, options, broad_phase=True)
+    assert calls == [len(shot[5])] * (STEPS * JOINTS) and result.near is None
