@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..curves import KEY_MERGE_FRAMES, Curve, channel_id, concat_keys, new_keys, select_keys
+from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
 from ..model import Collider, Wind, bone_data_path, mode_channels
 from ..params import frame_entry
@@ -86,7 +86,7 @@ STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (meas
 KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
 SUBFRAME_ROUNDS = 4  # swept: the most times the keys are played at the steps between frames and keyed where inside
-SUBFRAME_ROOM = 0.05  # frames: a step between frames nearer a key than this is not keyed (Blender merges at 0.01)
+SUBFRAME_ROOM = 0.05  # frames: a step between frames nearer a key than this is not keyed (KEY_MERGE_FRAMES: 0.01)
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
 LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
