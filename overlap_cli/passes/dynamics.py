@@ -31,8 +31,11 @@ kinematics on Blender's evaluation of the rig at that frame, against the collide
 there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
 gets its blended pose pushed out of the colliders, joint by joint as a step does,
 so its key is the collision-resolved pose at that frame (``collision: swept``: every
-whole frame, to the nearest point at the bone's length outside them all; what lies
-between frames, Blender's interpolation of the keys, is not checked).
+whole frame, to the nearest point at the bone's length outside them all). Between
+whole frames the keys are played as Blender plays them (``play.curve_values``) at
+the steps there and measured the same way (``contacts_played_subframes``,
+``max_penetration_played_subframes_m``); swept, a step where they play inside a
+collider is keyed with its simulated pose (``_hold_between_frames``).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -53,6 +56,7 @@ from ..errors import InputError
 from ..lazy import np
 from ..model import Collider, Wind, bone_data_path, mode_channels
 from ..params import frame_entry
+from ..play import curve_values
 from ..rotations import (
     angle_of,
     euler_to_matrix,
@@ -81,6 +85,8 @@ WARMUP_MAX_CYCLES = 200
 STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
 KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
+SUBFRAME_ROUNDS = 4  # swept: the most times the keys are played at the steps between frames and keyed where inside
+SUBFRAME_ROOM = 0.05  # frames: a step between frames nearer a key than this is not keyed (KEY_MERGE_FRAMES: 0.01)
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
 LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
@@ -105,11 +111,12 @@ class DynamicsParams:
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="colliders", option=True, help="collider groups (top-level 'colliders:') this pass uses")
-    collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
-                           help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
-                                "can stay inside, and pass through a collider at speed); swept: continuous, the "
-                                "joint's path over each step against the collider's motion, resolved at the first "
-                                "contact: no joint ends a step or a whole frame inside, or passes through")
+    collision: str = param("swept", kind="choice", choices=COLLISIONS, option=True,
+                           help="swept: continuous, the joint's path over each step against the collider's "
+                                "motion, resolved at the first contact: no joint ends a step or a whole frame "
+                                "inside, or passes through (where the spec's result does neither, it is kept); "
+                                "vrm: the spec's push out at the end of a step, then back to the length, bit for "
+                                "bit (a joint can stay inside, and pass through a collider at speed)")
     angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
                                        help="most a joint swings from its animated direction (a cone; 180: none)")
     stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
@@ -375,6 +382,8 @@ class SimResult:
     penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (world units)
     state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
     stretch: np.ndarray | None = None  # (S, C, N) each bone's Y-scale factor that plays its tail (None: all 1)
+    near: np.ndarray | None = None  # (S,) steps at which some joint, simulated or as any pose plays, may touch a
+    # collider (BroadPhase; None: every step)
 
 
 def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -452,7 +461,7 @@ def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUT
     for _ in range(rounds):
         for k, shape in enumerate(geometry):
             point = np.where(acting[..., k, None], shape.project_out(point, head, reach, skin, step), point)
-        if all(not np.any((shape.signed_distance(point, skin, step)[0] < -SKIN * reach) & acting[..., k])
+        if all(not np.any((shape.distance(point, skin, step) < -SKIN * reach) & acting[..., k])
                for k, shape in enumerate(geometry)):
             break
     return point
@@ -503,9 +512,121 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     return np.where(flagged[:, None], point, got), resolved
 
 
+BROAD_MARGIN = 1e-7  # the broad phase's room, relative to the coordinates' size: far above rounding (1e-16)
+
+
+def chain_extent(parent_r, rigid_r, rigid_t, scale, reach, length=None) -> np.ndarray:
+    """How far each joint's tail, and the sphere of its reach, may lie from its chain's root head in any pose,
+    per step: ``(S, C, N)``. The heads' offsets ``rigid_t (S,C,N,3,1)`` (in the parent bone's frame) stretched by
+    the largest the frames above may stretch (spectral norms of ``parent_r (S,C,3,3)``, ``rigid_r (S,C,N,3,3)``
+    and the largest of each bone's axis ``scale (S,C,N,3)``: the swings turn, nothing more), plus the most the
+    joint reaches, ``reach (C, N)``; with ``length (C, N)``, at least its bone's length through its own frame, as
+    any pose of the rig at the step places its tail (the keys as they play)."""
+    frame = np.linalg.norm(parent_r, ord=2, axis=(-2, -1))  # (S, C): the parent's
+    stretch = np.linalg.norm(rigid_r, ord=2, axis=(-2, -1)) * scale.max(axis=-1)  # (S, C, N)
+    offset = np.sqrt(np.sum(rigid_t[..., 0] ** 2, axis=-1))  # (S, C, N)
+    out = np.empty(offset.shape)
+    heads = np.zeros(frame.shape)
+    for i in range(offset.shape[2]):
+        if i > 0:
+            heads = heads + frame * offset[..., i]  # head i from head i - 1 through joint i - 1's frame
+        frame = frame * stretch[..., i]
+        out[..., i] = heads + (reach[:, i] if length is None else np.maximum(reach[:, i], frame * length[:, i]))
+    return out
+
+
+class BroadPhase:
+    """Which colliders each joint of any chain can touch at each step, for ``_sweep``, from each collider's
+    bounds (``bounds()``: a capsule or ball, or a plane's half-space) and how far each joint may lie from its
+    chain's root head (``chain_extent``), all steps at once. A collider no joint i can reach at step s (neither
+    its paths over the step relative to the collider, nor the sphere of its reach about its head, where
+    ``_outside`` may take it) changes nothing in ``_sweep``: its first contacts are inf, its projections leave
+    every point where it is; so ``_sweep`` over the others gives the same tails bit for bit, and over none is
+    not called (it would return the spec's result). The tests keep ``BROAD_MARGIN`` of the coordinates' size of
+    room, so rounding never clears a collider ``first_contact`` or ``project_out`` would find."""
+
+    def __init__(self, geometry, carry: np.ndarray | None):
+        self.count = len(geometry)
+        bounds = [shape.bounds() for shape in geometry]
+        self.capsules = [k for k, b in enumerate(bounds) if b[0] == "capsule"]
+        self.halves = [k for k, b in enumerate(bounds) if b[0] == "half"]
+        if len(self.capsules) + len(self.halves) != self.count:
+            raise ValueError(f"unknown collider bounds: {sorted({b[0] for b in bounds})}")
+        sizes = []
+        if self.capsules:  # (Kc, S, ...): the segment's ends, its middle, the radius and the ball about the middle
+            self.a, self.b, self.radius = (np.stack([bounds[k][j] for k in self.capsules], axis=1) for j in (1, 2, 3))
+            self.middle = 0.5 * (self.a + self.b)
+            self.ball = 0.5 * np.sqrt(np.sum((self.b - self.a) ** 2, axis=-1)) + self.radius
+            sizes.append(np.abs(self.middle).max(axis=(1, 2)) + self.ball.max(axis=1))
+        if self.halves:
+            self.point, self.normal = (np.stack([bounds[k][j] for k in self.halves], axis=1) for j in (1, 2))
+            sizes.append(np.abs(self.point).max(axis=(1, 2)))
+        self.size = np.max(sizes, axis=0)  # (S,) the colliders' coordinates' size at each step
+        if carry is not None:
+            self.carry_r, self.carry_t = carry[..., :3, :3], carry[..., :3, 3]
+
+    def near(self, root_head: np.ndarray, extent: np.ndarray, hit: np.ndarray, real: np.ndarray) -> list:
+        """Per step, per joint, the colliders (indices, in order) that joint of some chain may touch: row 0 all of
+        them, from step 1 on those not clear. Every tail and reach of joint i of chain c at step s lies within
+        ``extent[s, c, i]`` of its chain's root head ``root_head[s, c]`` ``(S, C, 3)``, so its paths over the
+        step lie within the ball about the middle of the two steps' balls (the earlier one carried by the
+        collider: its centre moved, its radius times the motion's largest stretch) through both; clear when
+        that ball is, of the collider grown by ``hit (C, N)`` plus a skin of the extent (the largest reach); the
+        joints not ``real (C, N)`` (padding) touch nothing."""
+        stretch = np.linalg.norm(self.carry_r, ord=2, axis=(-2, -1))  # (S-1, K)
+        carried = np.einsum("skij,scj->skci", self.carry_r, root_head[:-1]) + self.carry_t[:, :, None]  # (S-1,K,C,3)
+        now = root_head[1:, None]  # (S-1, 1, C, 3)
+        earlier = stretch[:, :, None, None] * extent[:-1, None]  # (S-1, K, C, N)
+        middle = 0.5 * (carried + now)
+        radius = (0.5 * np.sqrt(np.sum((carried - now) ** 2, axis=-1))[..., None]
+                  + np.maximum(earlier, extent[1:, None]))  # (S-1, K, C, N)
+        size = (self.size[1:, None, None, None] + np.abs(middle).max(axis=-1)[..., None] + radius)
+        room = radius + hit[None, None] + SKIN * extent[1:, None] + BROAD_MARGIN * size
+        clear = np.ones(radius.shape, dtype=bool)
+        if self.capsules:
+            c = self.capsules
+            apart = np.sqrt(np.sum((middle[:, c] - self.middle[1:, :, None]) ** 2, axis=-1))
+            clear[:, c] = apart[..., None] - self.ball[1:, :, None, None] > room[:, c]
+        if self.halves:
+            h = self.halves
+            height = np.sum((middle[:, h] - self.point[1:, :, None]) * self.normal[1:, :, None], axis=-1)
+            clear[:, h] = height[..., None] > room[:, h]
+        reached = np.swapaxes(~(clear | ~real).all(axis=2), 1, 2).tolist()  # (S-1, N, K)
+        every = list(range(self.count))
+        return [[every] * extent.shape[2]] + [[[k for k in every if row[k]] for row in step] for step in reached]
+
+    def may_enter(self, step: int, colliders: list[int], previous: np.ndarray, got: np.ndarray, grace: np.ndarray
+                  ) -> bool:
+        """Whether the path of some chain's joint over ``step`` (1 on), relative to one of ``colliders``, from its
+        tail at the step before ``previous`` (C, 3) carried by the collider's motion to the spec's result ``got``
+        (C, 3), may enter the collider grown by ``grace`` (C,) (``_sweep``'s contacts: the joint radius less the
+        skin); a capsule's by the ball about its segment's middle. Not: ``_sweep`` would return ``got``."""
+        capsules = [j for j, k in enumerate(self.capsules) if k in colliders]
+        halves = [j for j, k in enumerate(self.halves) if k in colliders]
+        pick = [self.capsules[j] for j in capsules] + [self.halves[j] for j in halves]
+        starts = np.einsum("kij,cj->kci", self.carry_r[step - 1, pick], previous) + self.carry_t[step - 1, pick, None]
+        size = self.size[step] + float(np.abs(starts).max()) + float(np.abs(got).max())
+        room = grace + BROAD_MARGIN * size  # (C,)
+        if capsules:
+            middle = self.middle[step, capsules][:, None]  # (Kc, 1, 3)
+            d = got - starts[:len(capsules)]
+            t = np.clip(np.sum((middle - starts[:len(capsules)]) * d, axis=-1)
+                        / np.maximum(np.sum(d * d, axis=-1), 1e-300), 0.0, 1.0)
+            off = starts[:len(capsules)] + t[..., None] * d - middle
+            if (np.sum(off * off, axis=-1) <= (self.ball[step, capsules][:, None] + room) ** 2).any():
+                return True
+        if halves:
+            point, normal = self.point[step, halves][:, None], self.normal[step, halves][:, None]
+            lowest = np.minimum(np.sum((starts[len(capsules):] - point) * normal, axis=-1),
+                                np.sum((got - point) * normal, axis=-1))
+            if (lowest <= room).any():
+                return True
+        return False
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
              colliders: list[Collider], collider_world, collider_group, chain_groups, state=None, *,
-             swept: bool = False, angle_limit=None, stretch=None, pin=None) -> SimResult:
+             swept: bool = False, angle_limit=None, stretch=None, pin=None, broad_phase: bool = True) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
 
     ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
@@ -520,7 +641,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
     the animated direction kept within it); ``pin (C,N)`` or per step ``(S,C,N)`` (the swing's angle, and a
     stretched joint's lengthening, scaled by ``1 - pin``). None: off (rigid, no limit, no pin), the spec's
-    update exactly.
+    update exactly. ``broad_phase`` (swept): sweep each joint only against the colliders ``BroadPhase`` finds it
+    can touch, the same tails bit for bit (False, or with a stretch: every collider, every step).
 
     A stretched joint lengthens as Blender plays a Y scale ``stretch`` (the result's, ``(S,C,N)``) on its bone:
     its children's heads, and their frames (inheriting the scale fully, so a bent child's frame is sheared),
@@ -572,8 +694,12 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
         out_stretch = np.ones((steps, chains, joints))
     parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     swept = swept and len(colliders) > 0
-    if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
-        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+    broad = None
+    if len(colliders) and steps > 1:  # each collider's motion over a step, as a transform: where a point riding on
+        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # it goes (S-1, K, 4, 4)
+        broad = BroadPhase(geometry, carry) if broad_phase else None
+    every = list(range(len(geometry)))
+    near = None  # per step and joint, the colliders it may touch: with the broad phase, known after step 0
     # per joint, what its update needs beyond the spec's (the same for every step)
     limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
     pins = [pinning and bool(np.any((pin[:, :, i] > 0.0) & real[:, i])) for i in range(joints)]
@@ -584,6 +710,11 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
+        if s == 1 and broad is not None and not stretching:  # (the joints' world lengths are taken at step 0;
+            # a stretch scales the frames below it by factors chain_extent does not bound: every collider then)
+            near = broad.near((parent_r @ rigid_t[:, :, 0])[..., 0] + parent_t,
+                              chain_extent(parent_r, rigid_r, rigid_t, scale, world_length[..., 0].T, length * real),
+                              hit_radius, real)
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
@@ -620,12 +751,18 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     pushed[:, collider_group[k]] |= hit
             if swept:
                 got = head + offset
-                start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
-                                             + carry[s - 1, k, :3, 3] for k in range(len(geometry))]
-                got, resolved = _sweep(geometry, acting[i], s, head, reach, start, wanted, got, hit_radius[:, i])
+                sweep = every if near is None else near[s][i]
+                if sweep and near is not None and s > 0 and not broad.may_enter(
+                        s, sweep, tail[:, i], got, hit_radius[:, i] - SKIN * reach[:, 0]):
+                    sweep = []
+                if sweep:
+                    start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
+                                                 + carry[s - 1, k, :3, 3] for k in sweep]
+                    got, resolved = _sweep([geometry[k] for k in sweep], acting[i][:, sweep], s, head, reach, start,
+                                           wanted, got, hit_radius[:, i])
+                    for j, k in enumerate(sweep):
+                        pushed[:, collider_group[k]] |= resolved[:, j]
                 offset = got - head
-                for k in range(len(geometry)):
-                    pushed[:, collider_group[k]] |= resolved[:, k]
             limit_i, pin_i = limits[i], pins[i]
             if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
@@ -641,7 +778,7 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     offset, reach = offset / reach * kept, kept
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
-                dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
+                dist = shape.distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             moved0 = s == 0 and swept and state is None and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
@@ -677,8 +814,9 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
         if s > 0:
             contacts += pushed
     out_local[:, ~real] = Y_AXIS
+    touching = None if near is None else np.array([any(joint) for joint in near])
     return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()),
-                     out_stretch if stretching else None)
+                     out_stretch if stretching else None, touching)
 
 
 def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES, tolerance: float = WARMUP_TOLERANCE
@@ -900,6 +1038,11 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             swing_f[held] = IDENTITY
     # every bone from a chain's first stretched one on plays its length by a Y scale (simulate)
     result_scaled = np.logical_or.accumulate(per_joint["stretch"] > 0.0, axis=1) & (length > 0)
+    # the steps between whole frames, where what the keys play is checked (swept: and keyed where it is inside)
+    sub = (np.abs(frames_step - np.round(frames_step)) >= 1e-9) & (frames_step < end)
+    if result.near is not None:  # (the others: no pose of the rig there reaches a collider)
+        sub &= result.near
+    geometry_s = placed(colliders, collider_world[sub])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -935,6 +1078,16 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
         n = counts[c]
+        depth_s, stats["subframe_keys"], _ = np.zeros((len(colliders), 0, n)), 0, 0
+        if colliders and sub.any():
+            depth_s, stats["subframe_keys"], _ = _hold_between_frames(
+                ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
+                basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
+                result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size, fix=swept,
+                stretch_s=None if stretch_f is None else np.where(result_scaled[c, :n], result.stretch[sub][:, c, :n],
+                                                                  0.0))
+        _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,
+                         f"{where}: chain {chain!r}", ctx.warnings, why)
         played = chain_values if params.keys == "dense" else _played_values(ctx, bones, rests[c].modes, start, end)
         rotation = np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
                                                                  np.column_stack([v, np.zeros(len(v))])))
@@ -1064,6 +1217,103 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
             out[:, :, i] = np.where(pushed[..., None], swing(Y_AXIS, local), out[:, :, i])
             world = frame @ _rot4(out[:, :, i]) @ scale_m[:, :, i]
     return out
+
+
+def _played_at(ctx, bones: list[str], modes, frames: np.ndarray) -> list[np.ndarray]:
+    """Each bone's rotation channels as its curves in ``ctx.state`` play at ``frames`` (any, fractional) without
+    Blender (``play.curve_values``), ``(T, width)``; a channel with no curve plays the bone's pose value."""
+    out = []
+    for bone, mode in zip(bones, modes):
+        prop, width = mode_channels(mode)
+        fixed = ctx.rig.rotation_value(bone)
+        columns = []
+        for j in range(width):
+            curve = ctx.state.get(channel_id(bone_data_path(bone, prop), j))
+            columns.append(curve_values(curve, frames) if curve is not None else np.full(len(frames), fixed[j]))
+        out.append(np.stack(columns, axis=1))
+    return out
+
+
+def _played_rotations(modes, values: list[np.ndarray]) -> np.ndarray:
+    """Channel values ``(T, width)`` per bone -> local rotation matrices ``(T, 1, n, 3, 3)``."""
+    return np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
+                                                         np.column_stack([v, np.zeros(len(v))])))
+                     for m, v in zip(modes, values)], axis=1)[:, None]
+
+
+def _depths(geometry, tails: np.ndarray, hit) -> np.ndarray:
+    """How deep each of ``tails (T, n, 3)`` is inside each collider placed at the T times (negative: outside),
+    ``(K, T, n)``."""
+    return np.stack([-shape.distance(tails, hit) for shape in geometry]) if geometry else np.zeros((0,) + tails.shape[:2])
+
+
+def _hold_between_frames(ctx, bones: list[str], modes, frames: np.ndarray, parent, rest, basis, length, geometry,
+                         hit, swing_s, tail_s, skin, fix: bool, stretch_s=None) -> tuple[np.ndarray, int, int]:
+    """What a chain's written keys play at the steps between whole frames ``frames (T,)``, and (``fix``) the
+    keys that keep it outside the colliders there. The curves in ``ctx.state`` are played there as Blender plays
+    them (``_played_at``) and posed down the chain on the rig at the steps (``parent (T,1,4,4)``, ``basis
+    (T,1,n,4,4)``, ``rest``, ``length``); where a joint plays deeper than ``skin (n,)`` inside one of the
+    colliders placed there (``geometry``, grown by ``hit (n,)``) and the step's simulated pose (``swing_s
+    (T,n,4)``, tails ``tail_s (T,n,3)``) is outside them all, every bone of the chain gets a key at that step
+    with its simulated pose, and the curves are played again: new keys move the auto handles of the keys beside
+    them, so up to ``SUBFRAME_ROUNDS`` times. A step within ``SUBFRAME_ROOM`` frames of a key is not keyed.
+    ``stretch_s (T, n)``: the bones that play a stretch by their Y scale (``_stretch_values``) play it from their
+    ``scale[1]`` curves (0 elsewhere: not stretched), and are keyed with their own Y scale times it.
+    Returns the depths as played at last ``(K, T, n)``, the steps keyed and the rounds run."""
+    rotation_s = matrix_to_quat(_split_basis(basis)[0][:, 0, :, :3, :3])  # (T, n, 4) animated local rotations
+    own_y = np.linalg.norm(basis[:, 0, :, :3, 1], axis=-1)  # (T, n) each bone's own Y scale, as animated
+    scaled = [] if stretch_s is None else [i for i in range(len(bones)) if stretch_s[:, i].any()]
+    scale_ids = {i: channel_id(bone_data_path(bones[i], "scale"), 1) for i in scaled}
+    simulated_out = (_depths(geometry, tail_s, hit) <= skin).all(axis=(0, 2))  # (T,)
+    keyed = np.zeros(len(frames), dtype=bool)
+    rounds = 0
+    while True:
+        values = _played_at(ctx, bones, modes, frames)
+        played = basis
+        if scaled:  # the Y scale as its keys play it, in place of the bone's own
+            played = basis.copy()
+            for i in scaled:
+                played[:, 0, i, :3, 1] *= (curve_values(ctx.state[scale_ids[i]], frames) / own_y[:, i])[:, None]
+        tails = _pose_tails(parent, rest, played, length, _played_rotations(modes, values))[:, 0]
+        depth = _depths(geometry, tails, hit)
+        inside = (depth > skin).any(axis=(0, 2)) & simulated_out & ~keyed
+        if not fix or rounds == SUBFRAME_ROUNDS or not inside.any():
+            return depth, int(keyed.sum()), rounds
+        rounds += 1
+        times = frames[inside]
+        for i, (bone, mode) in enumerate(zip(bones, modes)):
+            prop, width = mode_channels(mode)
+            q = qmul(rotation_s[inside, i], swing_s[inside, i])
+            new = rotation_values(mode, q, values[i][inside])  # each nearest what plays there now
+            channels = [(channel_id(bone_data_path(bone, prop), j), new[:, j]) for j in range(width)]
+            if i in scale_ids:
+                channels.append((scale_ids[i], own_y[inside, i] * stretch_s[inside, i]))
+            for cid, value in channels:
+                curve = ctx.state[cid]
+                near = np.abs(np.asarray(curve.times)[None, :] - times[:, None]).min(axis=1) < SUBFRAME_ROOM
+                if not near.all():
+                    ctx.state[cid] = curve.with_keys(concat_keys([curve.keys, new_keys(times[~near], value[~near])]),
+                                                     recalc_handles=True)
+        keyed |= inside  # (tried: a step near a key is left as it plays)
+
+
+def _measure_between(stats: dict, depth: np.ndarray, collider_group, groups, units: float, frames, bones,
+                     label: str, warnings: list[str], why: str) -> None:
+    """Contacts and penetration of a chain as its keys play at the steps between whole frames, ``depth (K,T,n)``
+    at ``frames (T,)`` (``_hold_between_frames``), into ``stats`` (``contacts_played_subframes.<group>``: steps with
+    a joint on or inside a collider of the group; ``max_penetration_played_subframes_m``), and a warning when it
+    plays inside a collider there."""
+    touching = {group: np.zeros(depth.shape[1], dtype=bool) for group in groups}
+    for k in range(len(depth)):
+        touching[groups[collider_group[k]]] |= (depth[k] > -CONTACT_TOLERANCE_M * units).any(axis=1)
+    stats["contacts_played_subframes"] = {group: int(hits.sum()) for group, hits in touching.items()}
+    deepest = float(max(depth.max(initial=0.0), 0.0)) / units
+    stats["max_penetration_played_subframes_m"] = deepest
+    if deepest > PLAYED_TOLERANCE_M:
+        k, t, i = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        warnings.append(f"{label} plays inside collider group {groups[collider_group[k]]!r} between frames: bone "
+                        f"{bones[i]!r}'s tail {deepest:.3g} m deep at frame {frames[t]:.4g} "
+                        f"(max_penetration_played_subframes_m; {why})")
 
 
 def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[np.ndarray]:
@@ -1219,6 +1469,25 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                                                            'description': 'deepest a tail is inside a collider at '
                                                                           'a whole frame as the written keys play '
                                                                           "(m, the armature's space)"},
+                              'contacts_played_subframes': {'type': 'object',
+                                                            'additionalProperties': {'type': 'integer',
+                                                                                     'minimum': 0},
+                                                            'description': 'per collider group: steps between '
+                                                                           'whole frames at which a joint, as the '
+                                                                           'written keys play, is on or inside '
+                                                                           'one of its colliders'},
+                              'max_penetration_played_subframes_m': {'type': 'number',
+                                                                     'minimum': 0,
+                                                                     'description': 'deepest a tail is inside a '
+                                                                                    'collider at a step between '
+                                                                                    'whole frames as the written '
+                                                                                    "keys play (m, the armature's "
+                                                                                    'space)'},
+                              'subframe_keys': {'type': 'integer',
+                                                'minimum': 0,
+                                                'description': 'steps between whole frames keyed with the '
+                                                               'simulated pose, where the keys played inside a '
+                                                               'collider (collision: swept)'},
                               'interpolation_error_m': {'type': 'number',
                                                         'minimum': 0,
                                                         'description': 'estimated most a joint is off exact '
@@ -1238,6 +1507,9 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                             'max_penetration_m',
                             'contacts_played',
                             'max_penetration_played_m',
+                            'contacts_played_subframes',
+                            'max_penetration_played_subframes_m',
+                            'subframe_keys',
                             'interpolation_error_m']}
 
 PASS = PassInfo(
