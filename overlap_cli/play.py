@@ -12,8 +12,6 @@ channel's values, which is why the fit's final parameters are scored again throu
 
 from __future__ import annotations
 
-import numpy as np
-
 from .curves import (
     HANDLE_AUTO,
     HANDLE_AUTO_CLAMPED,
@@ -23,6 +21,7 @@ from .curves import (
     Curve,
     bezier_at,
 )
+from .lazy import np
 
 _AUTO = (HANDLE_AUTO, HANDLE_AUTO_CLAMPED)
 _HANDLE_FACTOR = 2.5614  # Blender's auto handle length: a neighbour's distance over this
