@@ -2,8 +2,10 @@
 
 ``play(curves, start, end)`` has the pipeline's sampler signature (``pipeline.Sampler``). It follows what Blender
 does when a curve is written and played: the handles of auto, auto-clamped and vector keys of a curve whose handles
-Blender still computes (``Curve.recalc_handles``) are computed as ``BKE_nurb_handle_calc`` does for an F-Curve
-(auto smoothing "None", the first and last keys' auto handles flat under constant extrapolation), handles that
+Blender still computes (``Curve.recalc_handles``) are computed as ``BKE_fcurve_handles_recalc`` does, by the
+curve's own auto smoothing (``Curve.auto_smoothing``: "Continuous Acceleration" solves the handle heights along
+the curve, "None" sets each key's from its neighbours; the first and last keys' auto handles flat under constant
+extrapolation), handles that
 overlap in time are shortened as ``BKE_fcurve_correct_bezpart`` does, and each segment is played by its
 interpolation (constant, linear, Bezier; Blender's easing curves are played as linear). A looping curve repeats
 its first-to-last-key span. Blender computes in float32, this in float64: the two agree to about 1e-6 of a
@@ -56,11 +58,13 @@ def curve_values(curve: Curve, frames: np.ndarray) -> np.ndarray:
     return row
 
 
-def computed_handles(curve: Curve, smoothing: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def computed_handles(curve: Curve, smoothing: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The (left, right) handles Blender gives ``curve`` when it is written: its own handles, the auto and vector
-    ones computed again when ``curve.recalc_handles`` (``BKE_fcurve_handles_recalc``). ``smoothing``: the F-Curve's
-    auto smoothing is "Continuous Acceleration" (Blender's default for new F-Curves, what overlap's scratch curves
-    get) rather than "None". Arrays (keys, 2), frames and channel units."""
+    ones computed again when ``curve.recalc_handles`` (``BKE_fcurve_handles_recalc``). ``smoothing``: computed
+    with auto smoothing "Continuous Acceleration" (True) or "None" (False); None: by the curve's own
+    ``auto_smoothing``. Arrays (keys, 2), frames and channel units."""
+    if smoothing is None:
+        smoothing = curve.auto_smoothing != "NONE"
     co = np.asarray(curve.keys["co"], dtype=np.float64)
     left = np.array(curve.keys["handle_left"], dtype=np.float64)
     right = np.array(curve.keys["handle_right"], dtype=np.float64)
@@ -289,18 +293,54 @@ def _handle_adj(size, dx: float) -> float:
 
 
 def _tridiagonal(a, b, c, d, cyclic: bool) -> np.ndarray | None:
+    """The solution x of ``a[i] x[i-1] + b[i] x[i] + c[i] x[i+1] = d[i]`` (``a[0]``, ``c[-1]`` unused; ``cyclic``:
+    they couple x[0] and x[-1]), or None where elimination meets a zero pivot: Blender's
+    ``BLI_tridiagonal_solve`` and ``BLI_tridiagonal_solve_cyclic``, O(n) (no pivoting, as Blender)."""
     n = len(b)
-    m = np.zeros((n, n))
-    for i in range(n):
-        m[i, i] += b[i]
-        if i > 0 or cyclic:
-            m[i, (i - 1) % n] += a[i]
-        if i < n - 1 or cyclic:
-            m[i, (i + 1) % n] += c[i]
-    try:
-        return np.linalg.solve(m, d)
-    except np.linalg.LinAlgError:
+    if not cyclic:
+        return _thomas(a, b, c, d)
+    if n == 1:  # the corners fall on the diagonal
+        total = a[0] + b[0] + c[0]
+        return np.array([d[0] / total]) if total != 0.0 else None
+    if n == 2:  # x[0] and x[1] coupled twice over: a plain 2 x 2 system
+        return _thomas(np.array([0.0, a[1] + c[1]]), b, np.array([a[0] + c[0], 0.0]), d)
+    a0, cn = float(a[0]), float(c[n - 1])
+    if a0 == 0.0 and cn == 0.0:
+        return _thomas(a, b, c, d)
+    # Sherman-Morrison: M = T + u v^T with u = (a0, 0.., cn), v = (1, 0.., 1); T the system without its corners
+    b2 = np.array(b, dtype=np.float64)
+    b2[0] -= a0
+    b2[n - 1] -= cn
+    u = np.zeros(n)
+    u[0], u[n - 1] = a0, cn
+    y, z = _thomas(a, b2, c, d), _thomas(a, b2, c, u)
+    if y is None or z is None:
         return None
+    denominator = 1.0 + z[0] + z[n - 1]
+    if denominator == 0.0:
+        return None
+    return y - ((y[0] + y[n - 1]) / denominator) * z
+
+
+def _thomas(a, b, c, d) -> np.ndarray | None:
+    """The tridiagonal system of ``_tridiagonal``, not cyclic, by the Thomas algorithm (forward elimination, back
+    substitution), in Python floats: the systems are a run of keys long, where numpy's per-call cost dominates."""
+    a, b, c, d = (np.asarray(v, dtype=np.float64).tolist() for v in (a, b, c, d))
+    n = len(b)
+    upper, rhs = [0.0] * n, [0.0] * n
+    pivot = b[0]
+    if pivot == 0.0:
+        return None
+    upper[0], rhs[0] = c[0] / pivot, d[0] / pivot
+    for i in range(1, n):
+        pivot = b[i] - a[i] * upper[i - 1]
+        if pivot == 0.0:
+            return None
+        upper[i] = c[i] / pivot
+        rhs[i] = (d[i] - a[i] * rhs[i - 1]) / pivot
+    for i in range(n - 2, -1, -1):
+        rhs[i] -= upper[i] * rhs[i + 1]
+    return np.array(rhs)
 
 
 def _solve_with_limits(a, b, c, d, hmin, hmax, cyclic: bool) -> np.ndarray | None:
