@@ -243,6 +243,8 @@ class Curve:
     have to be computed by Blender when written (true after a pass inserts keys).
     ``cyclic`` says the channel loops (a Cycles modifier, or ``cyclic: true`` in the
     config): its period is the span from its first to its last key, in frames.
+    ``auto_smoothing`` is the F-Curve's setting by which Blender computes its auto handles: ``"CONT_ACCEL"``
+    (Continuous Acceleration, what a new F-Curve gets) or ``"NONE"``.
     """
 
     data_path: str
@@ -253,13 +255,16 @@ class Curve:
     recalc_handles: bool = False
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
     cyclic: bool = False
+    auto_smoothing: str = "CONT_ACCEL"
 
     def __init__(self, data_path: str, array_index: int, bone: str, prop: str, keys: Mapping[str, np.ndarray],
-                 recalc_handles: bool = False, extrapolation: str = "CONSTANT", cyclic: bool = False):
+                 recalc_handles: bool = False, extrapolation: str = "CONSTANT", cyclic: bool = False,
+                 auto_smoothing: str = "CONT_ACCEL"):
         # One dict update, not the frozen dataclass's object.__setattr__ per field (about half the cost), and a
         # whole rig builds a Curve per channel per stage (it stays frozen: assigning a field raises)
         self.__dict__.update(data_path=data_path, array_index=array_index, bone=bone, prop=prop, keys=keys,
-                             recalc_handles=recalc_handles, extrapolation=extrapolation, cyclic=cyclic)
+                             recalc_handles=recalc_handles, extrapolation=extrapolation, cyclic=cyclic,
+                             auto_smoothing=auto_smoothing)
 
     @property  # not functools.cached_property: on Python 3.11 its first read takes a lock, dearer than this
     def key_count(self) -> int:
@@ -282,7 +287,7 @@ class Curve:
         recalc = self.recalc_handles if recalc_handles is None else recalc_handles
         # not dataclasses.replace, whose cost shows in a whole rig's msd
         return Curve(self.data_path, self.array_index, self.bone, self.prop, keys, recalc, self.extrapolation,
-                     self.cyclic)
+                     self.cyclic, self.auto_smoothing)
 
 
 def concat_keys(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -196,7 +196,7 @@ def read_curve(fcurve, source=None, bone_path=None, cyclic: bool | None = None, 
         return None
     keys = read_keys(fcurve) if source is None else lazy_keys(source, known)
     return Curve(data_path, fcurve.array_index, bone, prop, keys, extrapolation=fcurve.extrapolation,
-                 cyclic=is_cyclic(fcurve) if cyclic is None else cyclic)
+                 cyclic=is_cyclic(fcurve) if cyclic is None else cyclic, auto_smoothing=fcurve.auto_smoothing)
 
 
 def is_cyclic(fcurve) -> bool:
@@ -314,6 +314,7 @@ def sample_curves(curves: list[Curve], start: int, end: int, source=None) -> np.
             for modifier in list(fc.modifiers):
                 fc.modifiers.remove(modifier)
             fc.extrapolation = curve.extrapolation
+            fc.auto_smoothing = curve.auto_smoothing  # (before the keys: Blender computes their handles by it)
             if curve.cyclic:  # so Blender computes the loop's end handles the way the real curve gets them
                 fc.modifiers.new("CYCLES")
             # as the file will hold them: the keys Blender would merge are left out as the pipeline leaves them out
