@@ -35,7 +35,8 @@ whole frame, to the nearest point at the bone's length outside them all). Betwee
 whole frames the keys are played as Blender plays them (``play.curve_values``) at
 the steps there and measured the same way (``contacts_played_subframes``,
 ``max_penetration_played_subframes_m``); swept, a step where they play inside a
-collider is keyed with its simulated pose (``_hold_between_frames``).
+collider deeper than ``subframe_tolerance`` is keyed with its simulated pose
+(``_hold_between_frames``).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -117,6 +118,10 @@ class DynamicsParams:
                                 "inside, or passes through (where the spec's result does neither, it is kept); "
                                 "vrm: the spec's push out at the end of a step, then back to the length, bit for "
                                 "bit (a joint can stay inside, and pass through a collider at speed)")
+    subframe_tolerance: float = param(1e-4, unit="m", low=0.0, high=1.0, option=True,
+                                      help="collision: swept, a step between whole frames gets keys only where a "
+                                           "joint, as the keys play there, is deeper than this inside a collider "
+                                           "(0: wherever it is past the skin)")
     angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
                                        help="most a joint swings from its animated direction (a cone; 180: none)")
     stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
@@ -1083,7 +1088,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
             depth_s, stats["subframe_keys"], _ = _hold_between_frames(
                 ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
                 basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
-                result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size, fix=swept,
+                result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size,
+                params.subframe_tolerance * units, fix=swept,
                 stretch_s=None if stretch_f is None else np.where(result_scaled[c, :n], result.stretch[sub][:, c, :n],
                                                                   0.0))
         _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,
@@ -1248,13 +1254,15 @@ def _depths(geometry, tails: np.ndarray, hit) -> np.ndarray:
 
 
 def _hold_between_frames(ctx, bones: list[str], modes, frames: np.ndarray, parent, rest, basis, length, geometry,
-                         hit, swing_s, tail_s, skin, fix: bool, stretch_s=None) -> tuple[np.ndarray, int, int]:
+                         hit, swing_s, tail_s, skin, tolerance: float, fix: bool,
+                         stretch_s=None) -> tuple[np.ndarray, int, int]:
     """What a chain's written keys play at the steps between whole frames ``frames (T,)``, and (``fix``) the
     keys that keep it outside the colliders there. The curves in ``ctx.state`` are played there as Blender plays
     them (``_played_at``) and posed down the chain on the rig at the steps (``parent (T,1,4,4)``, ``basis
-    (T,1,n,4,4)``, ``rest``, ``length``); where a joint plays deeper than ``skin (n,)`` inside one of the
-    colliders placed there (``geometry``, grown by ``hit (n,)``) and the step's simulated pose (``swing_s
-    (T,n,4)``, tails ``tail_s (T,n,3)``) is outside them all, every bone of the chain gets a key at that step
+    (T,1,n,4,4)``, ``rest``, ``length``); where a joint plays deeper than ``skin (n,)`` and ``tolerance`` (world
+    units; ``subframe_tolerance``) inside one of the colliders placed there (``geometry``, grown by ``hit (n,)``)
+    and the step's simulated pose (``swing_s (T,n,4)``, tails ``tail_s (T,n,3)``) is outside them all (within
+    ``skin``), every bone of the chain gets a key at that step
     with its simulated pose, and the curves are played again: new keys move the auto handles of the keys beside
     them, so up to ``SUBFRAME_ROUNDS`` times. A step within ``SUBFRAME_ROOM`` frames of a key is not keyed.
     ``stretch_s (T, n)``: the bones that play a stretch by their Y scale (``_stretch_values``) play it from their
@@ -1276,7 +1284,7 @@ def _hold_between_frames(ctx, bones: list[str], modes, frames: np.ndarray, paren
                 played[:, 0, i, :3, 1] *= (curve_values(ctx.state[scale_ids[i]], frames) / own_y[:, i])[:, None]
         tails = _pose_tails(parent, rest, played, length, _played_rotations(modes, values))[:, 0]
         depth = _depths(geometry, tails, hit)
-        inside = (depth > skin).any(axis=(0, 2)) & simulated_out & ~keyed
+        inside = (depth > np.maximum(skin, tolerance)).any(axis=(0, 2)) & simulated_out & ~keyed
         if not fix or rounds == SUBFRAME_ROUNDS or not inside.any():
             return depth, int(keyed.sum()), rounds
         rounds += 1

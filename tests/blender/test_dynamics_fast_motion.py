@@ -170,16 +170,17 @@ def _apply_quarters(make_config, blend, out, **overrides):
 
 
 def test_the_swept_keys_play_outside_every_collider_at_the_steps_between_frames(spin_blend, tmp_path, make_config):
-    """Steps at quarter frames: Blender playing the written file at every quarter frame finds no tail inside a
-    collider deeper than the skin, and the report's depths and contacts between frames are what it finds; the
-    spec's push (vrm, whose keys are the spec's and not added to) plays centimetres inside there."""
+    """Steps at quarter frames, ``subframe_tolerance: 0``: Blender playing the written file at every quarter frame
+    finds no tail inside a collider deeper than the skin, and the report's depths and contacts between frames are
+    what it finds; the spec's push (vrm, whose keys are the spec's and not added to) plays centimetres inside
+    there."""
     old = _apply_quarters(make_config, spin_blend, tmp_path / "vrm.blend", collision="vrm")
     before = played_between(tmp_path / "vrm.blend", 4)
     assert max(before["depth"].values()) > 0.01 and old["chains"]["tail"]["subframe_keys"] == 0
     assert old["chains"]["tail"]["max_penetration_played_subframes_m"] == pytest.approx(
         max(before["depth"].values()), abs=1e-4)
 
-    new = _apply_quarters(make_config, spin_blend, tmp_path / "swept.blend")
+    new = _apply_quarters(make_config, spin_blend, tmp_path / "swept.blend", subframe_tolerance=0.0)
     stats = new["chains"]["tail"]
     after = played_between(tmp_path / "swept.blend", 4)
     for name in SHAPES:
@@ -191,3 +192,19 @@ def test_the_swept_keys_play_outside_every_collider_at_the_steps_between_frames(
     assert stats["contacts_played_subframes"] == after["touching"]
     assert max(played(tmp_path / "swept.blend")["depth"].values()) < 1e-5  # and at the whole frames still
     assert new["warnings"] == []
+
+
+def test_keys_between_frames_go_where_the_keys_play_deeper_than_the_tolerance(spin_blend, tmp_path, make_config):
+    """The default ``subframe_tolerance`` (1e-4 m): Blender playing the file at the quarter frames finds the tail no
+    deeper than that inside any collider, but deeper than the skin somewhere (the dips the tolerance lets stand),
+    with fewer keys between frames than at 0 (measured: 107 against 127 of 144 steps; the deepest 8.4e-5 m)."""
+    tolerance = 1e-4
+    strict = _apply_quarters(make_config, spin_blend, tmp_path / "strict.blend", subframe_tolerance=0.0)
+    loose = _apply_quarters(make_config, spin_blend, tmp_path / "loose.blend")
+    stats = loose["chains"]["tail"]
+    deepest = max(played_between(tmp_path / "loose.blend", 4)["depth"].values())
+    assert 1e-5 < deepest <= tolerance + 1e-6, deepest  # (float32 keys)
+    assert stats["max_penetration_played_subframes_m"] <= tolerance
+    assert stats["max_penetration_played_subframes_m"] == pytest.approx(deepest, abs=1e-5)
+    assert 0 < stats["subframe_keys"] < strict["chains"]["tail"]["subframe_keys"]
+    assert loose["warnings"] == []
