@@ -27,10 +27,10 @@ from .blend.fcurves import evaluate_fcurves, loop_and_layers, read_curve, read_f
 from .blend.rig import BlenderRig
 from .chains import resolve_chain
 from .config import AutoColliders, Config, PassSpec
-from .curves import Curve, channel_id, split_flat
+from .curves import Curve, channel_id, parse_bone_path, split_flat
 from .errors import InputError
 from .files import sha256
-from .model import Bounds, bounds_shape
+from .model import Bounds, bounds_shape, mode_channels
 from .passes import PASSES
 from .passes.registry import collider_params
 from .pipeline import PassResult, run_pipeline
@@ -335,6 +335,7 @@ def read_target(config: Config, target: Target, *, where: str, originals, report
                                   set(skeleton.bones) if name in in_world else keyed, target.label)
               for name in target.chains}
     _check_disjoint(pipeline, chains)
+    _check_baked(fcurves, pipeline, chains, armature, action)
     rig = RecordedRig(BlenderRig(armature, action, slot))
     colliders = resolved_colliders(config, pipeline, rig=rig, chains=chains, label=target.label, report=report)
     _check_world_inputs(colliders, pipeline, chains=chains, skeleton=skeleton)
@@ -584,6 +585,26 @@ def _check_disjoint(pipeline, chains: dict[str, list[str]]) -> None:
                     raise InputError(f"bone {bone!r} is in chains {owner[bone]!r} and {chain!r} of this pass",
                                      where=spec.where)
                 owner[bone] = chain
+
+
+def _check_baked(fcurves, pipeline, chains: dict[str, list[str]], armature, action) -> None:
+    """No pass works on a baked channel (sampled points, no keys: Blender's Bake Curve): the passes read and write
+    keys, so a key-based pass would skip it and a pass creating its bones' rotation channels (``reads_world``:
+    dynamics, in each bone's rotation mode) would meet it."""
+    wanted = {}
+    for spec in pipeline:
+        for bone in (b for c in spec.chains for b in chains[c]):
+            props = set(spec.channels)
+            if PASSES[spec.name].reads_world:
+                props.add(mode_channels(armature.pose.bones[bone].rotation_mode)[0])
+            wanted.update({(bone, prop): spec.name for prop in props})
+    for fc in fcurves:
+        parsed = parse_bone_path(fc.data_path)
+        if parsed is not None and parsed in wanted and not len(fc.keyframe_points) and len(fc.sampled_points):
+            raise InputError(f"bone {parsed[0]!r}: channel {fc.data_path}[{fc.array_index}] is baked (sampled points, "
+                             f"no keys), which pass {wanted[parsed]} would write: overlap works on keys; convert the "
+                             "samples to keys first (the Graph Editor's Samples to Keys)",
+                             where=f"action {action.name!r}")
 
 
 def _check_world_inputs(colliders: dict, pipeline, *, chains: dict[str, list[str]], skeleton) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 import yaml
 from click.testing import CliRunner
-from shots import Armature, Chain, Channel, Shot, build
+from shots import LAYERED, Armature, Chain, Channel, Shot, build
 
 from overlap_cli.cli import cli
 
@@ -68,3 +68,36 @@ def test_check_is_up_to_date_after_dynamics_on_a_partly_keyed_chain(tmp_path):
     assert result.exit_code == 0, result.output
     result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
     assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
+
+
+def test_a_pass_on_a_baked_channel_is_refused_in_one_line(tmp_path):
+    """A chain whose rotation curves are baked (sampled points, no keys: Blender's Bake Curve). Dynamics took its
+    bones for unkeyed and created their rotation channels, which exist: an internal error ("F-Curve ... already
+    exists in this channelbag", exit 70); with ``keys: sparse`` Blender refused to sample the baked twin again
+    (exit 70). A key-based pass said the chain "has no keys", or, on a chain only partly baked, would have left the
+    baked channels behind. Each is now one line naming the bone and the channel, exit 1, nothing written."""
+    bones = ["Rig.c0.000", "Rig.c0.001"]
+    keyed = {b: [_channel("rotation_euler", 0, [1.0, 6.0, 12.0], [0.0, 0.6, 0.0])] for b in bones}
+    chain = Chain("tail", bones, ["XYZ", "XYZ"], True, keyed)
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig")], end=12), tmp_path / "in.blend")
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "in.blend"), load_ui=False)
+    action = bpy.data.actions["Walk"]
+    fcurves = action.fcurves if not LAYERED else [fc for layer in action.layers for strip in layer.strips
+                                                  for bag in strip.channelbags for fc in bag.fcurves]
+    for fc in fcurves:
+        if "Rig.c0" in fc.data_path:
+            fc.convert_to_samples(1, 13)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "in.blend"))
+    original = (tmp_path / "in.blend").read_bytes()
+    for number, p in enumerate(({"pass": "dynamics"}, {"pass": "dynamics", "keys": "sparse"}, {"pass": "msd"},
+                                {"pass": "offset"})):
+        config = tmp_path / f"c{number}.yaml"
+        config.write_text(yaml.safe_dump({"version": 1, "chains": {"tail": bones}, "pipeline": [p]}))
+        out = tmp_path / f"out{number}.blend"
+        result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(out), "-q"])
+        assert result.exit_code == 1, (p, result.output)
+        assert result.output.count("\n") == 1 and "'Rig.c0.000'" in result.output and "is baked" in result.output, \
+            result.output
+        assert not out.exists()
+    assert (tmp_path / "in.blend").read_bytes() == original
