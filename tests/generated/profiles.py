@@ -5,6 +5,7 @@
   is printed whole). CI starts from a clean clone, so it keeps no database: the fixed seed is what repeats.
 - ``fuzz`` (``make fuzz``): many more random examples; counter-examples are kept in ``.hypothesis/`` (Hypothesis'
   database) and replayed first on the next run. A shrunk counter-example becomes a test in test_regressions.py.
+  ``GENERATED_SHRINK=0`` leaves shrinking out (a slow shot's shrinking can take many minutes).
 
 The profiles are registered under their own names (``generated-ci``, ``generated-fuzz``) and applied only to
 these tests (``PROFILE``), so the rest of the suite's Hypothesis settings are left alone.
@@ -26,7 +27,10 @@ _common = {"deadline": None, "suppress_health_check": [HealthCheck.function_scop
 settings.register_profile("generated-ci", max_examples=int(os.environ.get("GENERATED_EXAMPLES", "14")),
                           derandomize=True, database=None, print_blob=True,
                           phases=[Phase.explicit, Phase.generate], **_common)
+# GENERATED_SHRINK=0: fuzz without shrinking (a failure printed whole at once, to read or replay by its blob)
+_fuzz_phases = ([Phase.explicit, Phase.reuse, Phase.generate] if os.environ.get("GENERATED_SHRINK") == "0"
+                else list(Phase))
 settings.register_profile("generated-fuzz", max_examples=int(os.environ.get("GENERATED_EXAMPLES", "300")),
                           database=DirectoryBasedExampleDatabase(str(ROOT / ".hypothesis" / "generated")),
-                          print_blob=True, **_common)
+                          print_blob=True, phases=_fuzz_phases, **_common)
 PROFILE = settings.get_profile("generated-" + os.environ.get("HYPOTHESIS_PROFILE", "ci"))

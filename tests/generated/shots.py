@@ -4,11 +4,15 @@ A ``Shot`` is plain data (drawn by ``shots()``), ``build(shot, path)`` makes it 
 ``configs(shot)`` draws a valid overlap config for it. Nothing here reads the file back through overlap: the
 snapshot reader the invariants use is ``snapshot.py``'s own.
 
-Every armature is a keyed ``<A>.root`` bone (the body: location and a turn) with 1-3 chains of 2-6 connected
-bones parented to it, each chain keyed on its bones' rotation channels or unkeyed (dynamics only), each bone in a
+Every armature is a keyed ``<A>.root`` bone (the body: location and a turn) with an unkeyed ``<A>.hips`` and
+1-3 chains of 2-6 connected bones parented to it, each chain keyed on its bones' rotation channels or unkeyed (dynamics only), each bone in a
 drawn rotation mode. Around it: the action slotted or (where Blender has it) legacy, played as the active action
 and/or through an NLA strip, copies of it under other names, constraints, a scaled/rotated object parented to an
-animated empty, Unit Scale, a mesh skinned to the armature, Cycles and other F-Curve modifiers.
+animated empty, Unit Scale, a mesh skinned to the armature, Cycles and other F-Curve modifiers, baked F-Curves
+(sampled points, no keys: ``FCurve.convert_to_samples``) on the body or a chain, and props to collide with: an
+empty (animated, on Blender >= 4.4 sometimes through a second slot of the armature's own action) and a mesh by its
+bounds. Configs (``configs``) collide with the body's bones, another armature's bone, the props and colliders fitted
+from the skinned mesh (``auto``), and draw dynamics' limits and pins and ``collision: swept``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from dataclasses import dataclass, field
 
 import bpy
 from hypothesis import strategies as st
+from mathutils import Vector
 
 LAYERED = "slots" in bpy.types.Action.bl_rna.properties
 # Blender 4.4/4.5 still create an action through the old ``Action.fcurves`` API (a "Legacy Slot"); 5.0 removed it.
@@ -57,6 +62,7 @@ class Chain:
     channels: dict[str, list[Channel]]  # bone -> its keyed channels (empty when not keyed)
     modifier: str = "none"  # F-Curve modifier on every keyed channel of the chain
     constraint: bool = False  # a Limit Rotation constraint on its second bone
+    baked: bool = False  # its keyed channels converted to samples (no keys; never with a modifier)
 
 
 @dataclass
@@ -75,12 +81,27 @@ class Armature:
     location: tuple[float, float, float] = (0.0, 0.0, 0.0)
     parent_empty: bool = False  # parented to an empty that has its own (object) action
     root_constraint: bool = False  # a Limit Location on the root bone
-    mesh: bool = False  # a mesh skinned to the armature (armature modifier, vertex groups)
+    mesh: bool = False  # a mesh skinned to the armature (armature modifier, vertex groups; a box on the root)
     object_name: str = ""  # the object's final name (set by the strategy)
+    baked_root: bool = False  # the body's (root bone's) channels converted to samples
+    prop_empty: str = "none"  # "none" | "still" | "moving" (its own action) | "slot" (a slot of this action)
+    prop_mesh: bool = False  # a box mesh beside the chains, a collider by its bounds
 
     @property
     def root(self) -> str:
         return f"{self.name}.root"
+
+    @property
+    def hips(self) -> str:
+        return f"{self.name}.hips"
+
+    @property
+    def empty_name(self) -> str:
+        return f"{self.name}_prop"
+
+    @property
+    def mesh_name(self) -> str:
+        return f"{self.name}_crate"
 
 
 @dataclass
@@ -150,9 +171,10 @@ def chains_of(draw, arm: str, count: int, end: int, rigify_free: bool = True) ->
                 if draw(st.integers(0, 4)) == 0:  # now and then a keyed location too
                     channels[bone].append(_channel(draw, "location", draw(st.integers(0, 2)), frames,
                                                    [draw(_num(-0.2, 0.2)) for _ in frames]))
-        out.append(Chain(f"{arm.lower()}_{c}", bones, modes, keyed, channels,
-                         modifier=draw(st.sampled_from(MODIFIERS)) if keyed else "none",
-                         constraint=draw(st.integers(0, 5)) == 0))
+        modifier = draw(st.sampled_from(MODIFIERS)) if keyed else "none"
+        out.append(Chain(f"{arm.lower()}_{c}", bones, modes, keyed, channels, modifier=modifier,
+                         constraint=draw(st.integers(0, 5)) == 0,
+                         baked=keyed and modifier == "none" and draw(st.integers(0, 5)) == 0))
     return out
 
 
@@ -187,9 +209,14 @@ def shots(draw, max_armatures: int = 3) -> Shot:
             parent_empty=draw(st.integers(0, 3)) == 0,
             root_constraint=draw(st.integers(0, 3)) == 0,
             mesh=draw(st.integers(0, 2)) == 0,
+            baked_root=draw(st.integers(0, 5)) == 0,
+            prop_empty=draw(st.sampled_from(("none", "none", "still", "moving", "slot"))),
+            prop_mesh=draw(st.integers(0, 2)) == 0,
         )
         if not LAYERED:
             arm.legacy = True
+        if arm.prop_empty == "slot" and (arm.legacy or not LAYERED):
+            arm.prop_empty = "moving"  # a second slot needs a slotted action
         arm.object_name = name + (".renamed" if arm.renamed_object else "")
         armatures.append(arm)
     return Shot(armatures, unit_scale=draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 2.0))),
@@ -214,6 +241,8 @@ def _armature_object(arm: Armature):
     bpy.ops.object.mode_set(mode="EDIT")
     root = data.edit_bones.new(arm.root)
     root.head, root.tail = (0.0, 0.0, 1.0), (0.0, 0.3, 1.0)
+    hips = data.edit_bones.new(arm.hips)  # unkeyed, clear of the chains: the skinned box's bone
+    hips.head, hips.tail, hips.parent = (0.0, 0.1, 1.15), (0.0, 0.35, 1.15), root
     for c, chain in enumerate(arm.chains):
         parent = root
         x = 0.2 * (c - 1)
@@ -296,16 +325,61 @@ def _skinned_mesh(obj, arm: Armature):
             for dx in (-0.03, 0.03):
                 verts.append((dx, -0.2 * i - 0.1, 1.0 - 0.05 * i))
                 groups.append(bone)
+    # a box around the hips bone: enough vertices for ``colliders: auto`` to fit it a capsule
+    first = len(verts)
+    verts += [(x, y, z) for x in (-0.05, 0.05) for y in (0.12, 0.33) for z in (1.1, 1.2)]
     mesh = bpy.data.meshes.new(f"{arm.name}_body")
-    mesh.from_pydata(verts, [(i, i + 1) for i in range(0, len(verts) - 1, 2)], [])
+    mesh.from_pydata(verts, [(i, i + 1) for i in range(0, first - 1, 2)], [])
     mesh_obj = bpy.data.objects.new(f"{arm.name}_body", mesh)
     bpy.context.scene.collection.objects.link(mesh_obj)
     for index, bone in enumerate(groups):
         group = mesh_obj.vertex_groups.get(bone) or mesh_obj.vertex_groups.new(name=bone)
         group.add([index], 1.0, "REPLACE")
+    mesh_obj.vertex_groups.new(name=arm.hips).add(list(range(first, len(verts))), 1.0, "REPLACE")
     mod = mesh_obj.modifiers.new("Armature", "ARMATURE")
     mod.object = obj
     mesh_obj.parent = obj
+
+
+def _bake(fc, shot: Shot) -> None:
+    """The curve as samples at every frame of the shot, no keys (Blender's Bake Curve)."""
+    fc.convert_to_samples(1, shot.end + 1)
+
+
+def _props(shot: Shot, obj, arm: Armature, action) -> None:
+    """The props beside the chains, placed and sized from the armature as it stands at build time (so they are near
+    its chains whatever its transform): an empty (a sphere collider's object) and a box mesh (one by its bounds)."""
+    bpy.context.view_layer.update()
+    world, scale = obj.matrix_world.copy(), arm.scale
+    if arm.prop_empty != "none":
+        empty = bpy.data.objects.new(arm.empty_name, None)
+        bpy.context.scene.collection.objects.link(empty)
+        empty.location = world @ Vector((0.05, -0.45, 0.85))
+        empty.scale = (scale,) * 3
+        if arm.prop_empty != "still":
+            y0 = empty.location.y
+            if arm.prop_empty == "slot":  # the same action, a slot of its own (layered actions)
+                slot = action.slots.new(id_type="OBJECT", name=empty.name)
+                bag = action.layers[0].strips[0].channelbags.new(slot)
+                fc = bag.fcurves.new("location", index=1)
+                empty.animation_data_create()
+                empty.animation_data.action = action
+                empty.animation_data.action_slot = slot
+            else:
+                w = _Writer(empty, bpy.data.actions.new(f"{arm.name}_prop_act"), arm.legacy)
+                w.action.use_fake_user = True
+                w.assign(empty)
+                fc = w.new("location", 1, "Object Transforms")
+                w.assign(empty)
+            _key(fc, Channel("location", 1, [1.0, float(shot.end)], [y0 - 0.4 * scale, y0 + 0.4 * scale],
+                             ["BEZIER"] * 2, ["AUTO_CLAMPED"] * 2))
+    if arm.prop_mesh:
+        mesh = bpy.data.meshes.new(arm.mesh_name)
+        mesh.from_pydata([(x, y, z) for x in (-0.15, 0.15) for y in (-0.04, 0.04) for z in (-0.05, 0.05)], [], [])
+        crate = bpy.data.objects.new(arm.mesh_name, mesh)
+        bpy.context.scene.collection.objects.link(crate)
+        crate.location = world @ Vector((0.0, -0.6, 0.72))
+        crate.scale = (scale,) * 3
 
 
 def build_armature(shot: Shot, arm: Armature) -> None:
@@ -315,13 +389,18 @@ def build_armature(shot: Shot, arm: Armature) -> None:
     writer = _Writer(obj, action, arm.legacy)
     writer.assign(obj)  # the legacy API needs the action assigned to pick its slot up
     for ch in arm.root_channels:
-        _key(writer.new(f'pose.bones["{arm.root}"].{ch.prop}', ch.index, arm.root), ch)
+        fc = writer.new(f'pose.bones["{arm.root}"].{ch.prop}', ch.index, arm.root)
+        _key(fc, ch)
+        if arm.baked_root:
+            _bake(fc, shot)
     for chain in arm.chains:
         for bone, channels in chain.channels.items():
             for ch in channels:
                 fc = writer.new(f'pose.bones["{bone}"].{ch.prop}', ch.index, bone)
                 _key(fc, ch)
                 _modify(fc, chain.modifier)
+                if chain.baked:
+                    _bake(fc, shot)
         if chain.constraint and len(chain.bones) > 1:
             con = obj.pose.bones[chain.bones[1]].constraints.new("LIMIT_ROTATION")
             con.use_limit_x, con.min_x, con.max_x, con.influence = True, -0.5, 0.5, 0.5
@@ -336,7 +415,7 @@ def build_armature(shot: Shot, arm: Armature) -> None:
     anim = obj.animation_data
     if arm.other_nla:
         other = action.copy()
-        other.name = f"{arm.action}.base"
+        other.name = base_action(arm)
         track = anim.nla_tracks.new()
         track.name = "base"
         track.strips.new("base", 1, other)
@@ -366,6 +445,7 @@ def build_armature(shot: Shot, arm: Armature) -> None:
         obj.parent = empty
     if arm.mesh:
         _skinned_mesh(obj, arm)
+    _props(shot, obj, arm, action)
     if arm.renamed_object:
         obj.name = arm.object_name
 
@@ -440,7 +520,7 @@ def msd_params(draw) -> dict:
 def dynamics_params(draw, groups: list[str]) -> dict:
     out = {}
     if draw(st.booleans()):
-        out["preset"] = draw(st.sampled_from(("hair", "tail", "ear", "cloth_strip", "heavy")))
+        out["preset"] = draw(st.sampled_from(("hair", "tail", "ear", "cloth_strip", "heavy", "long_hair", "skirt")))
     if draw(st.booleans()) or not out:
         out.update(stiffness=draw(_pair(0.0, 4.0)), drag=draw(_pair(0.0, 1.0)), gravity=draw(_pair(0.0, 1.5)))
     if draw(st.booleans()):
@@ -449,7 +529,16 @@ def dynamics_params(draw, groups: list[str]) -> dict:
         v = draw(st.sampled_from(([0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [0.6, 0.0, -0.8])))
         out["gravity_dir"] = v
     if groups and draw(st.booleans()):
-        out["colliders"] = groups
+        out["colliders"] = draw(st.lists(st.sampled_from(groups), min_size=1, max_size=min(3, len(groups)),
+                                         unique=True))
+    if draw(st.integers(0, 2)) == 0:
+        out["collision"] = draw(st.sampled_from(("swept", "vrm")))
+    if draw(st.integers(0, 3)) == 0:
+        out["angle_limit"] = draw(st.one_of(_pair(0.0, 180.0), st.sampled_from((0.0, 10.0, 45.0))))
+    if draw(st.integers(0, 3)) == 0:
+        out["stretch"] = draw(_pair(0.0, 1.0))
+    if draw(st.integers(0, 3)) == 0:
+        out["pin"] = draw(st.one_of(_pair(0.0, 1.0), st.sampled_from((1.0, [0.0, 1.0], [1.0, 0.0]))))
     if draw(st.integers(0, 3)) == 0:
         out["wind"] = {"dir": draw(st.sampled_from(([1.0, 0.0, 0.0], [0.0, 1.0, 0.5]))),
                        "strength": draw(_num(0.0, 2.0)), "turbulence": draw(_num(0.0, 1.0)),
@@ -481,11 +570,18 @@ def _chain_entry(draw, arm: Armature, chain: Chain):
 def configs(draw, shot: Shot) -> dict:
     """A valid config for ``shot``: some chains of some armatures, 1-3 passes over them."""
     all_chains = [(arm, chain) for arm in shot.armatures for chain in arm.chains]
+    # a baked chain (samples, no keys) is refused by every pass that would write it (test_invariants checks the
+    # refusal): now and then one, else the others
+    baked = [(a, c) for a, c in all_chains if c.baked]
+    all_chains = [(a, c) for a, c in all_chains if not c.baked] or baked
+    if baked and all_chains is not baked and draw(st.integers(0, 7)) == 0:
+        all_chains.append(draw(st.sampled_from(baked)))
     picked = draw(st.lists(st.sampled_from(range(len(all_chains))), min_size=1, max_size=min(4, len(all_chains)),
                            unique=True))
     named = [all_chains[i] for i in sorted(picked)]
-    if not any(chain.keyed for _, chain in named) and draw(st.booleans()):
-        named.append(next((a, c) for a, c in all_chains if c.keyed))  # mostly some keyed chain to offset
+    first_keyed = next(((a, c) for a, c in all_chains if c.keyed), None)
+    if not any(chain.keyed for _, chain in named) and first_keyed and draw(st.booleans()):
+        named.append(first_keyed)  # mostly some keyed chain to offset
     used = list(dict.fromkeys(arm.name for arm, _ in named))
     by_name = {arm.name: arm for arm in shot.armatures}
     top_arm = draw(st.sampled_from(used))
@@ -502,14 +598,16 @@ def configs(draw, shot: Shot) -> dict:
         need_arm = several and not on_top
         give_arm = need_arm or draw(st.integers(0, 2)) == 0
         need_action = arm.play == "nla"
-        give_action = need_action or draw(st.integers(0, 2)) == 0
+        # a second target on one armature: a chain on the copy its NLA track below plays (``base_action``)
+        on_base = arm.other_nla and draw(st.integers(0, 3)) == 0
+        give_action = need_action or on_base or draw(st.integers(0, 2)) == 0
         explicit[chain.name] = (give_arm, give_action)
         if give_arm or give_action:
             entry = {"bones": entry} if isinstance(entry, list) else entry
             if give_arm:
                 entry["armature"] = arm.object_name
             if give_action:
-                entry["action"] = arm.action
+                entry["action"] = base_action(arm) if on_base else arm.action
         chains[chain.name] = entry
     # a top-level action only where every chain that does not name its own is on the top-level armature
     lacking = [arm for arm, chain in named if not explicit[chain.name][1]]
@@ -527,19 +625,25 @@ def configs(draw, shot: Shot) -> dict:
         cfg["frame_range"] = [draw(st.integers(1, 4)), shot.end + draw(st.integers(-4, 3))]
     if draw(st.integers(0, 6)) == 0:
         cfg["cyclic"] = True
-    # colliders on the root bone of an armature (its body)
-    groups = {}
+    # collider groups: the root bone of an armature (its body), another armature's root, the props, fitted ones
+    groups: dict = {}
     for arm in shot.armatures:
         if draw(st.integers(0, 2)) == 0:
-            shape = draw(st.sampled_from(("sphere", "capsule", "plane")))
-            if shape == "sphere":
-                col = {"bone": arm.root, "offset": [0.0, 0.0, 0.0], "radius": draw(_num(0.05, 0.3))}
-            elif shape == "capsule":
-                col = {"bone": arm.root, "offset": [0.0, -0.1, 0.0], "tail": [0.0, -0.6, 0.0],
-                       "radius": draw(_num(0.03, 0.15))}
-            else:
-                col = {"bone": arm.root, "offset": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, 1.0]}
-            groups[f"body_{arm.name.lower()}"] = [col]
+            groups[f"body_{arm.name.lower()}"] = [_root_shape(draw, arm.root)]
+        others = [o for o in shot.armatures if o is not arm]
+        if others and draw(st.integers(0, 3)) == 0:
+            other = draw(st.sampled_from(others))
+            groups[f"other_{arm.name.lower()}"] = [{"armature": other.object_name, **_root_shape(draw, other.root)}]
+        props = []
+        if arm.prop_empty != "none" and draw(st.booleans()):
+            props.append({"object": arm.empty_name, "offset": [0.0, 0.0, 0.0], "radius": draw(_num(0.03, 0.15))})
+        if arm.prop_mesh and draw(st.booleans()):
+            props.append({"object": arm.mesh_name})
+        if props:
+            groups[f"props_{arm.name.lower()}"] = props
+        if arm.mesh and draw(st.booleans()):
+            groups[f"auto_{arm.name.lower()}"] = draw(st.sampled_from(
+                ("auto", {"auto": True, "include": ["*.hips"]}, {"auto": True, "percentile": 100, "min_weight": 0.5})))
     if groups:
         cfg["colliders"] = groups
     # passes: dynamics first (no earlier pass may change what dynamics follows), each chain in one dynamics pass
@@ -549,7 +653,11 @@ def configs(draw, shot: Shot) -> dict:
         take = draw(st.integers(1, len(dyn_chains)))
         these, dyn_chains = dyn_chains[:take], dyn_chains[take:]
         arms = {a.name for a, c in named if c in these}
-        mine = [g for g in groups if len(arms) == 1 and g == f"body_{next(iter(arms)).lower()}"]
+        # a body group is the pass's own armature's (its chains may not be collider bones); an auto group is fitted
+        # on each target's armature, so only a pass on the one armature it was drawn for takes it
+        mine = [g for g in groups if (g.split("_", 1)[0] in ("body", "auto") and len(arms) == 1
+                                      and g.split("_", 1)[1] == next(iter(arms)).lower())
+                or g.split("_", 1)[0] in ("other", "props")]
         p = {"pass": "dynamics", "chains": [c.name for c in these], **draw(dynamics_params(mine))}
         pipeline.append(p)
     keyed = [c.name for _, c in named if c.keyed]
@@ -567,6 +675,21 @@ def configs(draw, shot: Shot) -> dict:
         pipeline.append(p)
     cfg["pipeline"] = pipeline
     return cfg
+
+
+def base_action(arm: Armature) -> str:
+    """The copy of ``arm``'s action an NLA track below plays (``Armature.other_nla``)."""
+    return f"{arm.action}.base"
+
+
+def _root_shape(draw, bone: str) -> dict:
+    """A sphere, capsule or plane on ``bone`` (a body's root)."""
+    shape = draw(st.sampled_from(("sphere", "capsule", "plane")))
+    if shape == "sphere":
+        return {"bone": bone, "offset": [0.0, 0.0, 0.0], "radius": draw(_num(0.05, 0.3))}
+    if shape == "capsule":
+        return {"bone": bone, "offset": [0.0, -0.1, 0.0], "tail": [0.0, -0.6, 0.0], "radius": draw(_num(0.03, 0.15))}
+    return {"bone": bone, "offset": [0.0, 0.0, -0.3], "normal": [0.0, 0.0, 1.0]}
 
 
 def _channels_for(shot: Shot, named, names, kind: str) -> list[str]:

@@ -1,7 +1,7 @@
 """A whole-file snapshot read straight from bpy's RNA, sharing nothing with overlap's readers.
 
 ``snapshot()`` reads the open file: every action (every layer, strip, channelbag and slot, or the old
-``Action.fcurves``) with every F-Curve's keys, key attributes, curve settings and modifiers; every object with
+``Action.fcurves``) with every F-Curve's keys, key attributes, sampled points, curve settings and modifiers; every object with
 its RNA properties, pose bones, constraints, modifiers, vertex groups, animation data and NLA; armatures' bones;
 meshes' vertices; the scene's frame settings, rate and units. Values are plain tuples, so two snapshots compare
 with ``==`` and ``diff()`` names what differs.
@@ -93,6 +93,7 @@ def fcurve(fc) -> dict:
         "settings": {s: _value(getattr(fc, s)) for s in ("extrapolation", "mute", "hide", "lock", "select",
                                                           "color_mode", "color", "auto_smoothing", "is_valid")
                      if hasattr(fc, s)},
+        "samples": tuple(tuple(p.co) for p in fc.sampled_points),  # a baked curve's (it has no keys)
         "group": fc.group.name if fc.group is not None else None,
         "modifiers": tuple((m.type, tuple(sorted(rna(m, {"active", "show_expanded"}).items()))) for m in fc.modifiers),
     }

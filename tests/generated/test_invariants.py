@@ -9,7 +9,12 @@ for every chain the config names:
 - the report's counts equal a recount from the written file;
 - what plays (the pose after ``frame_set``, through the active action or its NLA strip) is what overlap wrote;
   ``keys: sparse`` keeps its tolerance as played (against the same config with dense keys); a dynamics chain plays
-  no deeper inside its colliders than the report's ``max_penetration_played_m``;
+  no deeper inside its colliders (its armature's bones, another armature's, an object's transform, a mesh by its
+  bounds, capsules fitted from the skin) than the report's ``max_penetration_played_m``, and with
+  ``collision: swept`` not inside beyond the skin at any whole frame unless the report warns of it;
+- dynamics' limits and pins win at every whole frame: no bone plays farther from its animated direction than its
+  ``angle_limit``, and a joint pinned with weight 1 plays its animated direction;
+- a pass that would write a baked channel (samples, no keys) is refused in one line, nothing written;
 - ``reset`` gives the input back exactly and touches no other action (not a copy the animator made of a processed
   one); apply -> reset -> apply and apply -> apply are the same as apply;
 - ``check`` says up to date right after apply, and not after a change to a chain's inputs (its keys; for a
@@ -19,6 +24,7 @@ for every chain the config names:
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -62,7 +68,8 @@ class Plan:
 
     def __init__(self, shot: shots.Shot, cfg: dict):
         self.shot, self.cfg = shot, cfg
-        self.chains = {c.name: (a, c) for a in shot.armatures for c in a.chains if c.name in cfg["chains"]}
+        self.chains = {c.name: (_target(a, cfg["chains"][c.name]), c) for a in shot.armatures for c in a.chains
+                       if c.name in cfg["chains"]}
         self.passes: dict[str, list[dict]] = {name: [] for name in self.chains}
         for p in cfg["pipeline"]:
             for name in p.get("chains", list(self.chains)):
@@ -90,6 +97,14 @@ class Plan:
             for bone in chain.bones:
                 out.setdefault(arm.action, {})[bone] = self.props(chain, bone)
         return out
+
+
+def _target(arm: shots.Armature, entry) -> shots.Armature:
+    """``arm`` as the chain ``entry`` processes it: on the copy of its action an NLA track below plays (a second
+    target on the armature; what plays is the action above it: ``play`` "base"), or as it is."""
+    if isinstance(entry, dict) and entry.get("action") == shots.base_action(arm):
+        return dataclasses.replace(arm, action=shots.base_action(arm), play="base")
+    return arm
 
 
 def _may_change(plan: Plan, action: str, data_path: str) -> bool:
@@ -126,7 +141,7 @@ def masked(snap: dict, plan: Plan) -> dict:
         act["groups"] = tuple(g for g in act["groups"] if not _is_chain_group(plan, name, g))
         for key in list(act["curves"]):
             if _may_change(plan, name, key[1]):
-                act["curves"][key] = {k: v for k, v in act["curves"][key].items() if k != "keys"}
+                act["curves"][key] = {k: v for k, v in act["curves"][key].items() if k not in ("keys", "samples")}
                 if _created_ok(plan, name, key[1]):
                     del act["curves"][key]
     for ob in snap["objects"].values():
@@ -275,7 +290,7 @@ def check_plays(plan: Plan, report: dict, path: Path) -> None:
     action's F-Curves (modifiers included) at that frame, through the active action or the widened strip."""
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     scene = bpy.context.scene
-    for arm in {a.name: a for a, _ in plan.chains.values()}.values():
+    for arm in {(a.name, a.action): a for a, _ in plan.chains.values() if a.play != "base"}.values():
         ob = bpy.data.objects[arm.object_name]
         action = bpy.data.actions[arm.action]
         slot = ob.animation_data.action_slot if shots.LAYERED and ob.animation_data.action is not None else None
@@ -346,8 +361,9 @@ def _played(plan: Plan, sparse: dict, report: dict) -> dict:
     scene = bpy.context.scene
     for name, p in sparse.items():
         arm, chain = plan.chains[name]
-        if chain.constraint or chain.modifier not in ("none", "cycles"):
-            continue  # a constraint or a modifier acts on what the keys say (the report warns: README "Modifiers")
+        if chain.constraint or chain.modifier not in ("none", "cycles") or arm.play == "base":
+            continue  # a constraint or a modifier acts on what the keys say (the report warns: README "Modifiers");
+            # the action above a copy in the NLA is what plays
         ob = bpy.data.objects[arm.object_name]
         action = bpy.data.actions[arm.action]
         lo, hi = _range_of(report, arm)
@@ -367,12 +383,104 @@ def _played(plan: Plan, sparse: dict, report: dict) -> dict:
     return out
 
 
-def check_contacts(plan: Plan, report: dict, path: Path) -> None:
-    """Collider contact as played: how deep a chain bone's tail is inside a collider of its pass (Blender's pose
-    after ``frame_set``, the collider on its bone's pose) is at most the report's ``max_penetration_played_m``.
-    One-sided (the joints' ``hit_radius`` is left out, which only makes a contact shallower)."""
+PRESETS = Path(__file__).resolve().parents[2] / "presets"
+SKIN_M = 1e-5  # collision: swept leaves a joint 1e-6 of its length outside; float32 keys play it a little off that
+
+
+def effective(p: dict) -> dict:
+    """A pass's parameters as the run takes them: its preset's (read from the preset file), then its own."""
+    out = {}
+    if "preset" in p:
+        out.update(yaml.safe_load((PRESETS / p["pass"] / f"{p['preset']}.yaml").read_text())["params"])
+    out.update({k: v for k, v in p.items() if k not in ("pass", "preset", "chains")})
+    return out
+
+
+def per_joint(value, default: float, n: int) -> list[float]:
+    """A number or ``[root, tip]`` (linear over bone index / (n - 1)) for each of ``n`` joints."""
+    if value is None:
+        return [default] * n
+    if isinstance(value, (list, tuple)):
+        return [value[0] + (value[1] - value[0]) * i / (n - 1) for i in range(n)] if n > 1 else [value[0]] * n
+    return [float(value)] * n
+
+
+def _is_auto(spec) -> bool:
+    return spec == "auto" or isinstance(spec, dict)
+
+
+def _bounds_shape(ob) -> dict:
+    """A mesh object's collider by its bounds, in its local units (README "Colliders"): along the longest side of
+    the vertices' box a capsule, its radius half the larger other side, its ends a radius in; a ball for a cube."""
     from mathutils import Vector
 
+    xs = [[v.co[i] for v in ob.data.vertices] for i in range(3)]
+    low, high = Vector([min(x) for x in xs]), Vector([max(x) for x in xs])
+    size, centre = high - low, (low + high) / 2
+    axis = max(range(3), key=lambda i: size[i])
+    radius = max(size[i] for i in range(3) if i != axis) / 2
+    half = size[axis] / 2 - radius
+    if half <= 1e-9 * size[axis]:
+        return {"offset": centre, "radius": max(size) / 2}
+    along = Vector([half if i == axis else 0.0 for i in range(3)])
+    return {"offset": centre - along, "tail": centre + along, "radius": radius}
+
+
+def collider_shapes(plan: Plan, report: dict, p: dict, arm: shots.Armature) -> list[tuple]:
+    """``(object, bone or None, shape in that object's or bone's local units)`` for every collider of pass ``p``
+    acting on ``arm``'s chains, read from the config and the open file (a fitted group: from the report's
+    ``colliders_fitted``, the capsules it says it used)."""
+    from mathutils import Vector
+
+    unit = bpy.context.scene.unit_settings.scale_length
+    out = []
+    for group in p["colliders"]:
+        spec = plan.cfg["colliders"][group]
+        if _is_auto(spec):
+            fitted = next(e for e in report["colliders_fitted"] if e["group"] == group
+                          and e["armature"] == arm.object_name)
+            spec = [{k: v for k, v in c.items() if v is not None and k != "vertices"} for c in fitted["colliders"]]
+        for c in spec:
+            if "object" in c:
+                source, bone = bpy.data.objects[c["object"]], None
+            else:
+                source, bone = bpy.data.objects[c.get("armature", arm.object_name)], c["bone"]
+            if "object" in c and not {"offset", "radius", "tail", "normal"} & set(c):
+                shape = _bounds_shape(source)
+            else:
+                shape = {k: Vector(c[k]) / unit for k in ("offset", "tail") if k in c}
+                if "normal" in c:
+                    shape["normal"] = Vector(c["normal"])
+                else:
+                    shape["radius"] = c["radius"] / unit
+            out.append((source, bone, shape))
+    return out
+
+
+def depth_inside(shape: dict, m, point) -> float:
+    """How deep ``point`` (world) is inside ``shape`` placed by the world matrix ``m`` (negative: outside); world
+    units. A radius follows the matrix's scale (the cube root of its volume scale)."""
+    a = m @ shape["offset"]
+    if "normal" in shape:
+        return -(point - a).dot((m.to_3x3() @ shape["normal"]).normalized())
+    b = m @ shape["tail"] if "tail" in shape else a
+    ab = b - a
+    t = 0.0 if ab.length == 0 else max(0.0, min(1.0, (point - a).dot(ab) / ab.dot(ab)))
+    return shape["radius"] * abs(m.to_3x3().determinant()) ** (1 / 3) - (point - (a + ab * t)).length
+
+
+def _warned_inside(report: dict, index: int, chain: shots.Chain) -> bool:
+    entry = next(e for e in report["passes"] if e["index"] == index)
+    return any("inside" in w and any(b in w for b in chain.bones) for w in entry["warnings"] + report["warnings"])
+
+
+def check_contacts(plan: Plan, report: dict, path: Path) -> None:
+    """Collider contact as played: how deep a chain bone's tail is inside a collider of its pass (Blender's pose
+    after ``frame_set``, the collider on its bone's pose or its object's transform, a mesh's by its bounds, a
+    fitted group as the report lists it) is at most the report's ``max_penetration_played_m``; with
+    ``collision: swept`` (dense keys, no limit or pin to win over it) no tail is inside beyond the skin at any
+    whole frame, unless the report warns of it (a collider no pose at the bone's length clears). One-sided (the
+    joints' ``hit_radius`` is left out, which only makes a contact shallower)."""
     passes = [(i, p) for i, p in enumerate(plan.cfg["pipeline"]) if p["pass"] == "dynamics" and p.get("colliders")]
     if not passes:
         return
@@ -381,42 +489,106 @@ def check_contacts(plan: Plan, report: dict, path: Path) -> None:
     unit = scene.unit_settings.scale_length
     for index, p in passes:
         entry = next(e for e in report["passes"] if e["index"] == index)
+        params = effective(p)
         for name in p.get("chains", list(plan.chains)):
             arm, chain = plan.chains[name]
-            if chain.constraint or arm.parent_empty or chain.modifier not in ("none", "cycles"):
+            if (chain.constraint or arm.parent_empty or chain.modifier not in ("none", "cycles") or arm.play == "base"
+                    or len(plan.passes[name]) > 1):
                 # a constraint or a modifier acts on what the keys say, which is what the report measures as played
-                # (it warns of the modifiers: README "Modifiers"); an animated parent's matrix is not the rig's own
+                # (it warns of the modifiers: README "Modifiers"); an animated parent's matrix is not the rig's own;
+                # the action above a copy in the NLA is what plays; a later pass changes what dynamics measured
                 continue
             ob = bpy.data.objects[arm.object_name]
-            scale = ob.scale[0]
-            shapes = [c for g in p["colliders"] for c in plan.cfg["colliders"][g]]
+            scale = ob.matrix_world.to_scale()[0]
+            shapes = collider_shapes(plan, report, p, arm)
             lo, hi = _range_of(report, arm)
-            deepest = 0.0
+            deepest, where = 0.0, None
             for frame in range(int(lo), int(hi) + 1):
                 scene.frame_set(frame)
-                for c in shapes:
-                    m = ob.matrix_world @ ob.pose.bones[c["bone"]].matrix
-                    point = m @ (Vector(c["offset"]) / unit)
-                    for bone in chain.bones:
-                        tail = ob.matrix_world @ ob.pose.bones[bone].tail
-                        if "normal" in c:
-                            normal = (m.to_3x3() @ Vector(c["normal"])).normalized()
-                            depth = -(tail - point).dot(normal)
-                        else:
-                            a = point
-                            b = m @ (Vector(c["tail"]) / unit) if "tail" in c else point
-                            ab = b - a
-                            t = 0.0 if ab.length == 0 else max(0.0, min(1.0, (tail - a).dot(ab) / ab.dot(ab)))
-                            depth = c["radius"] / unit * scale - (tail - (a + ab * t)).length
-                        deepest = max(deepest, depth / scale * unit)
+                for source, bone, shape in shapes:
+                    m = source.matrix_world @ source.pose.bones[bone].matrix if bone else source.matrix_world
+                    for b in chain.bones:
+                        depth = depth_inside(shape, m, ob.matrix_world @ ob.pose.bones[b].tail) / scale * unit
+                        if depth > deepest:
+                            deepest, where = depth, (frame, b, source.name, bone)
             stated = entry["chains"][name]["max_penetration_played_m"]
             assert deepest <= stated + 1e-4, \
-                f"chain {name}: plays {deepest:.4g} m inside a collider, the report says {stated:.4g} m"
+                f"chain {name}: plays {deepest:.4g} m inside a collider ({where}), the report says {stated:.4g} m"
+            n = len(chain.bones)
+            free = (all(a >= 180.0 for a in per_joint(params.get("angle_limit"), 180.0, n))
+                    and not any(per_joint(params.get("pin"), 0.0, n)))
+            if params.get("collision") == "swept" and params.get("keys", "dense") == "dense" and free:
+                assert deepest <= SKIN_M or _warned_inside(report, index, chain), \
+                    f"chain {name} (collision: swept): plays {deepest:.4g} m inside a collider ({where})"
+
+
+def check_limits(plan: Plan, report: dict, inp: Path, out: Path) -> None:
+    """Limits and pins as played (docs/SPEC.md Pass 4, "limits", "pins": they win over the collision, at every whole
+    frame): each dynamics bone's world direction is within its ``angle_limit`` of its animated direction, and a
+    joint pinned with weight 1 plays its animated direction. The animated direction is the +Y of (the parent as
+    played) x (the bone's rest offset from it) x (the bone's own pose in the input at that frame; a loop's last frame
+    is its first: README "cyclic"; with the top-level ``cyclic: true`` only frames within the chain's keys, which
+    it makes loops the input does not play). Dense keys only
+    (sparse keys are within ``tolerance`` of them), chains no constraint or modifier acts on."""
+    todo, spans = [], {}
+    for p in plan.cfg["pipeline"]:
+        if p["pass"] != "dynamics":
+            continue
+        params = effective(p)
+        if params.get("keys", "dense") != "dense" or ("angle_limit" not in params and "pin" not in params):
+            continue
+        for name in p.get("chains", list(plan.chains)):
+            arm, chain = plan.chains[name]
+            if (chain.constraint or chain.modifier not in ("none", "cycles") or arm.play == "base"
+                    or len(plan.passes[name]) > 1):
+                continue
+            n = len(chain.bones)
+            limits = [0.0 if pin >= 1.0 else limit for limit, pin in
+                      zip(per_joint(params.get("angle_limit"), 180.0, n), per_joint(params.get("pin"), 0.0, n))]
+            if min(limits) < 180.0:
+                todo.append((name, arm, chain, limits, bool(params.get("cyclic") or plan.cfg.get("cyclic"))))
+                # the top-level ``cyclic: true`` makes each of the chain's curves a loop over its keys, which the
+                # input does not play outside them: only frames within the keys are the input's animated pose
+                keys = [f for chs in chain.channels.values() for c in chs for f in c.frames]
+                spans[name] = (min(keys), max(keys)) if plan.cfg.get("cyclic") and keys else (-math.inf, math.inf)
+    if not todo:
+        return
+    bpy.ops.wm.open_mainfile(filepath=str(inp), load_ui=False)
+    scene = bpy.context.scene
+    animated = {}
+    for name, arm, chain, _, _ in todo:
+        ob = bpy.data.objects[arm.object_name]
+        lo, hi = _range_of(report, arm)
+        for frame in range(int(lo), int(hi) + 1):
+            scene.frame_set(frame)
+            for b in chain.bones:
+                animated[(name, b, frame)] = ob.pose.bones[b].matrix_basis.copy()
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    scene = bpy.context.scene
+    for name, arm, chain, limits, loop in todo:
+        ob = bpy.data.objects[arm.object_name]
+        lo, hi = _range_of(report, arm)
+        for frame in range(int(lo), int(hi) + 1):
+            scene.frame_set(frame)
+            own = lo if loop and frame == hi else frame  # a loop's last frame is its first again (the seam)
+            if not spans[name][0] <= own <= spans[name][1]:
+                continue
+            for b, limit in zip(chain.bones, limits):
+                pb = ob.pose.bones[b]
+                parent = pb.parent
+                rest = parent.bone.matrix_local.inverted() @ pb.bone.matrix_local
+                axis = (ob.matrix_world @ parent.matrix @ rest @ animated[(name, b, int(own))]).to_3x3().col[1]
+                played = (ob.matrix_world @ pb.matrix).to_3x3().col[1]
+                angle = math.degrees(axis.angle(played, 0.0))
+                assert angle <= limit + 1e-3, \
+                    f"chain {name}: {b} at frame {frame} plays {angle:.5g} deg from its animated direction, " \
+                    f"its limit is {limit:g} deg"
 
 
 def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
     """Change one input of a chain in ``path``, save as ``out``: a written key of a keyed chain, or for a
-    dynamics chain the body's (root bone's) keys. Returns what was changed."""
+    dynamics chain the body's (root bone's) keys or the motion of an empty it collides with. Returns what was
+    changed."""
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     names = [n for n in plan.chains if plan.passes[n]]
     if not names:
@@ -425,7 +597,13 @@ def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
     dynamic = any(p["pass"] == "dynamics" for p in plan.passes[chain.name])
     action = bpy.data.actions[arm.action]
     curves = [fc for fc in _all_fcurves(action)]
-    if dynamic:
+    props = [c["object"] for p in plan.passes[chain.name] for g in p.get("colliders", ())
+             if not _is_auto(spec := plan.cfg["colliders"][g]) for c in spec
+             if "radius" in c and "object" in c and bpy.data.objects[c["object"]].animation_data]
+    if dynamic and props and which % 2:
+        target = _own_fcurves(bpy.data.objects[props[0]])
+        what = f"the motion of {props[0]}, a collider of dynamics chain {chain.name}"
+    elif dynamic:
         target = [fc for fc in curves if fc.data_path.startswith(f'pose.bones["{arm.root}"]')]
         what = f"the body {arm.root} of dynamics chain {chain.name}"
     else:
@@ -435,13 +613,25 @@ def edit(path: Path, out: Path, plan: Plan, which: int) -> str:
     if not target:  # e.g. a pass limited to channels the chain has no keys on
         return ""
     fc = target[0]
-    kp = fc.keyframe_points[len(fc.keyframe_points) // 2]
-    kp.co.y += 0.25
-    kp.handle_left.y += 0.25
-    kp.handle_right.y += 0.25
+    # a written key; the body's whole curve (one key of it may lie outside the range, or behind a constant key)
+    for kp in fc.keyframe_points if dynamic else fc.keyframe_points[len(fc.keyframe_points) // 2:][:1]:
+        kp.co.y += 0.25
+        kp.handle_left.y += 0.25
+        kp.handle_right.y += 0.25
+    for point in fc.sampled_points:  # a baked body curve: its samples
+        point.co.y += 0.25
     fc.update()
     bpy.ops.wm.save_as_mainfile(filepath=str(out))
     return what + f" ({fc.data_path}[{fc.array_index}])"
+
+
+def _own_fcurves(ob) -> list:
+    """The F-Curves animating ``ob``: its action's, on Blender >= 4.4 those of its slot."""
+    action = ob.animation_data.action
+    if not shots.LAYERED:
+        return list(action.fcurves)
+    return [fc for layer in action.layers for s in layer.strips for bag in s.channelbags
+            if bag.slot == ob.animation_data.action_slot for fc in bag.fcurves]
 
 
 def _all_fcurves(action) -> list:
@@ -481,6 +671,8 @@ def test_invariants_over_generated_shots(tmp_path, data):
         with open(os.environ["GENERATED_TIMES"], "a") as log:
             log.write(f"{time.perf_counter() - started:.1f}s {len(shot.armatures)} armatures, "
                       f"{[p['pass'] + '/' + str(p.get('step_hz', '')) for p in cfg['pipeline']]}\n")
+            if os.environ.get("GENERATED_TIMES_FULL"):
+                log.write(f"  config: {json.dumps(cfg)}\n  shot: {shot!r}\n")
 
 
 def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None:
@@ -493,6 +685,16 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     before = snapshot.open_snapshot(work / "in.blend")
     code, out = run("apply", config, "-i", work / "in.blend", "-o", work / "out.blend", "--report", work / "out.json",
                     "-q")
+    baked = any(chain.baked for _, chain in plan.chains.values())  # (a chain no pass takes must have keys too)
+    unfit = any(_is_auto(g) for g in cfg.get("colliders", {}).values()) and "fits no capsule" in out
+    if baked or unfit:
+        # a pass would write a baked channel (samples, no keys), or a fitted group got no capsule (the skin too
+        # close to the chains for their hit_radius, say at Unit Scale 0.01): refused in one line, nothing written
+        assert code == 1 and len(out.strip().splitlines()) == 1, out
+        assert unfit or any(s in out for s in ("is baked", "has no keys", "no keyed bones")), out
+        assert not (work / "out.blend").exists() and not (work / "out.json").exists()
+        same(before, snapshot.open_snapshot(work / "in.blend"), "a refused apply changed its input")
+        return
     assert code == 0, out
     report = json.loads((work / "out.json").read_text())
     assert report["reapplied"] is False, report["warnings"]
@@ -503,6 +705,7 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     check_plays(plan, report, work / "out.blend")
     check_sparse(plan, work, work / "dense.yaml", report)
     check_contacts(plan, report, work / "out.blend")
+    check_limits(plan, report, work / "in.blend", work / "out.blend")
 
     code, out = run("check", config, work / "out.blend")  # also where apply changed nothing: nothing to re-apply
     assert code == 0 and out.startswith("up to date"), out
