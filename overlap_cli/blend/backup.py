@@ -396,8 +396,8 @@ def created_ids(action) -> set[str]:
 
 def frame_range_before(action) -> tuple[int, int] | None:
     """``action``'s frame range as it was before overlap changed it (``scene.action_frame_range`` of the action
-    reset), without resetting it: its first and last key over every F-Curve, the originals' for the channels
-    overlap changed, none for those it created. None when that cannot be told so (a schema 1 backup, or an action
+    reset), without resetting it: its first and last key (or a baked curve's sample) over every F-Curve, the
+    originals' for the channels overlap changed, none for those it created. None when that cannot be told so (a schema 1 backup, or an action
     whose range Blender does not give that way now: the same reckoning on the action as it is is checked against
     Blender's own ``frame_range`` first)."""
     data = action[PROP]
@@ -416,9 +416,10 @@ def frame_range_before(action) -> tuple[int, int] | None:
             key = (fc.data_path, fc.array_index)
             was = twins.get(key) if ours and key in changed else None if ours and key in created else fc
             for span, curve in ((now, fc), (before, was)):
-                points = curve.keyframe_points if curve is not None else ()
-                if len(points):
-                    span[0], span[1] = min(span[0], points[0].co[0]), max(span[1], points[-1].co[0])
+                # a baked curve's samples count as keys do (Blender's frame_range spans both)
+                for points in (curve.keyframe_points, curve.sampled_points) if curve is not None else ():
+                    if len(points):
+                        span[0], span[1] = min(span[0], points[0].co[0]), max(span[1], points[-1].co[0])
     if not now[0] <= now[1] or not before[0] <= before[1]:
         return None
     now[1] = now[1] if now[1] > now[0] else now[0] + 1.0  # Blender makes an action at least a frame long

@@ -7,7 +7,7 @@ snapshot reader the invariants use is ``snapshot.py``'s own.
 Every armature is a keyed ``<A>.root`` bone (the body: location and a turn) with an unkeyed ``<A>.hips`` and
 1-3 chains of 2-6 connected bones parented to it, each chain keyed on its bones' rotation channels or unkeyed (dynamics only), each bone in a
 drawn rotation mode. Around it: the action slotted or (where Blender has it) legacy, played as the active action
-and/or through an NLA strip, copies of it under other names, constraints, a scaled/rotated object parented to an
+and/or through an NLA strip (at its own frames or later), copies of it under other names, constraints, a scaled/rotated object parented to an
 animated empty, Unit Scale, a mesh skinned to the armature, Cycles and other F-Curve modifiers, baked F-Curves
 (sampled points, no keys: ``FCurve.convert_to_samples``) on the body or a chain, and props to collide with: an
 empty (animated, on Blender >= 4.4 sometimes through a second slot of the armature's own action) and a mesh by its
@@ -73,6 +73,7 @@ class Armature:
     root_channels: list[Channel]
     legacy: bool = False  # the action made through the old Action.fcurves API
     play: str = "active"  # "active" | "nla" (only a strip plays it) | "both"
+    nla_shift: int = 0  # play "nla": the strip plays the action this many frames later than its keys say
     other_nla: bool = False  # an NLA track below with a copy of the action
     copies: int = 0  # unassigned copies of the action under other names
     renamed_object: bool = False  # the object renamed after its action was made (slot name is the old one)
@@ -213,6 +214,8 @@ def shots(draw, max_armatures: int = 3) -> Shot:
             prop_empty=draw(st.sampled_from(("none", "none", "still", "moving", "slot"))),
             prop_mesh=draw(st.integers(0, 2)) == 0,
         )
+        if arm.play == "nla":
+            arm.nla_shift = draw(st.sampled_from((0, 0, 0, 5)))
         if not LAYERED:
             arm.legacy = True
         if arm.prop_empty == "slot" and (arm.legacy or not LAYERED):
@@ -424,8 +427,8 @@ def build_armature(shot: Shot, arm: Armature) -> None:
         track.name = "shot"
         start = min(f for chs in [arm.root_channels] + [c for ch in arm.chains for c in ch.channels.values()]
                     for c in chs for f in c.frames[:1])
-        strip = track.strips.new(arm.action, int(start), action)
-        strip.action_frame_start = start  # plays the action at its own frames
+        strip = track.strips.new(arm.action, int(start) + arm.nla_shift, action)
+        strip.action_frame_start = start  # plays the action at its own frames, or nla_shift frames later
         if arm.play == "nla":
             anim.action = None
     obj.scale = (arm.scale,) * 3
@@ -636,7 +639,7 @@ def configs(draw, shot: Shot) -> dict:
             groups[f"other_{arm.name.lower()}"] = [{"armature": other.object_name, **_root_shape(draw, other.root)}]
         props = []
         if arm.prop_empty != "none" and draw(st.booleans()):
-            props.append({"object": arm.empty_name, "offset": [0.0, 0.0, 0.0], "radius": draw(_num(0.03, 0.15))})
+            props.append({"object": arm.empty_name, "offset": [0.0, 0.0, 0.0], "radius": draw(_num(0.03, 0.25))})
         if arm.prop_mesh and draw(st.booleans()):
             props.append({"object": arm.mesh_name})
         if props:

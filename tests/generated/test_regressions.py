@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+
 import bpy
+import pytest
 import yaml
 from click.testing import CliRunner
 from shots import LAYERED, Armature, Chain, Channel, Shot, build
@@ -82,10 +85,7 @@ def test_a_pass_on_a_baked_channel_is_refused_in_one_line(tmp_path):
     body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
     build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig")], end=12), tmp_path / "in.blend")
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "in.blend"), load_ui=False)
-    action = bpy.data.actions["Walk"]
-    fcurves = action.fcurves if not LAYERED else [fc for layer in action.layers for strip in layer.strips
-                                                  for bag in strip.channelbags for fc in bag.fcurves]
-    for fc in fcurves:
+    for fc in _fcurves_of(bpy.data.actions["Walk"]):
         if "Rig.c0" in fc.data_path:
             fc.convert_to_samples(1, 13)
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "in.blend"))
@@ -101,3 +101,71 @@ def test_a_pass_on_a_baked_channel_is_refused_in_one_line(tmp_path):
             result.output
         assert not out.exists()
     assert (tmp_path / "in.blend").read_bytes() == original
+
+
+def test_check_counts_a_baked_body_in_the_frame_range_overlap_read(tmp_path):
+    """The body's curves baked to samples over frames 1-21, the chain keyed to frame 20 and offset 2 frames (to 22):
+    ``check`` right after apply said "its frame range is 1-20 now, it was 1-21 when overlap processed it". The range
+    before overlap was reckoned from the keys alone, and Blender's ``frame_range`` spans a baked curve's samples
+    too (backup.frame_range_before)."""
+    bones = ["Rig.c0.000", "Rig.c0.001"]
+    keyed = {b: [_channel("rotation_euler", 0, [1.0, 6.0, 20.0], [0.0, 0.6, 0.0])] for b in bones}
+    chain = Chain("tail", bones, ["XYZ", "XYZ"], True, keyed)
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig", baked_root=True)], end=21),
+          tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({"version": 1, "chains": {"tail": bones},
+                                      "pipeline": [{"pass": "offset", "base_delay": 2.0}]}))
+    run = CliRunner().invoke
+    result = run(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
+    assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
+
+
+@pytest.mark.xfail(strict=True, reason="dynamics evaluates the other objects at the action's frame, not at the scene "
+                                       "frame a later NLA strip plays it at (blend/rig.py BlenderRig.evaluate)")
+def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_path):
+    """The action plays only through an NLA strip 5 frames later than its keys; an empty moving past the chain is
+    its collider (swept). As played, the tail goes 16 cm inside the empty at scene frame 14 (the action's 9) and
+    the report says 0 m: the armature is evaluated with the action made active at its own frames, and the empty at
+    those same frame numbers, 5 frames early, so the simulation met the empty where it had been (found on 4.5 by
+    the generated shots)."""
+    from mathutils import Vector
+
+    bones = ["Rig.c0.000", "Rig.c0.001", "Rig.c0.002"]
+    chain = Chain("tail", bones, ["XYZ", "XYZ", "QUATERNION"], False, {})
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 1.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig", play="nla", nla_shift=5,
+                         prop_empty="moving")], end=24), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "action": "Walk", "chains": {"tail": bones},
+        "colliders": {"prop": [{"object": "Rig_prop", "offset": [0.0, 0.0, 0.0], "radius": 0.3}]},
+        "pipeline": [{"pass": "dynamics", "gravity": 0.5, "colliders": ["prop"], "collision": "swept"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
+                                      str(tmp_path / "out.blend"), "--report", str(tmp_path / "out.json"), "-q"])
+    assert result.exit_code == 0, result.output
+    stated = json.loads((tmp_path / "out.json").read_text())["passes"][0]["chains"]["tail"]["max_penetration_played_m"]
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    rig, prop = bpy.data.objects["Rig"], bpy.data.objects["Rig_prop"]
+    deepest = 0.0
+    for frame in range(6, 18):  # the strip's frames: the action's 1..12
+        bpy.context.scene.frame_set(frame)
+        centre = prop.matrix_world.translation
+        for bone in bones:
+            deepest = max(deepest, 0.3 - (rig.matrix_world @ rig.pose.bones[bone].tail - Vector(centre)).length)
+    assert deepest <= stated + 1e-4, (deepest, stated)
+
+
+def _fcurves_of(thing) -> list:
+    """The F-Curves of an action, or of an object's action (on Blender >= 4.4 its slot's)."""
+    if isinstance(thing, bpy.types.Action):
+        action, slot = thing, None
+    else:
+        action, slot = thing.animation_data.action, thing.animation_data.action_slot if LAYERED else None
+    if not LAYERED:
+        return list(action.fcurves)
+    return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags
+            if slot is None or bag.slot == slot for fc in bag.fcurves]
