@@ -159,6 +159,37 @@ def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_pa
     assert deepest <= stated + 1e-4, (deepest, stated)
 
 
+@pytest.mark.xfail(strict=True, reason="collision: swept computes NaN for a joint whose head is inside a sphere "
+                                       "centred on the chain's root, and writes a zero quaternion (passes/dynamics.py)")
+def test_swept_collision_inside_a_sphere_around_the_chain_root_writes_unit_quaternions(tmp_path):
+    """A 2-bone chain (Euler, then quaternion) hangs from the centre of a 0.29 m sphere on its body bone: the first
+    bone (0.21 m) cannot leave it; the second can. With ``collision: swept`` the run warns "the computation
+    overflowed or divided by zero (invalid value), though every value it wrote is finite", and writes the second
+    bone's quaternion as (0, 0, 0, 0) from frame 3 on: Blender plays it as a bone folded onto the sphere's centre,
+    0.29 m deep, while the report says 0.114 m (found on 5.2 by the generated shots; the same on 4.5)."""
+    bones = ["Rig.c1.000", "Rig.c1.001"]
+    chains = [Chain("other", ["Rig.c0.000", "Rig.c0.001"], ["XYZ", "XYZ"], False, {}),
+              Chain("tail", bones, ["YZX", "QUATERNION"], False, {})]
+    body = [_channel("location", 0, [2.0, 3.0, 9.5], [0.0, -0.2291, 0.0]),
+            _channel("rotation_euler", 2, [2.0, 3.0, 9.5], [-0.7186, 0.2846, -0.9683])]
+    build(Shot([Armature("Rig", "Walk", chains, body, object_name="Rig")], end=24, fps=30), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "chains": {"tail": bones},
+        "colliders": {"body": [{"bone": "Rig.root", "offset": [0.0, 0.0, 0.0], "radius": 0.2896}]},
+        "pipeline": [{"pass": "dynamics", "preset": "heavy", "hit_radius": 0.0306, "colliders": ["body"],
+                      "collision": "swept"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
+                                      str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    curves = sorted((fc for fc in _fcurves_of(bpy.data.actions["Walk"])
+                     if fc.data_path == 'pose.bones["Rig.c1.001"].rotation_quaternion'), key=lambda fc: fc.array_index)
+    for frame in range(2, 25):
+        norm = sum(fc.evaluate(frame) ** 2 for fc in curves) ** 0.5
+        assert abs(norm - 1.0) < 1e-3, (frame, [fc.evaluate(frame) for fc in curves])
+
+
 def _fcurves_of(thing) -> list:
     """The F-Curves of an action, or of an object's action (on Blender >= 4.4 its slot's)."""
     if isinstance(thing, bpy.types.Action):
