@@ -12,8 +12,8 @@ for every chain the config names:
   no deeper inside its colliders (its armature's bones, another armature's, an object's transform, a mesh by its
   bounds, capsules fitted from the skin) than the report's ``max_penetration_played_m``, and with
   ``collision: swept`` not inside beyond the skin at any whole frame unless the report warns of it;
-- dynamics' limits and pins win at every whole frame: no bone plays farther from its animated direction than its
-  ``angle_limit``, and a joint pinned with weight 1 plays its animated direction;
+- dynamics writes unit quaternions; its limits and pins win at every whole frame: no bone plays farther from its
+  animated direction than its ``angle_limit``, and a joint pinned with weight 1 plays its animated direction;
 - a pass that would write a baked channel (samples, no keys) is refused in one line, nothing written;
 - ``reset`` gives the input back exactly and touches no other action (not a copy the animator made of a processed
   one); apply -> reset -> apply and apply -> apply are the same as apply;
@@ -226,6 +226,29 @@ def check_changes(plan: Plan, report: dict, before: dict, after: dict) -> None:
             n_old = sum(len(old[k]["keys"]["co"]) for k in mine if k in old)
             n_new = sum(len(new[k]["keys"]["co"]) for k in mine)
             assert n_new - n_old == stats["keys_added"], (name, n_old, n_new, stats["keys_added"])
+
+
+def check_quaternions(plan: Plan, report: dict, after: dict) -> None:
+    """Dynamics writes rotations: a quaternion bone's four written curves (dense: a key at the same frames) make a
+    unit quaternion at every key, within float32's rounding."""
+    for index, p in enumerate(plan.cfg["pipeline"]):
+        entry = next(e for e in report["passes"] if e["index"] == index)
+        if p["pass"] != "dynamics" or effective(p).get("keys", "dense") != "dense":
+            continue
+        if any("divided by zero" in w for w in entry["warnings"]):
+            continue  # a known bug: swept NaN written as a zero quaternion (test_regressions.py, ..._unit_quaternions)
+        for name in p.get("chains", list(plan.chains)):
+            arm, chain = plan.chains[name]
+            new = curves_of(after, arm.action)
+            for bone, mode in zip(chain.bones, chain.modes):
+                path = f'pose.bones["{bone}"].rotation_quaternion'
+                rows = [new[(path, i)]["keys"]["co"] for i in range(4) if (path, i) in new]
+                if mode != "QUATERNION" or len(rows) != 4 or len({len(r) for r in rows}) != 1:
+                    continue
+                for k in range(len(rows[0])):
+                    norm = math.sqrt(sum(r[k][1] ** 2 for r in rows))
+                    assert abs(norm - 1.0) < 1e-4, f"chain {name}: {bone} written as a quaternion of length " \
+                        f"{norm:.6g} at frame {rows[0][k][0]:g}: {[r[k][1] for r in rows]}"
 
 
 def _identity(p: dict, chain: shots.Chain) -> bool:
@@ -714,6 +737,7 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
     same(masked(before, plan), masked(after, plan), "apply changed what the config does not name")
     check_changes(plan, report, before, after)
     check_counts(plan, report, before, after)
+    check_quaternions(plan, report, after)
     check_plays(plan, report, work / "out.blend")
     check_sparse(plan, work, work / "dense.yaml", report)
     check_contacts(plan, report, work / "out.blend")
