@@ -397,9 +397,9 @@ def created_ids(action) -> set[str]:
 def frame_range_before(action) -> tuple[int, int] | None:
     """``action``'s frame range as it was before overlap changed it (``scene.action_frame_range`` of the action
     reset), without resetting it: its first and last key (or a baked curve's sample) over every F-Curve, the
-    originals' for the channels overlap changed, none for those it created. None when that cannot be told so (a schema 1 backup, or an action
-    whose range Blender does not give that way now: the same reckoning on the action as it is is checked against
-    Blender's own ``frame_range`` first)."""
+    originals' for the channels overlap changed, none for those it created. None when that cannot be told so (a
+    schema 1 backup, or an action whose range Blender does not give that way now: the same reckoning on the action
+    as it is is checked against Blender's own ``frame_range`` first)."""
     data = action[PROP]
     if action.use_frame_range:  # set by hand: keys do not move it
         return tuple(int(round(f)) for f in action.frame_range)
