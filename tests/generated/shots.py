@@ -555,6 +555,8 @@ def dynamics_params(draw, groups: list[str]) -> dict:
     if draw(st.integers(0, 2)) == 0:
         out["keys"] = "sparse"
         out["tolerance"] = draw(st.sampled_from((0.2, 0.5, 1.0)))
+        if "stretch" in out or out.get("preset") in ("long_hair", "skirt"):
+            out["stretch"] = 0.0  # a stretch is written as dense Y-scale keys, which keys: sparse does not fit
     return out
 
 

@@ -84,6 +84,8 @@ class Plan:
             kind = p["pass"]
             if kind == "dynamics":
                 out.add(shots.rotation_prop(mode)[0])
+                if _stretches(p):
+                    out.add("scale")  # a stretch may be written as Y-scale keys (README "stretch")
             elif "channels" in p:
                 out |= set(p["channels"])
             else:
@@ -160,13 +162,20 @@ def _is_chain_group(plan: Plan, action: str, group) -> bool:
 
 
 def _created_ok(plan: Plan, action: str, data_path: str) -> bool:
-    """Dynamics may create the rotation channels of its bones' own rotation mode."""
+    """Dynamics may create the rotation channels of its bones' own rotation mode (and, stretching, their scale)."""
     bone, prop = bone_prop(data_path)
     for arm, chain in plan.chains.values():
         if arm.action == action and bone in chain.bones:
             mode = chain.modes[chain.bones.index(bone)]
-            return any(p["pass"] == "dynamics" for p in plan.passes[chain.name]) and prop == shots.rotation_prop(mode)[0]
+            return any(p["pass"] == "dynamics" and (prop == shots.rotation_prop(mode)[0]
+                                                    or prop == "scale" and _stretches(p))
+                       for p in plan.passes[chain.name])
     return False
+
+
+def _stretches(p: dict) -> bool:
+    """A dynamics pass some joint of which may lengthen (``stretch`` above 0, its preset's or its own)."""
+    return any(per_joint(effective(p).get("stretch"), 0.0, 2))
 
 
 def same(a: dict, b: dict, what: str) -> None:
