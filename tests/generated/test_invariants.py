@@ -41,6 +41,7 @@ from hypothesis import strategies as st
 from profiles import PROFILE
 
 from overlap_cli.cli import cli
+from overlap_cli.passes import PASSES
 
 ROT_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 TRANSFORM_PROPS = ("location",) + ROT_PROPS + ("scale",)
@@ -426,8 +427,12 @@ SKIN_M = 1e-5  # collision: swept leaves a joint 1e-6 of its length outside; flo
 
 
 def effective(p: dict) -> dict:
-    """A pass's parameters as the run takes them: its preset's (read from the preset file), then its own."""
+    """A pass's parameters as the run takes them: dynamics' ``collision`` default (the pass declares it), its
+    preset's (read from the preset file), then its own."""
     out = {}
+    if p["pass"] == "dynamics":
+        out["collision"] = next(f.default for f in dataclasses.fields(PASSES["dynamics"].params)
+                                if f.name == "collision")
     if "preset" in p:
         out.update(yaml.safe_load((PRESETS / p["pass"] / f"{p['preset']}.yaml").read_text())["params"])
     out.update({k: v for k, v in p.items() if k not in ("pass", "preset", "chains")})
