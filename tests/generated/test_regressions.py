@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import bpy
+import pytest
 import yaml
 from click.testing import CliRunner
-from shots import Armature, Chain, Channel, Shot, build
+from shots import LAYERED, Armature, Chain, Channel, Shot, build
 
 from overlap_cli.cli import cli
 
@@ -68,3 +71,132 @@ def test_check_is_up_to_date_after_dynamics_on_a_partly_keyed_chain(tmp_path):
     assert result.exit_code == 0, result.output
     result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
     assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
+
+
+def test_a_pass_on_a_baked_channel_is_refused_in_one_line(tmp_path):
+    """A chain whose rotation curves are baked (sampled points, no keys: Blender's Bake Curve). Dynamics took its
+    bones for unkeyed and created their rotation channels, which exist: an internal error ("F-Curve ... already
+    exists in this channelbag", exit 70); with ``keys: sparse`` Blender refused to sample the baked twin again
+    (exit 70). A key-based pass said the chain "has no keys", or, on a chain only partly baked, would have left the
+    baked channels behind. Each is now one line naming the bone and the channel, exit 1, nothing written."""
+    bones = ["Rig.c0.000", "Rig.c0.001"]
+    keyed = {b: [_channel("rotation_euler", 0, [1.0, 6.0, 12.0], [0.0, 0.6, 0.0])] for b in bones}
+    chain = Chain("tail", bones, ["XYZ", "XYZ"], True, keyed)
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig")], end=12), tmp_path / "in.blend")
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "in.blend"), load_ui=False)
+    for fc in _fcurves_of(bpy.data.actions["Walk"]):
+        if "Rig.c0" in fc.data_path:
+            fc.convert_to_samples(1, 13)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "in.blend"))
+    original = (tmp_path / "in.blend").read_bytes()
+    for number, p in enumerate(({"pass": "dynamics"}, {"pass": "dynamics", "keys": "sparse"}, {"pass": "msd"},
+                                {"pass": "offset"})):
+        config = tmp_path / f"c{number}.yaml"
+        config.write_text(yaml.safe_dump({"version": 1, "chains": {"tail": bones}, "pipeline": [p]}))
+        out = tmp_path / f"out{number}.blend"
+        result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(out), "-q"])
+        assert result.exit_code == 1, (p, result.output)
+        assert result.output.count("\n") == 1 and "'Rig.c0.000'" in result.output and "is baked" in result.output, \
+            result.output
+        assert not out.exists()
+    assert (tmp_path / "in.blend").read_bytes() == original
+
+
+def test_check_counts_a_baked_body_in_the_frame_range_overlap_read(tmp_path):
+    """The body's curves baked to samples over frames 1-21, the chain keyed to frame 20 and offset 2 frames (to 22):
+    ``check`` right after apply said "its frame range is 1-20 now, it was 1-21 when overlap processed it". The range
+    before overlap was reckoned from the keys alone, and Blender's ``frame_range`` spans a baked curve's samples
+    too (backup.frame_range_before)."""
+    bones = ["Rig.c0.000", "Rig.c0.001"]
+    keyed = {b: [_channel("rotation_euler", 0, [1.0, 6.0, 20.0], [0.0, 0.6, 0.0])] for b in bones}
+    chain = Chain("tail", bones, ["XYZ", "XYZ"], True, keyed)
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 0.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig", baked_root=True)], end=21),
+          tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({"version": 1, "chains": {"tail": bones},
+                                      "pipeline": [{"pass": "offset", "base_delay": 2.0}]}))
+    run = CliRunner().invoke
+    result = run(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o", str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    result = run(cli, ["check", str(config), str(tmp_path / "out.blend")])
+    assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
+
+
+@pytest.mark.xfail(strict=True, reason="dynamics evaluates the other objects at the action's frame, not at the scene "
+                                       "frame a later NLA strip plays it at (blend/rig.py BlenderRig.evaluate)")
+def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_path):
+    """The action plays only through an NLA strip 5 frames later than its keys; an empty moving past the chain is
+    its collider (swept). As played, the tail goes 16 cm inside the empty at scene frame 14 (the action's 9) and
+    the report says 0 m: the armature is evaluated with the action made active at its own frames, and the empty at
+    those same frame numbers, 5 frames early, so the simulation met the empty where it had been (found on 4.5 by
+    the generated shots)."""
+    from mathutils import Vector
+
+    bones = ["Rig.c0.000", "Rig.c0.001", "Rig.c0.002"]
+    chain = Chain("tail", bones, ["XYZ", "XYZ", "QUATERNION"], False, {})
+    body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 1.5])]
+    build(Shot([Armature("Rig", "Walk", [chain], body, object_name="Rig", play="nla", nla_shift=5,
+                         prop_empty="moving")], end=24), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "action": "Walk", "chains": {"tail": bones},
+        "colliders": {"prop": [{"object": "Rig_prop", "offset": [0.0, 0.0, 0.0], "radius": 0.3}]},
+        "pipeline": [{"pass": "dynamics", "gravity": 0.5, "colliders": ["prop"], "collision": "swept"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
+                                      str(tmp_path / "out.blend"), "--report", str(tmp_path / "out.json"), "-q"])
+    assert result.exit_code == 0, result.output
+    stated = json.loads((tmp_path / "out.json").read_text())["passes"][0]["chains"]["tail"]["max_penetration_played_m"]
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    rig, prop = bpy.data.objects["Rig"], bpy.data.objects["Rig_prop"]
+    deepest = 0.0
+    for frame in range(6, 18):  # the strip's frames: the action's 1..12
+        bpy.context.scene.frame_set(frame)
+        centre = prop.matrix_world.translation
+        for bone in bones:
+            deepest = max(deepest, 0.3 - (rig.matrix_world @ rig.pose.bones[bone].tail - Vector(centre)).length)
+    assert deepest <= stated + 1e-4, (deepest, stated)
+
+
+@pytest.mark.xfail(strict=True, reason="collision: swept computes NaN for a joint whose head is inside a sphere "
+                                       "centred on the chain's root, and writes a zero quaternion (passes/dynamics.py)")
+def test_swept_collision_inside_a_sphere_around_the_chain_root_writes_unit_quaternions(tmp_path):
+    """A 2-bone chain (Euler, then quaternion) hangs from the centre of a 0.29 m sphere on its body bone: the first
+    bone (0.21 m) cannot leave it; the second can. With ``collision: swept`` the run warns "the computation
+    overflowed or divided by zero (invalid value), though every value it wrote is finite", and writes the second
+    bone's quaternion as (0, 0, 0, 0) from frame 3 on: Blender plays it as a bone folded onto the sphere's centre,
+    0.29 m deep, while the report says 0.114 m (found on 5.2 by the generated shots; the same on 4.5)."""
+    bones = ["Rig.c1.000", "Rig.c1.001"]
+    chains = [Chain("other", ["Rig.c0.000", "Rig.c0.001"], ["XYZ", "XYZ"], False, {}),
+              Chain("tail", bones, ["YZX", "QUATERNION"], False, {})]
+    body = [_channel("location", 0, [2.0, 3.0, 9.5], [0.0, -0.2291, 0.0]),
+            _channel("rotation_euler", 2, [2.0, 3.0, 9.5], [-0.7186, 0.2846, -0.9683])]
+    build(Shot([Armature("Rig", "Walk", chains, body, object_name="Rig")], end=24, fps=30), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "chains": {"tail": bones},
+        "colliders": {"body": [{"bone": "Rig.root", "offset": [0.0, 0.0, 0.0], "radius": 0.2896}]},
+        "pipeline": [{"pass": "dynamics", "preset": "heavy", "hit_radius": 0.0306, "colliders": ["body"],
+                      "collision": "swept"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
+                                      str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    curves = sorted((fc for fc in _fcurves_of(bpy.data.actions["Walk"])
+                     if fc.data_path == 'pose.bones["Rig.c1.001"].rotation_quaternion'), key=lambda fc: fc.array_index)
+    for frame in range(2, 25):
+        norm = sum(fc.evaluate(frame) ** 2 for fc in curves) ** 0.5
+        assert abs(norm - 1.0) < 1e-3, (frame, [fc.evaluate(frame) for fc in curves])
+
+
+def _fcurves_of(thing) -> list:
+    """The F-Curves of an action, or of an object's action (on Blender >= 4.4 its slot's)."""
+    if isinstance(thing, bpy.types.Action):
+        action, slot = thing, None
+    else:
+        action, slot = thing.animation_data.action, thing.animation_data.action_slot if LAYERED else None
+    if not LAYERED:
+        return list(action.fcurves)
+    return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags
+            if slot is None or bag.slot == slot for fc in bag.fcurves]
