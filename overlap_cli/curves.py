@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import functools
 import re
+import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import numpy as np
+from .lazy import np
 
 # Blender's integer codes for the key enums we create, as foreach_get/foreach_set see them
 # (checked on 4.2 and 5.2: eBezTriple_Handle and eBezTriple_KeyframeType in DNA_curve_types.h).
@@ -21,25 +22,58 @@ INTERP_CONSTANT, INTERP_LINEAR, INTERP_BEZIER = 0, 1, 2
 HANDLE_FREE, HANDLE_AUTO, HANDLE_VECTOR, HANDLE_ALIGNED, HANDLE_AUTO_CLAMPED = 0, 1, 2, 3, 4
 KEYTYPE_KEYFRAME, KEYTYPE_EXTREME, KEYTYPE_BREAKDOWN, KEYTYPE_GENERATED = 0, 1, 2, 5
 
+
+class _KeyFields(Mapping):
+    """``KEY_FIELDS``: the key attributes' names in order, each ``(width, numpy scalar type)`` when read. The types
+    are given by name, so that the table exists before numpy is imported (``lazy``)."""
+
+    def __init__(self, fields: dict[str, tuple[int, str]]):
+        self._named = fields
+        self._typed: dict[str, tuple[int, type]] | None = None
+
+    def _fields(self) -> dict[str, tuple[int, type]]:
+        if self._typed is None:
+            self._typed = {name: (width, getattr(np, kind)) for name, (width, kind) in self._named.items()}
+        return self._typed
+
+    def __getitem__(self, name: str) -> tuple[int, type]:
+        return self._fields()[name]
+
+    def __iter__(self):
+        return iter(self._named)
+
+    def __len__(self) -> int:
+        return len(self._named)
+
+    def __contains__(self, name) -> bool:
+        return name in self._named
+
+    def items(self):
+        return self._fields().items()
+
+    def values(self):
+        return self._fields().values()
+
+
 # Key attribute -> (width, numpy dtype). Everything that defines a key, so that a
 # backup of these arrays restores the key exactly. Selection is kept too: an
 # animator's selection is part of the file they hand us.
-KEY_FIELDS: dict[str, tuple[int, type]] = {
-    "co": (2, np.float64),
-    "handle_left": (2, np.float64),
-    "handle_right": (2, np.float64),
-    "interpolation": (1, np.int32),
-    "handle_left_type": (1, np.int32),
-    "handle_right_type": (1, np.int32),
-    "easing": (1, np.int32),
-    "type": (1, np.int32),
-    "back": (1, np.float64),
-    "amplitude": (1, np.float64),
-    "period": (1, np.float64),
-    "select_control_point": (1, np.bool_),
-    "select_left_handle": (1, np.bool_),
-    "select_right_handle": (1, np.bool_),
-}
+KEY_FIELDS: Mapping[str, tuple[int, type]] = _KeyFields({
+    "co": (2, "float64"),
+    "handle_left": (2, "float64"),
+    "handle_right": (2, "float64"),
+    "interpolation": (1, "int32"),
+    "handle_left_type": (1, "int32"),
+    "handle_right_type": (1, "int32"),
+    "easing": (1, "int32"),
+    "type": (1, "int32"),
+    "back": (1, "float64"),
+    "amplitude": (1, "float64"),
+    "period": (1, "float64"),
+    "select_control_point": (1, "bool_"),
+    "select_left_handle": (1, "bool_"),
+    "select_right_handle": (1, "bool_"),
+})
 
 ROTATION_PROPS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 TRANSFORM_PROPS = ("location", *ROTATION_PROPS, "scale")
@@ -209,6 +243,8 @@ class Curve:
     have to be computed by Blender when written (true after a pass inserts keys).
     ``cyclic`` says the channel loops (a Cycles modifier, or ``cyclic: true`` in the
     config): its period is the span from its first to its last key, in frames.
+    ``auto_smoothing`` is the F-Curve's setting by which Blender computes its auto handles: ``"CONT_ACCEL"``
+    (Continuous Acceleration, what a new F-Curve gets) or ``"NONE"``.
     """
 
     data_path: str
@@ -219,13 +255,16 @@ class Curve:
     recalc_handles: bool = False
     extrapolation: str = "CONSTANT"  # before the first / after the last key: CONSTANT or LINEAR
     cyclic: bool = False
+    auto_smoothing: str = "CONT_ACCEL"
 
     def __init__(self, data_path: str, array_index: int, bone: str, prop: str, keys: Mapping[str, np.ndarray],
-                 recalc_handles: bool = False, extrapolation: str = "CONSTANT", cyclic: bool = False):
+                 recalc_handles: bool = False, extrapolation: str = "CONSTANT", cyclic: bool = False,
+                 auto_smoothing: str = "CONT_ACCEL"):
         # One dict update, not the frozen dataclass's object.__setattr__ per field (about half the cost), and a
         # whole rig builds a Curve per channel per stage (it stays frozen: assigning a field raises)
         self.__dict__.update(data_path=data_path, array_index=array_index, bone=bone, prop=prop, keys=keys,
-                             recalc_handles=recalc_handles, extrapolation=extrapolation, cyclic=cyclic)
+                             recalc_handles=recalc_handles, extrapolation=extrapolation, cyclic=cyclic,
+                             auto_smoothing=auto_smoothing)
 
     @property  # not functools.cached_property: on Python 3.11 its first read takes a lock, dearer than this
     def key_count(self) -> int:
@@ -248,7 +287,7 @@ class Curve:
         recalc = self.recalc_handles if recalc_handles is None else recalc_handles
         # not dataclasses.replace, whose cost shows in a whole rig's msd
         return Curve(self.data_path, self.array_index, self.bone, self.prop, keys, recalc, self.extrapolation,
-                     self.cyclic)
+                     self.cyclic, self.auto_smoothing)
 
 
 def concat_keys(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -264,7 +303,7 @@ def select_keys(keys: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, np.n
 
 # Blender merges two keys of a curve less than this many frames apart whenever it recalculates the curve's
 # handles (``FCurve.update``; BEZT_BINARYSEARCH_THRESH), keeping one key's frame and the other's value.
-KEY_MERGE_FRAMES = float(np.float32(0.01))  # compared in float32, as Blender stores and compares frames
+KEY_MERGE_FRAMES = struct.unpack("f", struct.pack("f", 0.01))[0]  # float32, as Blender stores and compares frames
 
 
 def without_close_keys(keys: Mapping[str, np.ndarray]) -> tuple[Mapping[str, np.ndarray], np.ndarray]:

@@ -9,8 +9,11 @@ root, per internal step of ``dt = 1 / step_hz`` seconds:
     next_tail = head + normalize(next_tail - head) length            # rigid length (or stretched: stretch)
     each collider: push next_tail out of (shape + hit_radius), then back to the length
     collision: swept: the path over the step, relative to each collider, resolved at its first contact
-    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin
+    angle_limit, then pin: the swing from the animated direction clamped, then scaled by 1 - pin (pin_frames:
+                by 1 - its eased weight at those frames too; a stretch's lengthening as well)
     rotation  = animated_rotation * swing(+Y -> next_tail, in the animated frame)
+    scale[1]  = animated Y scale * the factor that plays the stretched (or rigid) length, from a chain's first
+                stretched bone on (its frame sheared by the stretch above it, inherited in full)
 
 (docs/SPEC.md gives the update exactly, in that order: integration, collision, limits, pins.)
 
@@ -28,8 +31,12 @@ kinematics on Blender's evaluation of the rig at that frame, against the collide
 there (``contacts_played``, ``max_penetration_played_m``). A frame between two steps
 gets its blended pose pushed out of the colliders, joint by joint as a step does,
 so its key is the collision-resolved pose at that frame (``collision: swept``: every
-whole frame, to the nearest point at the bone's length outside them all; what lies
-between frames, Blender's interpolation of the keys, is not checked).
+whole frame, to the nearest point at the bone's length outside them all). Between
+whole frames the keys are played as Blender plays them (``play.curve_values``) at
+the steps there and measured the same way (``contacts_played_subframes``,
+``max_penetration_played_subframes_m``); swept, a step where they play inside a
+collider deeper than ``subframe_tolerance`` is keyed with its simulated pose
+(``_hold_between_frames``).
 
 The spec's parameters are per update (inertia is not scaled by dt), so they
 mean what a VRM runtime at ``step_hz`` updates per second makes of them; the
@@ -41,14 +48,16 @@ local transforms come from Blender's evaluation at every step (``ctx.rig``).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..curves import Curve, channel_id, concat_keys, new_keys, select_keys
 from ..errors import InputError
+from ..lazy import np
 from ..model import Collider, Wind, bone_data_path, mode_channels
+from ..params import frame_entry
+from ..play import curve_values
 from ..rotations import (
     angle_of,
     euler_to_matrix,
@@ -66,15 +75,19 @@ from .registry import PassInfo, param
 from .sparse import KEY_MODES, fit_chain
 
 EVALUATIONS = ("adaptive", "steps", "frames")
+PIN_KEYED = "keyed"  # pin_frames: at the frames where each chain bone has keys of its own
 COLLISIONS = ("vrm", "swept")
 SKIN = 1e-6  # swept collision: a resolved joint is left this fraction of its length outside the shape
 OUTSIDE_ROUNDS = 12  # swept collision: the most times a joint goes round the colliders to get out of all
-Y_AXIS = np.array([0.0, 1.0, 0.0])
+Y_AXIS = (0.0, 1.0, 0.0)  # a bone's own axis, a tuple: numpy takes it where it wants an array (no numpy at import)
+IDENTITY = (1.0, 0.0, 0.0, 0.0)  # the quaternion of no swing (a tuple, as Y_AXIS)
 WARMUP_TOLERANCE = 1e-6  # m: a loop's state repeats within this much at its start
 WARMUP_MAX_CYCLES = 200
 STEP_VALUES = 150  # float64s the simulation holds per step and chain bone (measured ~120; PassInfo.size)
 KEY_VALUES = 25  # per frame and channel written (as msd's)
 PLAYED_TOLERANCE_M = 1e-3  # m: a chain that plays deeper than this inside a collider is warned about
+SUBFRAME_ROUNDS = 4  # swept: the most times the keys are played at the steps between frames and keyed where inside
+SUBFRAME_ROOM = 0.05  # frames: a step between frames nearer a key than this is not keyed (KEY_MERGE_FRAMES: 0.01)
 CONTACT_TOLERANCE_M = 1e-5  # m: a played joint this near a collider's surface, or inside, touches it
 UNIFORM_TOLERANCE = 1e-5  # relative: an armature object's scale this close to the same on every axis is uniform
 LENGTHS = ("stiffness", "gravity", "hit_radius")  # per-joint parameters in metres (per second)
@@ -99,20 +112,32 @@ class DynamicsParams:
                                       help="evaluate: adaptive, the most a chain's joints may be estimated off "
                                            "exact evaluation where steps are interpolated")
     colliders: tuple = param((), kind="colliders", option=True, help="collider groups (top-level 'colliders:') this pass uses")
-    collision: str = param("vrm", kind="choice", choices=COLLISIONS, option=True,
-                           help="vrm: the spec's push out at the end of a step, then back to the length (a joint "
-                                "can stay inside, and pass through a collider at speed); swept: continuous, the "
-                                "joint's path over each step against the collider's motion, resolved at the first "
-                                "contact: no joint ends a step or a whole frame inside, or passes through")
+    collision: str = param("swept", kind="choice", choices=COLLISIONS, option=True,
+                           help="swept: continuous, the joint's path over each step against the collider's "
+                                "motion, resolved at the first contact: no joint ends a step or a whole frame "
+                                "inside, or passes through (where the spec's result does neither, it is kept); "
+                                "vrm: the spec's push out at the end of a step, then back to the length, bit for "
+                                "bit (a joint can stay inside, and pass through a collider at speed)")
+    subframe_tolerance: float = param(1e-4, unit="m", low=0.0, high=1.0, option=True,
+                                      help="collision: swept, a step between whole frames gets keys only where a "
+                                           "joint, as the keys play there, is deeper than this inside a collider "
+                                           "(0: wherever it is past the skin)")
     angle_limit: float | tuple = param(180.0, kind="pair", unit="degrees", low=0.0, high=180.0, option=True,
                                        help="most a joint swings from its animated direction (a cone; 180: none)")
     stretch: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
                                    help="the joint may lengthen along the bone, to (1 + stretch) times its length, "
                                         "keeping that fraction of the change per step (the length pulls back; "
-                                        "0: rigid)")
+                                        "0: rigid); written as Y-scale keys")
     pin: float | tuple = param(0.0, kind="pair", low=0.0, high=1.0, option=True,
-                               help="weight of the joint's animated pose: its swing is scaled by 1 - pin each step "
-                                    "(1: the keys win)")
+                               help="weight of the joint's animated pose: its swing, and its stretch, are scaled "
+                                    "by 1 - pin each step (1: the keys win)")
+    pin_frames: tuple | str = param((), kind="frames", choices=(PIN_KEYED,), option=True,
+                                    help="frames at which the keys win (weight 1, eased in and out over pin_fade): "
+                                         "whole frames and 'first-last' ranges within the shot, e.g. [12, '40-60'], "
+                                         "or keyed: each chain bone at its own keys' frames")
+    pin_fade: float = param(2.0, unit="frames", low=0.0, high=1000.0, option=True,
+                            help="pin_frames: how many frames the weight takes to ease from 1 to 0 on either side "
+                                 "(smoothstep; 0: the pinned frames alone)")
     wind: Wind | None = param(None, kind="record", record=Wind, option=True, help="{dir, strength, turbulence, seed}")
     cyclic: bool = param(False, kind="bool", option=True, help="the range loops: start from the periodic steady state")
     keys: str = param("dense", kind="choice", choices=KEY_MODES, option=True, help="dense: a key per frame; sparse: fitted keys")
@@ -126,6 +151,29 @@ def along_chain(value, count: int) -> np.ndarray:
         t = np.arange(count) / (count - 1) if count > 1 else np.zeros(count)
         return value[0] + (value[1] - value[0]) * t
     return np.full(count, float(value))
+
+
+def pin_intervals(entries) -> np.ndarray:
+    """``pin_frames`` entries (whole frames and ``"first-last"`` ranges) as ``(first, last)`` rows ``(K, 2)``."""
+    return np.array([frame_entry(e) for e in entries], dtype=np.float64).reshape(-1, 2)
+
+
+def frame_pin_weights(at, intervals: np.ndarray, fade: float, period: float | None = None) -> np.ndarray:
+    """The weight of the animated pose at (fractional) frames ``at (T,)``: 1 within the pinned ``intervals``
+    ``(K, 2)`` (first and last frame, inclusive), easing to 0 over ``fade`` frames on either side as
+    ``x^2 (3 - 2 x)``, ``x = 1 - d / fade``, ``d`` the frames to the nearest interval (0 from ``d = fade`` on;
+    ``fade`` 0: 1 within an interval, 0 elsewhere). ``period`` (frames): a loop, the intervals repeat."""
+    at = np.asarray(at, dtype=np.float64)
+    if not len(intervals):
+        return np.zeros(at.shape)
+    if period:
+        intervals = np.concatenate([intervals - period, intervals, intervals + period])
+    apart = np.maximum(intervals[None, :, 0] - at[:, None], at[:, None] - intervals[None, :, 1])
+    d = np.maximum(apart, 0.0).min(axis=1)
+    if fade <= 0.0:
+        return (d <= 1e-9).astype(np.float64)
+    x = np.clip(1.0 - d / fade, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
 
 
 # --------------------------------------------------------------------------- time
@@ -338,6 +386,9 @@ class SimResult:
     contacts: np.ndarray  # (C, G) steps with a push by a collider of group g
     penetration: np.ndarray  # (C,) deepest a tail stays inside a collider after solving (world units)
     state: tuple[np.ndarray, np.ndarray]  # (tail, prev_tail) after the last step
+    stretch: np.ndarray | None = None  # (S, C, N) each bone's Y-scale factor that plays its tail (None: all 1)
+    near: np.ndarray | None = None  # (S,) steps at which some joint, simulated or as any pose plays, may touch a
+    # collider (BroadPhase; None: every step)
 
 
 def _split_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -362,9 +413,12 @@ def placed(colliders: list[Collider], world: np.ndarray) -> list:
     return [shape.placed(world[:, k]) for k, shape in enumerate(colliders)]
 
 
-_TURN_PICK = np.array([0, 0, 0, 0, 1, 2, 0, 2, 2])  # _turn_from_y's entries, row-major: x x x x y z x z z
-_TURN_SIGN = np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
-_TURN_CORNERS, _TURN_BY = np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2])
+@functools.cache
+def _turn_tables() -> tuple[np.ndarray, ...]:
+    """_turn_from_y's index and sign tables (pick: its entries, row-major x x x x y z x z z; sign; corners; by),
+    built on first use: no numpy at import (``lazy``)."""
+    return (np.array([0, 0, 0, 0, 1, 2, 0, 2, 2]), np.array([1.0, 1.0, -1.0, -1.0, 1.0, -1.0, -1.0, 1.0, 1.0]),
+            np.array([0, 2, 6, 8]), np.array([0, 2, 2, 2]))
 
 
 def _turn_from_y(to: np.ndarray) -> np.ndarray:
@@ -376,11 +430,12 @@ def _turn_from_y(to: np.ndarray) -> np.ndarray:
     k = 1.0 / (1.0 + (np.where(opposite, 0.0, y) if flipped else y))
     # In few numpy calls (this runs per joint and step): row-major x, x, -x, -x, y, -z, -x, z, z, then the
     # corners 0, 2, 6, 8 become 1 - x x k, -x z k, -x z k, 1 - z z k, multiplied left to right.
-    m = to[:, _TURN_PICK] * _TURN_SIGN
-    corners = m[:, _TURN_CORNERS] * to[:, _TURN_BY]
+    pick, sign, at, by = _turn_tables()
+    m = to[:, pick] * sign
+    corners = m[:, at] * to[:, by]
     corners *= k[:, None]
     corners[:, ::3] = 1.0 - corners[:, ::3]
-    m[:, _TURN_CORNERS] = corners
+    m[:, at] = corners
     m = m.reshape(-1, 3, 3)
     if flipped:
         m[opposite] = np.diag([1.0, -1.0, -1.0])
@@ -411,7 +466,7 @@ def _outside(geometry, acting, step, head, reach, point, skin, rounds: int = OUT
     for _ in range(rounds):
         for k, shape in enumerate(geometry):
             point = np.where(acting[..., k, None], shape.project_out(point, head, reach, skin, step), point)
-        if all(not np.any((shape.signed_distance(point, skin, step)[0] < -SKIN * reach) & acting[..., k])
+        if all(not np.any((shape.distance(point, skin, step) < -SKIN * reach) & acting[..., k])
                for k, shape in enumerate(geometry)):
             break
     return point
@@ -462,9 +517,121 @@ def _sweep(geometry, acting, step: int, head, reach, start, wanted, got, hit):
     return np.where(flagged[:, None], point, got), resolved
 
 
+BROAD_MARGIN = 1e-7  # the broad phase's room, relative to the coordinates' size: far above rounding (1e-16)
+
+
+def chain_extent(parent_r, rigid_r, rigid_t, scale, reach, length=None) -> np.ndarray:
+    """How far each joint's tail, and the sphere of its reach, may lie from its chain's root head in any pose,
+    per step: ``(S, C, N)``. The heads' offsets ``rigid_t (S,C,N,3,1)`` (in the parent bone's frame) stretched by
+    the largest the frames above may stretch (spectral norms of ``parent_r (S,C,3,3)``, ``rigid_r (S,C,N,3,3)``
+    and the largest of each bone's axis ``scale (S,C,N,3)``: the swings turn, nothing more), plus the most the
+    joint reaches, ``reach (C, N)``; with ``length (C, N)``, at least its bone's length through its own frame, as
+    any pose of the rig at the step places its tail (the keys as they play)."""
+    frame = np.linalg.norm(parent_r, ord=2, axis=(-2, -1))  # (S, C): the parent's
+    stretch = np.linalg.norm(rigid_r, ord=2, axis=(-2, -1)) * scale.max(axis=-1)  # (S, C, N)
+    offset = np.sqrt(np.sum(rigid_t[..., 0] ** 2, axis=-1))  # (S, C, N)
+    out = np.empty(offset.shape)
+    heads = np.zeros(frame.shape)
+    for i in range(offset.shape[2]):
+        if i > 0:
+            heads = heads + frame * offset[..., i]  # head i from head i - 1 through joint i - 1's frame
+        frame = frame * stretch[..., i]
+        out[..., i] = heads + (reach[:, i] if length is None else np.maximum(reach[:, i], frame * length[:, i]))
+    return out
+
+
+class BroadPhase:
+    """Which colliders each joint of any chain can touch at each step, for ``_sweep``, from each collider's
+    bounds (``bounds()``: a capsule or ball, or a plane's half-space) and how far each joint may lie from its
+    chain's root head (``chain_extent``), all steps at once. A collider no joint i can reach at step s (neither
+    its paths over the step relative to the collider, nor the sphere of its reach about its head, where
+    ``_outside`` may take it) changes nothing in ``_sweep``: its first contacts are inf, its projections leave
+    every point where it is; so ``_sweep`` over the others gives the same tails bit for bit, and over none is
+    not called (it would return the spec's result). The tests keep ``BROAD_MARGIN`` of the coordinates' size of
+    room, so rounding never clears a collider ``first_contact`` or ``project_out`` would find."""
+
+    def __init__(self, geometry, carry: np.ndarray | None):
+        self.count = len(geometry)
+        bounds = [shape.bounds() for shape in geometry]
+        self.capsules = [k for k, b in enumerate(bounds) if b[0] == "capsule"]
+        self.halves = [k for k, b in enumerate(bounds) if b[0] == "half"]
+        if len(self.capsules) + len(self.halves) != self.count:
+            raise ValueError(f"unknown collider bounds: {sorted({b[0] for b in bounds})}")
+        sizes = []
+        if self.capsules:  # (Kc, S, ...): the segment's ends, its middle, the radius and the ball about the middle
+            self.a, self.b, self.radius = (np.stack([bounds[k][j] for k in self.capsules], axis=1) for j in (1, 2, 3))
+            self.middle = 0.5 * (self.a + self.b)
+            self.ball = 0.5 * np.sqrt(np.sum((self.b - self.a) ** 2, axis=-1)) + self.radius
+            sizes.append(np.abs(self.middle).max(axis=(1, 2)) + self.ball.max(axis=1))
+        if self.halves:
+            self.point, self.normal = (np.stack([bounds[k][j] for k in self.halves], axis=1) for j in (1, 2))
+            sizes.append(np.abs(self.point).max(axis=(1, 2)))
+        self.size = np.max(sizes, axis=0)  # (S,) the colliders' coordinates' size at each step
+        if carry is not None:
+            self.carry_r, self.carry_t = carry[..., :3, :3], carry[..., :3, 3]
+
+    def near(self, root_head: np.ndarray, extent: np.ndarray, hit: np.ndarray, real: np.ndarray) -> list:
+        """Per step, per joint, the colliders (indices, in order) that joint of some chain may touch: row 0 all of
+        them, from step 1 on those not clear. Every tail and reach of joint i of chain c at step s lies within
+        ``extent[s, c, i]`` of its chain's root head ``root_head[s, c]`` ``(S, C, 3)``, so its paths over the
+        step lie within the ball about the middle of the two steps' balls (the earlier one carried by the
+        collider: its centre moved, its radius times the motion's largest stretch) through both; clear when
+        that ball is, of the collider grown by ``hit (C, N)`` plus a skin of the extent (the largest reach); the
+        joints not ``real (C, N)`` (padding) touch nothing."""
+        stretch = np.linalg.norm(self.carry_r, ord=2, axis=(-2, -1))  # (S-1, K)
+        carried = np.einsum("skij,scj->skci", self.carry_r, root_head[:-1]) + self.carry_t[:, :, None]  # (S-1,K,C,3)
+        now = root_head[1:, None]  # (S-1, 1, C, 3)
+        earlier = stretch[:, :, None, None] * extent[:-1, None]  # (S-1, K, C, N)
+        middle = 0.5 * (carried + now)
+        radius = (0.5 * np.sqrt(np.sum((carried - now) ** 2, axis=-1))[..., None]
+                  + np.maximum(earlier, extent[1:, None]))  # (S-1, K, C, N)
+        size = (self.size[1:, None, None, None] + np.abs(middle).max(axis=-1)[..., None] + radius)
+        room = radius + hit[None, None] + SKIN * extent[1:, None] + BROAD_MARGIN * size
+        clear = np.ones(radius.shape, dtype=bool)
+        if self.capsules:
+            c = self.capsules
+            apart = np.sqrt(np.sum((middle[:, c] - self.middle[1:, :, None]) ** 2, axis=-1))
+            clear[:, c] = apart[..., None] - self.ball[1:, :, None, None] > room[:, c]
+        if self.halves:
+            h = self.halves
+            height = np.sum((middle[:, h] - self.point[1:, :, None]) * self.normal[1:, :, None], axis=-1)
+            clear[:, h] = height[..., None] > room[:, h]
+        reached = np.swapaxes(~(clear | ~real).all(axis=2), 1, 2).tolist()  # (S-1, N, K)
+        every = list(range(self.count))
+        return [[every] * extent.shape[2]] + [[[k for k in every if row[k]] for row in step] for step in reached]
+
+    def may_enter(self, step: int, colliders: list[int], previous: np.ndarray, got: np.ndarray, grace: np.ndarray
+                  ) -> bool:
+        """Whether the path of some chain's joint over ``step`` (1 on), relative to one of ``colliders``, from its
+        tail at the step before ``previous`` (C, 3) carried by the collider's motion to the spec's result ``got``
+        (C, 3), may enter the collider grown by ``grace`` (C,) (``_sweep``'s contacts: the joint radius less the
+        skin); a capsule's by the ball about its segment's middle. Not: ``_sweep`` would return ``got``."""
+        capsules = [j for j, k in enumerate(self.capsules) if k in colliders]
+        halves = [j for j, k in enumerate(self.halves) if k in colliders]
+        pick = [self.capsules[j] for j in capsules] + [self.halves[j] for j in halves]
+        starts = np.einsum("kij,cj->kci", self.carry_r[step - 1, pick], previous) + self.carry_t[step - 1, pick, None]
+        size = self.size[step] + float(np.abs(starts).max()) + float(np.abs(got).max())
+        room = grace + BROAD_MARGIN * size  # (C,)
+        if capsules:
+            middle = self.middle[step, capsules][:, None]  # (Kc, 1, 3)
+            d = got - starts[:len(capsules)]
+            t = np.clip(np.sum((middle - starts[:len(capsules)]) * d, axis=-1)
+                        / np.maximum(np.sum(d * d, axis=-1), 1e-300), 0.0, 1.0)
+            off = starts[:len(capsules)] + t[..., None] * d - middle
+            if (np.sum(off * off, axis=-1) <= (self.ball[step, capsules][:, None] + room) ** 2).any():
+                return True
+        if halves:
+            point, normal = self.point[step, halves][:, None], self.normal[step, halves][:, None]
+            lowest = np.minimum(np.sum((starts[len(capsules):] - point) * normal, axis=-1),
+                                np.sum((got - point) * normal, axis=-1))
+            if (lowest <= room).any():
+                return True
+        return False
+
+
 def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_radius, gravity_dir, wind, dt,
              colliders: list[Collider], collider_world, collider_group, chain_groups, state=None, *,
-             swept: bool = False, angle_limit=None, stretch=None, pin=None) -> SimResult:
+             swept: bool = False, angle_limit=None, stretch=None, pin=None, broad_phase: bool = True) -> SimResult:
     """Run the spring over steps ``0..S-1`` for ``C`` chains of up to ``N`` joints (shorter chains padded).
 
     ``parent_world (S,C,4,4)``: world matrix of each chain's parent at each step;
@@ -477,8 +644,15 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     Each joint's update, in order: integration (and the length: rigid, or with ``stretch (C,N)`` in 0..1 the
     distance ``L + stretch (r - L)`` kept within ``L .. (1 + stretch) L``, ``r`` the integrated one, ``L`` the
     rest); collision (the spec's push, or ``swept``: ``_sweep``); ``angle_limit (C,N)`` (radians: the swing from
-    the animated direction kept within it); ``pin (C,N)`` (the swing's angle scaled by ``1 - pin``). None:
-    off (rigid, no limit, no pin), the spec's update exactly.
+    the animated direction kept within it); ``pin (C,N)`` or per step ``(S,C,N)`` (the swing's angle, and a
+    stretched joint's lengthening, scaled by ``1 - pin``). None: off (rigid, no limit, no pin), the spec's
+    update exactly. ``broad_phase`` (swept): sweep each joint only against the colliders ``BroadPhase`` finds it
+    can touch, the same tails bit for bit (False, or with a stretch: every collider, every step).
+
+    A stretched joint lengthens as Blender plays a Y scale ``stretch`` (the result's, ``(S,C,N)``) on its bone:
+    its children's heads, and their frames (inheriting the scale fully, so a bent child's frame is sheared),
+    follow; every joint after a stretched one in its chain gets the factor that plays its own length under that
+    frame (1 where nothing above or at it stretches: no scale).
 
     Everything that does not depend on the spring's state is computed for all
     steps at once; the loop over steps and joints (the spec's order: each joint
@@ -515,16 +689,25 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     columns = np.linalg.norm(parent_r, axis=-2)
     rigid_only = bool(np.allclose(scale, 1.0, rtol=0, atol=1e-12)
                       and np.allclose(columns, columns[..., :1], rtol=1e-9, atol=0))
-    parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     stretching = stretch is not None and bool(np.any((stretch > 0.0) & real))
     limiting = angle_limit is not None and bool(np.any((angle_limit < np.pi) & real))  # (padding joints: 0)
+    pin = None if pin is None else np.broadcast_to(pin, (steps, chains, joints))  # per step
     pinning = pin is not None and bool(np.any((pin > 0.0) & real))
+    if stretching:  # a stretched bone scales its frame along its Y: the frames below it are no rotations
+        rigid_only = False
+        scaled = np.logical_or.accumulate(stretch > 0.0, axis=1) & real  # (C, N): from the first stretched joint on
+        out_stretch = np.ones((steps, chains, joints))
+    parent_inv = parent_r if rigid_only else np.linalg.inv(parent_r)  # (unused when rigid_only)
     swept = swept and len(colliders) > 0
-    if swept:  # each collider's motion over a step, as a transform: where a point riding on it goes
-        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # (S-1, K, 4, 4)
+    broad = None
+    if len(colliders) and steps > 1:  # each collider's motion over a step, as a transform: where a point riding on
+        carry = collider_world[1:] @ np.linalg.inv(collider_world[:-1])  # it goes (S-1, K, 4, 4)
+        broad = BroadPhase(geometry, carry) if broad_phase else None
+    every = list(range(len(geometry)))
+    near = None  # per step and joint, the colliders it may touch: with the broad phase, known after step 0
     # per joint, what its update needs beyond the spec's (the same for every step)
     limits = [limiting and bool(np.any((angle_limit[:, i] < np.pi) & real[:, i])) for i in range(joints)]
-    pins = [pinning and bool(np.any((pin[:, i] > 0.0) & real[:, i])) for i in range(joints)]
+    pins = [pinning and bool(np.any((pin[:, :, i] > 0.0) & real[:, i])) for i in range(joints)]
     stretches = [stretching and bool(stretch[:, i].any()) for i in range(joints)]
     keep_i, stiff_i = list(keep), list(stiff_dt)
     rigid_r_j, rigid_t_j = np.moveaxis(rigid_r, 2, 1), np.moveaxis(rigid_t, 2, 1)  # (S, N, C, ...) views
@@ -532,15 +715,22 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
     external_j = np.moveaxis(external, 2, 1)
     add = np.add.reduce  # (what ndarray.sum calls, without its Python wrapper)
     for s in range(steps):
+        if s == 1 and broad is not None and not stretching:  # (the joints' world lengths are taken at step 0;
+            # a stretch scales the frames below it by factors chain_extent does not bound: every collider then)
+            near = broad.near((parent_r @ rigid_t[:, :, 0])[..., 0] + parent_t,
+                              chain_extent(parent_r, rigid_r, rigid_t, scale, world_length[..., 0].T, length * real),
+                              hit_radius, real)
         p_r, p_t, p_inv = parent_r[s], parent_t[s], parent_inv[s]
         pushed = np.zeros(chain_groups.shape, dtype=bool)
         rigid_r_s, rigid_t_s, external_s = rigid_r_j[s], rigid_t_j[s], external_j[s]
         rigid_rt_s, scale_col_s, scale_row_s = rigid_rt_j[s], scale_col_j[s], scale_row_j[s]
+        plain = p_r if stretching and s == 0 else None  # (step 0, stretching: the frames with no stretch in them)
         for i in range(joints):
             f_r = p_r @ rigid_r_s[i]  # joint i's animated frame (no own scale)
             head = (p_r @ rigid_t_s[i])[:, :, 0] + p_t
             if s == 0:
-                bone = f_r[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
+                f_plain = f_r if plain is None else plain @ rigid_r_s[i]  # the rest length: with no stretch above
+                bone = f_plain[:, :, 1] * (scale[0, :, i, 1] * length[:, i])[:, None]  # animated head -> tail
                 world_length[i] = np.sqrt((bone * bone).sum(axis=1, keepdims=True))
                 nxt, before = (head + bone, head + bone) if state is None else (state[0][:, i], state[1][:, i])
             else:
@@ -566,12 +756,18 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     pushed[:, collider_group[k]] |= hit
             if swept:
                 got = head + offset
-                start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
-                                             + carry[s - 1, k, :3, 3] for k in range(len(geometry))]
-                got, resolved = _sweep(geometry, acting[i], s, head, reach, start, wanted, got, hit_radius[:, i])
+                sweep = every if near is None else near[s][i]
+                if sweep and near is not None and s > 0 and not broad.may_enter(
+                        s, sweep, tail[:, i], got, hit_radius[:, i] - SKIN * reach[:, 0]):
+                    sweep = []
+                if sweep:
+                    start = None if s == 0 else [(carry[s - 1, k, :3, :3] @ tail[:, i, :, None])[..., 0]
+                                                 + carry[s - 1, k, :3, 3] for k in sweep]
+                    got, resolved = _sweep([geometry[k] for k in sweep], acting[i][:, sweep], s, head, reach, start,
+                                           wanted, got, hit_radius[:, i])
+                    for j, k in enumerate(sweep):
+                        pushed[:, collider_group[k]] |= resolved[:, j]
                 offset = got - head
-                for k in range(len(geometry)):
-                    pushed[:, collider_group[k]] |= resolved[:, k]
             limit_i, pin_i = limits[i], pins[i]
             if limit_i or pin_i:
                 axis = normalize(f_r[:, :, 1], nonzero=True)  # the joint's animated direction
@@ -580,11 +776,14 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turned = _toward(turned, axis, angle_limit[:, i])
                 if pin_i:
                     angle = np.arccos(np.clip(np.sum(turned * axis, axis=1), -1.0, 1.0))
-                    turned = _toward(turned, axis, (1.0 - pin[:, i]) * angle)
+                    turned = _toward(turned, axis, (1.0 - pin[s, :, i]) * angle)
                 offset = np.where(np.any(turned != direction, axis=1, keepdims=True), turned * reach, offset)
+                if pin_i and stretches[i]:  # the pin holds the length too: its lengthening scaled by 1 - pin
+                    kept = world_length[i] + (1.0 - pin[s, :, i, None]) * (reach - world_length[i])
+                    offset, reach = offset / reach * kept, kept
             nxt = head + offset
             for k, shape in enumerate(geometry):  # what is left inside after every push
-                dist, _ = shape.signed_distance(nxt, hit_radius[:, i], step=s)
+                dist = shape.distance(nxt, hit_radius[:, i], step=s)
                 penetration = np.maximum(penetration, np.where(acting[i, :, k], -dist, 0.0))
             moved0 = s == 0 and swept and state is None and bool(np.any(np.abs(offset - wanted + head) > 0.0))
             prev[:, i], tail[:, i] = before, nxt
@@ -606,12 +805,23 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
                     turn = _turn_from_y(local)
                 p_r = f_r @ (turn * scale_col_s[i])  # joint i's world matrix: frame, swing, own scale
                 p_inv = (turn.transpose(0, 2, 1) @ f_inv) / scale_row_s[i]
+                if plain is not None:
+                    plain = f_plain @ (turn * scale_col_s[i])
+                if stretching and scaled[:, i].any():  # the Y scale that plays the tail at nxt: reach over length
+                    factor = np.where(scaled[:, i], reach[:, 0] / (np.sqrt(add(p_r[:, :, 1] * p_r[:, :, 1], axis=-1))
+                                                                   * length[:, i]), 1.0)
+                    p_r, p_inv = p_r.copy(), p_inv.copy()
+                    p_r[:, :, 1] *= factor[:, None]
+                    p_inv[:, 1, :] /= factor[:, None]
+                    out_stretch[s, :, i] = factor
             out_local[s, :, i], out_tail[s, :, i] = local, nxt
             p_t = head
         if s > 0:
             contacts += pushed
     out_local[:, ~real] = Y_AXIS
-    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()))
+    touching = None if near is None else np.array([any(joint) for joint in near])
+    return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()),
+                     out_stretch if stretching else None, touching)
 
 
 def simulate_loop(run, cycles: int = WARMUP_MAX_CYCLES, tolerance: float = WARMUP_TOLERANCE
@@ -773,13 +983,20 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     seconds = (frames_step - start) / ctx.fps
     wind = wind_force(params.wind, seconds) * units
     gravity_dir = normalize(params.gravity_dir)
+    pin_steps = pin_frames = per_joint["pin"]  # (C, N); with pin_frames per step (S,C,N) and whole frame (F,C,N)
+    held = None  # (F, C, N): whole frames whose keys are the animated pose (pin_frames)
+    if params.pin_frames:
+        weight_s, weight_f = _frame_pins(params, ctx, names, frames_step, whole, where, cyclic)
+        pin_steps = 1.0 - (1.0 - per_joint["pin"]) * (1.0 - weight_s)  # both pins: the swing scaled by each
+        pin_frames = 1.0 - (1.0 - per_joint["pin"]) * (1.0 - weight_f)
+        held = (pin_frames >= 1.0) & (length > 0)
 
     def cycle(state):
         return simulate(parent_world, rest, basis, length, per_joint["stiffness"],
                         per_joint["drag"], per_joint["gravity"], per_joint["hit_radius"], gravity_dir, wind, dt,
                         colliders, collider_world, np.array(collider_group, dtype=int), chain_groups,
                         state, swept=params.collision == "swept", angle_limit=np.radians(per_joint["angle_limit"]),
-                        stretch=per_joint["stretch"], pin=per_joint["pin"])
+                        stretch=per_joint["stretch"], pin=pin_steps)
 
     _check_scales(basis, parent_world, frames_step, names, ctx.chains, parents, where,
                   ctx.warnings, size)
@@ -799,6 +1016,17 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     lower, frac = frame_blend((whole - start) / ctx.fps / dt)
     upper = np.minimum(lower + 1, len(frames_step) - 1)
     swing_f = nlerp(result.swing[lower], result.swing[upper], frac[:, None, None])  # (F, C, N, 4)
+    stretch_f = None  # (F, C, N): each bone's Y-scale factor, blended linearly between the steps (None: all 1)
+    if result.stretch is not None:
+        stretch_f = result.stretch[lower] + (result.stretch[upper] - result.stretch[lower]) * frac[:, None, None]
+    if held is not None:  # the keys win there exactly
+        swing_f[held] = IDENTITY
+        if stretch_f is not None:
+            stretch_f[held] = 1.0
+    basis_fs = basis_f  # the animated local matrices with the stretch in, as its scale keys play them
+    if stretch_f is not None:
+        basis_fs = basis_f.copy()
+        basis_fs[..., :3, 1] *= stretch_f[..., None]
     acting = np.ones((joints, chains, len(colliders)), dtype=bool) & (length > 0).T[:, :, None]
     between = frac > 1e-9  # frames between two steps: their blended pose is pushed out of the colliders there
     swept = params.collision == "swept"
@@ -808,9 +1036,18 @@ def run_pass(spec, ctx) -> dict[str, dict]:
     if swept:  # and every frame's, onto the colliders' surfaces as Blender places them there
         between = np.ones(len(whole), dtype=bool)
     if colliders and between.any():
-        swing_f = _resolve_frames(parent_f, rest, basis_f, length, swing_f, geometry_f, per_joint["hit_radius"],
+        swing_f = _resolve_frames(parent_f, rest, basis_fs, length, swing_f, geometry_f, per_joint["hit_radius"],
                                   acting, between, swept, np.where(length > 0, np.radians(per_joint["angle_limit"]),
-                                                                   np.pi), per_joint["pin"])
+                                                                   np.pi), pin_frames)
+        if held is not None:
+            swing_f[held] = IDENTITY
+    # every bone from a chain's first stretched one on plays its length by a Y scale (simulate)
+    result_scaled = np.logical_or.accumulate(per_joint["stretch"] > 0.0, axis=1) & (length > 0)
+    # the steps between whole frames, where what the keys play is checked (swept: and keyed where it is inside)
+    sub = (np.abs(frames_step - np.round(frames_step)) >= 1e-9) & (frames_step < end)
+    if result.near is not None:  # (the others: no pose of the rig there reaches a collider)
+        sub &= result.near
+    geometry_s = placed(colliders, collider_world[sub])
     out: dict[str, dict] = {}
     for c, chain in enumerate(names):
         bones = ctx.chains[chain]
@@ -838,21 +1075,37 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                 keys_list = [new_keys(whole, chain_values[i][:, j]) for j in range(width)]
             for j in range(width):
                 _put(ctx, bone, prop, j, keys_list[j], start, end)
+            if stretch_f is not None and result_scaled[c, i]:
+                values = _stretch_values(ctx, bone, stretch_f[:, c, i], basis_f[:, c, i], cyclic)
+                _put(ctx, bone, "scale", 1, new_keys(whole, values), start, end)
             stats["deviation_deg"][bone] = {"max": float(deviation[:, i].max()), "mean": float(deviation[:, i].mean())}
         for g, group in enumerate(groups):
             stats["contacts"][group] = int(result.contacts[c, g])
         stats["max_penetration_m"] = float(result.penetration[c]) / units
         n = counts[c]
+        depth_s, stats["subframe_keys"], _ = np.zeros((len(colliders), 0, n)), 0, 0
+        if colliders and sub.any():
+            depth_s, stats["subframe_keys"], _ = _hold_between_frames(
+                ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
+                basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
+                result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size,
+                params.subframe_tolerance * units, fix=swept,
+                stretch_s=None if stretch_f is None else np.where(result_scaled[c, :n], result.stretch[sub][:, c, :n],
+                                                                  0.0))
+        _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,
+                         f"{where}: chain {chain!r}", ctx.warnings, why)
         played = chain_values if params.keys == "dense" else _played_values(ctx, bones, rests[c].modes, start, end)
         rotation = np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
                                                                  np.column_stack([v, np.zeros(len(v))])))
                              for m, v in zip(rests[c].modes, played)], axis=1)[:, None]  # (F, 1, n, 3, 3)
-        tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_f[:, c:c + 1, :n], length[c:c + 1, :n],
+        tails = _pose_tails(parent_f[:, c:c + 1], rest[c:c + 1, :n], basis_fs[:, c:c + 1, :n], length[c:c + 1, :n],
                             rotation)[:, 0]
         _measure_played(stats, tails, geometry_f, collider_group, groups, per_joint["hit_radius"][c, :n], units,
                         whole, bones, f"{where}: chain {chain!r}", ctx.warnings, why)
         if params.keys == "sparse":
             stats["sparse_max_direction_error_deg"] = float(fit_error.max(initial=0.0))
+        if stretch_f is not None:
+            stats["stretch_scale_max"] = float(stretch_f[:, c, :n].max())
         if cyclic:
             tails = result.tail[:, c, :counts[c]]
             stats["seam_error_m"] = float(np.linalg.norm(tails[-1] - tails[0], axis=-1).max()) / units
@@ -929,8 +1182,8 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
     tail pushed out of the colliders there as a step does (push, then back to the bone's length; ``swept``: to
     the nearest point at the bone's length outside each, ``project_out``), root first, so each joint sees its
     parent's new pose: the key at such a frame is the collision-resolved pose there. As in a step, pins and
-    limits win over the push: it turns a joint only ``1 - pin (C,N)`` of the way, and no farther from the
-    animated direction than ``angle_limit (C,N)`` (radians; None: neither).
+    limits win over the push: it turns a joint only ``1 - pin`` (``(C,N)``, or per frame ``(F,C,N)``) of the
+    way, and no farther from the animated direction than ``angle_limit (C,N)`` (radians; None: neither).
     ``parent_world (F,C,4,4)``, ``basis (F,C,N,4,4)``, the colliders' ``geometry`` at the frames."""
     moving, scale_m = _split_basis(basis)
     rigid = rest[None] @ moving
@@ -956,11 +1209,11 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
             if hit.any():
                 tail = head + normalize(tail - direction * np.where(hit, dist, 0.0)[..., None] - head) * reach
                 pushed |= hit
-        if pushed.any() and pin is not None and np.any(pin[:, i] > 0.0):  # the way back to the blended pose
+        if pushed.any() and pin is not None and np.any(pin[..., i] > 0.0):  # the way back to the blended pose
             before = normalize(world[..., :3, 1])
             after = normalize(tail - head)
             apart = np.arccos(np.clip(np.sum(before * after, axis=-1), -1.0, 1.0))
-            tail = head + _toward(after, before, (1.0 - pin[:, i]) * apart) * reach
+            tail = head + _toward(after, before, (1.0 - pin[..., i]) * apart) * reach
         if pushed.any() and angle_limit is not None and np.any(angle_limit[:, i] < np.pi):
             axis = normalize(frame[..., :3, 1])  # the joint's animated direction
             tail = head + _toward(normalize(tail - head), axis, np.broadcast_to(angle_limit[:, i], pushed.shape)
@@ -970,6 +1223,105 @@ def _resolve_frames(parent_world, rest, basis, length, swing_f, geometry, hit_ra
             out[:, :, i] = np.where(pushed[..., None], swing(Y_AXIS, local), out[:, :, i])
             world = frame @ _rot4(out[:, :, i]) @ scale_m[:, :, i]
     return out
+
+
+def _played_at(ctx, bones: list[str], modes, frames: np.ndarray) -> list[np.ndarray]:
+    """Each bone's rotation channels as its curves in ``ctx.state`` play at ``frames`` (any, fractional) without
+    Blender (``play.curve_values``), ``(T, width)``; a channel with no curve plays the bone's pose value."""
+    out = []
+    for bone, mode in zip(bones, modes):
+        prop, width = mode_channels(mode)
+        fixed = ctx.rig.rotation_value(bone)
+        columns = []
+        for j in range(width):
+            curve = ctx.state.get(channel_id(bone_data_path(bone, prop), j))
+            columns.append(curve_values(curve, frames) if curve is not None else np.full(len(frames), fixed[j]))
+        out.append(np.stack(columns, axis=1))
+    return out
+
+
+def _played_rotations(modes, values: list[np.ndarray]) -> np.ndarray:
+    """Channel values ``(T, width)`` per bone -> local rotation matrices ``(T, 1, n, 3, 3)``."""
+    return np.stack([quat_to_matrix(animated_quaternions(m, v if v.shape[1] == 4 else
+                                                         np.column_stack([v, np.zeros(len(v))])))
+                     for m, v in zip(modes, values)], axis=1)[:, None]
+
+
+def _depths(geometry, tails: np.ndarray, hit) -> np.ndarray:
+    """How deep each of ``tails (T, n, 3)`` is inside each collider placed at the T times (negative: outside),
+    ``(K, T, n)``."""
+    return np.stack([-shape.distance(tails, hit) for shape in geometry]) if geometry else np.zeros((0,) + tails.shape[:2])
+
+
+def _hold_between_frames(ctx, bones: list[str], modes, frames: np.ndarray, parent, rest, basis, length, geometry,
+                         hit, swing_s, tail_s, skin, tolerance: float, fix: bool,
+                         stretch_s=None) -> tuple[np.ndarray, int, int]:
+    """What a chain's written keys play at the steps between whole frames ``frames (T,)``, and (``fix``) the
+    keys that keep it outside the colliders there. The curves in ``ctx.state`` are played there as Blender plays
+    them (``_played_at``) and posed down the chain on the rig at the steps (``parent (T,1,4,4)``, ``basis
+    (T,1,n,4,4)``, ``rest``, ``length``); where a joint plays deeper than ``skin (n,)`` and ``tolerance`` (world
+    units; ``subframe_tolerance``) inside one of the colliders placed there (``geometry``, grown by ``hit (n,)``)
+    and the step's simulated pose (``swing_s (T,n,4)``, tails ``tail_s (T,n,3)``) is outside them all (within
+    ``skin``), every bone of the chain gets a key at that step
+    with its simulated pose, and the curves are played again: new keys move the auto handles of the keys beside
+    them, so up to ``SUBFRAME_ROUNDS`` times. A step within ``SUBFRAME_ROOM`` frames of a key is not keyed.
+    ``stretch_s (T, n)``: the bones that play a stretch by their Y scale (``_stretch_values``) play it from their
+    ``scale[1]`` curves (0 elsewhere: not stretched), and are keyed with their own Y scale times it.
+    Returns the depths as played at last ``(K, T, n)``, the steps keyed and the rounds run."""
+    rotation_s = matrix_to_quat(_split_basis(basis)[0][:, 0, :, :3, :3])  # (T, n, 4) animated local rotations
+    own_y = np.linalg.norm(basis[:, 0, :, :3, 1], axis=-1)  # (T, n) each bone's own Y scale, as animated
+    scaled = [] if stretch_s is None else [i for i in range(len(bones)) if stretch_s[:, i].any()]
+    scale_ids = {i: channel_id(bone_data_path(bones[i], "scale"), 1) for i in scaled}
+    simulated_out = (_depths(geometry, tail_s, hit) <= skin).all(axis=(0, 2))  # (T,)
+    keyed = np.zeros(len(frames), dtype=bool)
+    rounds = 0
+    while True:
+        values = _played_at(ctx, bones, modes, frames)
+        played = basis
+        if scaled:  # the Y scale as its keys play it, in place of the bone's own
+            played = basis.copy()
+            for i in scaled:
+                played[:, 0, i, :3, 1] *= (curve_values(ctx.state[scale_ids[i]], frames) / own_y[:, i])[:, None]
+        tails = _pose_tails(parent, rest, played, length, _played_rotations(modes, values))[:, 0]
+        depth = _depths(geometry, tails, hit)
+        inside = (depth > np.maximum(skin, tolerance)).any(axis=(0, 2)) & simulated_out & ~keyed
+        if not fix or rounds == SUBFRAME_ROUNDS or not inside.any():
+            return depth, int(keyed.sum()), rounds
+        rounds += 1
+        times = frames[inside]
+        for i, (bone, mode) in enumerate(zip(bones, modes)):
+            prop, width = mode_channels(mode)
+            q = qmul(rotation_s[inside, i], swing_s[inside, i])
+            new = rotation_values(mode, q, values[i][inside])  # each nearest what plays there now
+            channels = [(channel_id(bone_data_path(bone, prop), j), new[:, j]) for j in range(width)]
+            if i in scale_ids:
+                channels.append((scale_ids[i], own_y[inside, i] * stretch_s[inside, i]))
+            for cid, value in channels:
+                curve = ctx.state[cid]
+                near = np.abs(np.asarray(curve.times)[None, :] - times[:, None]).min(axis=1) < SUBFRAME_ROOM
+                if not near.all():
+                    ctx.state[cid] = curve.with_keys(concat_keys([curve.keys, new_keys(times[~near], value[~near])]),
+                                                     recalc_handles=True)
+        keyed |= inside  # (tried: a step near a key is left as it plays)
+
+
+def _measure_between(stats: dict, depth: np.ndarray, collider_group, groups, units: float, frames, bones,
+                     label: str, warnings: list[str], why: str) -> None:
+    """Contacts and penetration of a chain as its keys play at the steps between whole frames, ``depth (K,T,n)``
+    at ``frames (T,)`` (``_hold_between_frames``), into ``stats`` (``contacts_played_subframes.<group>``: steps with
+    a joint on or inside a collider of the group; ``max_penetration_played_subframes_m``), and a warning when it
+    plays inside a collider there."""
+    touching = {group: np.zeros(depth.shape[1], dtype=bool) for group in groups}
+    for k in range(len(depth)):
+        touching[groups[collider_group[k]]] |= (depth[k] > -CONTACT_TOLERANCE_M * units).any(axis=1)
+    stats["contacts_played_subframes"] = {group: int(hits.sum()) for group, hits in touching.items()}
+    deepest = float(max(depth.max(initial=0.0), 0.0)) / units
+    stats["max_penetration_played_subframes_m"] = deepest
+    if deepest > PLAYED_TOLERANCE_M:
+        k, t, i = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        warnings.append(f"{label} plays inside collider group {groups[collider_group[k]]!r} between frames: bone "
+                        f"{bones[i]!r}'s tail {deepest:.3g} m deep at frame {frames[t]:.4g} "
+                        f"(max_penetration_played_subframes_m; {why})")
 
 
 def _played_values(ctx, bones: list[str], modes, start: int, end: int) -> list[np.ndarray]:
@@ -1026,6 +1378,51 @@ def _animated_rotations(ctx, bones: list[str], modes: list[str], start: int, end
     return values
 
 
+def _stretch_values(ctx, bone: str, factor: np.ndarray, basis: np.ndarray, cyclic: bool) -> np.ndarray:
+    """A stretched bone's Y scale at whole frames ``(F,)``: the stretch ``factor (F,)`` times its own, its curve
+    as Blender plays it, or where it has none the pose's (the Y column of its animated local matrices ``basis
+    (F,4,4)``): the keys that play the simulated length."""
+    start, end = ctx.frame_range
+    cid = channel_id(bone_data_path(bone, "scale"), 1)
+    own = (ctx.sample([ctx.state[cid]], start, end)[0] if cid in ctx.state
+           else np.linalg.norm(basis[:, :3, 1], axis=-1))
+    values = own * factor
+    if cyclic:
+        values[-1] = values[0]
+    return values
+
+
+def _frame_pins(params, ctx, names: list[str], frames_step: np.ndarray, whole: np.ndarray, where: str,
+                cyclic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The ``pin_frames`` weight (``frame_pin_weights``) of each chain joint at the steps ``(S,C,N)`` and at the
+    whole frames ``(F,C,N)``: the listed frames, each within the shot (else an error naming the entry), or
+    (``keyed``) each bone's own keys' frames within the range (a warning when a chain has none)."""
+    start, end = ctx.frame_range
+    joints = max(len(ctx.chains[c]) for c in names)
+    period = float(end - start) if cyclic else None
+    at = np.concatenate([frames_step, whole])
+    out = np.zeros((len(at), len(names), joints))
+    if params.pin_frames == PIN_KEYED:
+        for c, chain in enumerate(names):
+            for i, bone in enumerate(ctx.chains[chain]):
+                times = np.unique(np.concatenate([np.zeros(0)] + [curve.times for curve in ctx.state.values()
+                                                                   if curve.bone == bone]))
+                times = times[(times >= start - 1e-9) & (times <= end + 1e-9)]
+                out[:, c, i] = frame_pin_weights(at, np.column_stack([times, times]), params.pin_fade, period)
+            if not out[:, c].any():
+                ctx.warnings.append(f"{where}: pin_frames: keyed, but no bone of chain {chain!r} has keys of its own "
+                                    f"in frames {start}..{end}: nothing is pinned")
+    else:
+        intervals = pin_intervals(params.pin_frames)
+        for k, (first, last) in enumerate(intervals):
+            if first < start or last > end:
+                what = f"frame {first:g}" if first == last else f"frames {first:g}-{last:g}"
+                raise InputError(f"{what} outside the shot's frame range {start}..{end}: pin frames within it",
+                                 where=f"{where}.pin_frames[{k}]")
+        out[:] = frame_pin_weights(at, intervals, params.pin_fade, period)[:, None, None]
+    return out[:len(frames_step)], out[len(frames_step):]
+
+
 def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int) -> None:
     """Replace ``bone.prop[index]``'s keys over ``start..end`` (keys outside stay); create the channel if absent."""
     path = bone_data_path(bone, prop)
@@ -1042,10 +1439,15 @@ def _put(ctx, bone: str, prop: str, index: int, keys: dict, start: int, end: int
 
 def check(params: DynamicsParams) -> list[tuple[str | None, str]]:
     problems = []
-    if not np.linalg.norm(params.gravity_dir) > 0:
+    # Squares summed as numpy's norm does before its root (> 0 alike, NaN not), without numpy: presets run this.
+    if not sum(x * x for x in params.gravity_dir) > 0:
         problems.append(("gravity_dir", "must not be the zero vector"))
-    if params.wind is not None and params.wind.strength and not np.linalg.norm(params.wind.dir) > 0:
+    if params.wind is not None and params.wind.strength and not sum(x * x for x in params.wind.dir) > 0:
         problems.append(("wind", "dir must not be the zero vector"))
+    if params.keys == "sparse" and max(params.stretch if isinstance(params.stretch, (tuple, list))
+                                       else (params.stretch,)) > 0.0:  # (a number or [root, tip], in range)
+        problems.append(("stretch", "is written as dense Y-scale keys, which keys: sparse does not fit: give "
+                                    "keys: dense, or stretch: 0"))
     return problems
 
 
@@ -1075,6 +1477,25 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                                                            'description': 'deepest a tail is inside a collider at '
                                                                           'a whole frame as the written keys play '
                                                                           "(m, the armature's space)"},
+                              'contacts_played_subframes': {'type': 'object',
+                                                            'additionalProperties': {'type': 'integer',
+                                                                                     'minimum': 0},
+                                                            'description': 'per collider group: steps between '
+                                                                           'whole frames at which a joint, as the '
+                                                                           'written keys play, is on or inside '
+                                                                           'one of its colliders'},
+                              'max_penetration_played_subframes_m': {'type': 'number',
+                                                                     'minimum': 0,
+                                                                     'description': 'deepest a tail is inside a '
+                                                                                    'collider at a step between '
+                                                                                    'whole frames as the written '
+                                                                                    "keys play (m, the armature's "
+                                                                                    'space)'},
+                              'subframe_keys': {'type': 'integer',
+                                                'minimum': 0,
+                                                'description': 'steps between whole frames keyed with the '
+                                                               'simulated pose, where the keys played inside a '
+                                                               'collider (collision: swept)'},
                               'interpolation_error_m': {'type': 'number',
                                                         'minimum': 0,
                                                         'description': 'estimated most a joint is off exact '
@@ -1083,7 +1504,10 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                               'seam_error_m': {'type': 'number'},
                               'warmup_cycles': {'type': 'integer', 'minimum': 0},
                               'start_state_change_m': {'type': 'number'},
-                              'sparse_max_direction_error_deg': {'type': 'number'}},
+                              'sparse_max_direction_error_deg': {'type': 'number'},
+                              'stretch_scale_max': {'type': 'number',
+                                                    'description': 'stretch: the largest Y-scale factor written '
+                                                                   'on a chain bone (1: none)'}},
                'required': ['steps',
                             'step_s',
                             'deviation_deg',
@@ -1091,6 +1515,9 @@ CHAIN_STATS = {'properties': {'steps': {'type': 'integer', 'minimum': 0},
                             'max_penetration_m',
                             'contacts_played',
                             'max_penetration_played_m',
+                            'contacts_played_subframes',
+                            'max_penetration_played_subframes_m',
+                            'subframe_keys',
                             'interpolation_error_m']}
 
 PASS = PassInfo(
