@@ -302,13 +302,17 @@ def _keep_below(points: np.ndarray, head: np.ndarray, reach, axis: np.ndarray, h
 def _out_of_ball(points, head, reach, centre, radius, onto: bool = False) -> np.ndarray:
     """``project_out`` for a ball: outside it means a height along head -> centre at most
     ``(d^2 + reach^2 - radius^2) / 2d``, ``d`` the distance from the head to the centre. ``onto``: the nearest
-    point of the circle where the ball meets the reach, inside or not."""
+    point of the circle where the ball meets the reach, inside or not. The head at the centre: every point at the
+    reach is as deep as any other (outside only if the reach is the radius or more), so the point is kept."""
     towards = centre - head
-    d = np.maximum(np.sqrt(_dot(towards, towards)), 1e-12 * reach + TINY)  # (the head at the centre: any way out)
+    apart = np.sqrt(_dot(towards, towards))
+    off_centre = apart > 1e-12 * reach + TINY
+    d = np.where(off_centre, apart, 1.0)
     axis = towards / d[..., None]
     inside = _dot(points - centre, points - centre) < radius * radius
     height = (d * d + reach * reach - radius * radius) / (2.0 * d)
-    return np.where((inside | onto)[..., None], _keep_below(points, head, reach, axis, height, onto), points)
+    return np.where(((inside | onto) & off_centre)[..., None], _keep_below(points, head, reach, axis, height, onto),
+                    points)
 
 
 def _length(v: np.ndarray) -> np.ndarray:

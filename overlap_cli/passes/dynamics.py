@@ -820,6 +820,8 @@ def simulate(parent_world, rest, basis, length, stiffness, drag, gravity, hit_ra
             contacts += pushed
     out_local[:, ~real] = Y_AXIS
     touching = None if near is None else np.array([any(joint) for joint in near])
+    if not (np.isfinite(out_local).all() and np.isfinite(out_tail).all()):  # a bug: never written as some pose
+        raise FloatingPointError("simulate() computed a joint's direction as not a number")
     return SimResult(swing(Y_AXIS, out_local), out_tail, contacts, penetration, (tail.copy(), prev.copy()),
                      out_stretch if stretching else None, touching)
 

@@ -159,8 +159,6 @@ def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_pa
     assert deepest <= stated + 1e-4, (deepest, stated)
 
 
-@pytest.mark.xfail(strict=True, reason="collision: swept computes NaN for a joint whose head is inside a sphere "
-                                       "centred on the chain's root, and writes a zero quaternion (passes/dynamics.py)")
 def test_swept_collision_inside_a_sphere_around_the_chain_root_writes_unit_quaternions(tmp_path):
     """A 2-bone chain (Euler, then quaternion) hangs from the centre of a 0.29 m sphere on its body bone: the first
     bone (0.21 m) cannot leave it; the second can. With ``collision: swept`` the run warns "the computation

@@ -193,3 +193,24 @@ def test_swept_is_the_spec_where_nothing_is_left_inside_or_passed_through():
     new, _ = _strand_and_bat(wall, swept=True, world=still, gravity_dir=(-1.0, 0.0, -1.0), hit=0.0)
     assert (new.tail == old.tail).all() and (new.swing == old.swing).all()
     assert (new.contacts == old.contacts).all() and new.penetration[0] == 0.0
+
+
+@pytest.mark.parametrize("index", range(2))
+def test_a_head_at_a_round_shapes_centre_keeps_its_point_which_no_way_out_beats(index):
+    """A bone whose head sits at a sphere's centre and whose reach is shorter than the radius is as deep pointing
+    any way: the point is kept (a way out computed from the zero vector between head and centre put it onto the
+    head: a zero-length bone, not a number downstream). At a capsule's end the balls further along still give a
+    way: the point goes there, at its reach, finite."""
+    _name, shape = _shapes()[index]
+    centre = shape.centre[0] if index == 0 else shape.a[0]
+    rng = np.random.RandomState(3)
+    directions = rng.normal(size=(64, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    reach = np.full(64, 0.1)
+    points = centre + reach[:, None] * directions
+    head = np.tile(centre, (64, 1))
+    out = shape.project_out(points, head, reach, 0.0, step=0)
+    assert np.isfinite(out).all()
+    np.testing.assert_allclose(np.linalg.norm(out - head, axis=1), reach, rtol=1e-9)
+    if index == 0:
+        np.testing.assert_array_equal(out, points)
