@@ -11,10 +11,25 @@ import numpy as np
 from ..errors import InputError, suggest
 from ..model import ChainRest, bone_data_path, mode_channels
 from ..stdio import held_signals
-from . import compat
+from . import compat, nla
 
 # Constraints that leave a bone's own rotation alone (they move or limit something else).
 _HARMLESS = {"LIMIT_LOCATION", "COPY_LOCATION", "LIMIT_DISTANCE", "LIMIT_SCALE", "COPY_SCALE", "MAINTAIN_VOLUME"}
+
+
+def _refuse_retimed_strips(obj, action, others: list) -> None:
+    """An action that does not play as the active one is evaluated made active, at its own frames; ``others`` (the
+    objects its colliders are on) are then met at those frame numbers. An NLA strip playing it at other scene
+    frames (moved, scaled, repeated) would have the chain meet them where they were at another time: refused."""
+    for track, strip in nla.strips_of(obj, action):
+        if (abs(strip.frame_start - strip.action_frame_start) > nla.EPS or abs(strip.scale - 1.0) > nla.EPS
+                or abs(strip.repeat - 1.0) > nla.EPS):
+            names = ", ".join(repr(o.name) for o in others)
+            raise InputError(f"action {action.name!r} plays through NLA strip {strip.name!r} (track {track.name!r} "
+                             f"of {obj.name!r}) at scene frame {strip.frame_start:g} for its frame "
+                             f"{strip.action_frame_start:g}; colliders on other objects ({names}) are met at the "
+                             "action's own frames, so they would be met at the wrong time: not supported (move the "
+                             "strip to the action's frames, or collide with the armature's own bones)")
 
 
 @dataclass
@@ -204,6 +219,8 @@ class BlenderRig:
                 world[:, at_others] = other_world[:, at_others] @ local[:, at_others]
             return RigSamples(world, basis, object_world, np.asarray(at, dtype=np.float64))
 
+        if switch and linked:
+            _refuse_retimed_strips(self.obj, self.action, linked)
         scratch, settled = None, False  # settled: the scene evaluated at its frame, as it will be saved
         _keep_walks(True)
         try:

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 import bpy
-import pytest
 import yaml
 from click.testing import CliRunner
 from shots import LAYERED, Armature, Chain, Channel, Shot, build
 
 from overlap_cli.cli import cli
+from overlap_cli.errors import EXIT_FAILED
 
 
 def _channel(prop, index, frames, values):
@@ -124,16 +122,12 @@ def test_check_counts_a_baked_body_in_the_frame_range_overlap_read(tmp_path):
     assert result.exit_code == 0 and result.output.startswith("up to date"), result.output
 
 
-@pytest.mark.xfail(strict=True, reason="dynamics evaluates the other objects at the action's frame, not at the scene "
-                                       "frame a later NLA strip plays it at (blend/rig.py BlenderRig.evaluate)")
-def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_path):
+def test_a_later_nla_strip_with_a_collider_on_another_object_is_refused_not_met_at_the_wrong_time(tmp_path):
     """The action plays only through an NLA strip 5 frames later than its keys; an empty moving past the chain is
-    its collider (swept). As played, the tail goes 16 cm inside the empty at scene frame 14 (the action's 9) and
-    the report says 0 m: the armature is evaluated with the action made active at its own frames, and the empty at
-    those same frame numbers, 5 frames early, so the simulation met the empty where it had been (found on 4.5 by
-    the generated shots)."""
-    from mathutils import Vector
-
+    its collider (swept). The armature is evaluated with the action made active at its own frames, so the empty
+    would be met at those frame numbers, 5 frames early: as played the tail went 16 cm inside the empty at scene
+    frame 14 (the action's 9) where the report said 0 m (found on 4.5 by the generated shots). Refused in one
+    line naming the strip, nothing written."""
     bones = ["Rig.c0.000", "Rig.c0.001", "Rig.c0.002"]
     chain = Chain("tail", bones, ["XYZ", "XYZ", "QUATERNION"], False, {})
     body = [_channel("location", 0, [1.0, 12.0], [0.0, 0.3]), _channel("rotation_euler", 2, [1.0, 12.0], [0.0, 1.5])]
@@ -146,17 +140,9 @@ def test_a_later_nla_strip_meets_a_moving_collider_where_the_scene_has_it(tmp_pa
         "pipeline": [{"pass": "dynamics", "gravity": 0.5, "colliders": ["prop"], "collision": "swept"}]}))
     result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
                                       str(tmp_path / "out.blend"), "--report", str(tmp_path / "out.json"), "-q"])
-    assert result.exit_code == 0, result.output
-    stated = json.loads((tmp_path / "out.json").read_text())["passes"][0]["chains"]["tail"]["max_penetration_played_m"]
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
-    rig, prop = bpy.data.objects["Rig"], bpy.data.objects["Rig_prop"]
-    deepest = 0.0
-    for frame in range(6, 18):  # the strip's frames: the action's 1..12
-        bpy.context.scene.frame_set(frame)
-        centre = prop.matrix_world.translation
-        for bone in bones:
-            deepest = max(deepest, 0.3 - (rig.matrix_world @ rig.pose.bones[bone].tail - Vector(centre)).length)
-    assert deepest <= stated + 1e-4, (deepest, stated)
+    assert result.exit_code == EXIT_FAILED, result.output
+    assert "NLA strip" in result.output and "Rig_prop" in result.output and len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "out.blend").exists() and not (tmp_path / "out.json").exists()
 
 
 def test_swept_collision_inside_a_sphere_around_the_chain_root_writes_unit_quaternions(tmp_path):
