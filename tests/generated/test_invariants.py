@@ -241,12 +241,9 @@ def check_changes(plan: Plan, report: dict, before: dict, after: dict) -> None:
 def check_quaternions(plan: Plan, report: dict, after: dict) -> None:
     """Dynamics writes rotations: a quaternion bone's four written curves (dense: a key at the same frames) make a
     unit quaternion at every key, within float32's rounding."""
-    for index, p in enumerate(plan.cfg["pipeline"]):
-        entry = next(e for e in report["passes"] if e["index"] == index)
+    for p in plan.cfg["pipeline"]:
         if p["pass"] != "dynamics" or effective(p).get("keys", "dense") != "dense":
             continue
-        if any("divided by zero" in w for w in entry["warnings"]):
-            continue  # a known bug: swept NaN written as a zero quaternion (test_regressions.py, ..._unit_quaternions)
         for name in p.get("chains", list(plan.chains)):
             arm, chain = plan.chains[name]
             new = curves_of(after, arm.action)
@@ -448,6 +445,24 @@ def per_joint(value, default: float, n: int) -> list[float]:
     return [float(value)] * n
 
 
+def _meets_others_retimed(plan: Plan, cfg: dict) -> bool:
+    """A dynamics pass colliding with another object (an empty, a mesh, another armature's bone) on a chain whose
+    action plays only through an NLA strip later than its keys: refused (README "Colliders")."""
+    for p in cfg["pipeline"]:
+        if p["pass"] != "dynamics":
+            continue
+        for name in p.get("chains", list(plan.chains)):
+            arm, _chain = plan.chains[name]
+            if not (arm.play == "nla" and arm.nla_shift):
+                continue
+            for group in p.get("colliders", []):
+                entries = cfg.get("colliders", {}).get(group)
+                if not _is_auto(entries) and any(
+                        "object" in e or e.get("armature", arm.object_name) != arm.object_name for e in entries or ()):
+                    return True
+    return False
+
+
 def _is_auto(spec) -> bool:
     return spec == "auto" or isinstance(spec, dict)
 
@@ -533,8 +548,6 @@ def check_contacts(plan: Plan, report: dict, path: Path) -> None:
     for index, p in passes:
         entry = next(e for e in report["passes"] if e["index"] == index)
         params = effective(p)
-        if params.get("collision") == "swept" and any("divided by zero" in w for w in entry["warnings"]):
-            continue  # a known bug: swept NaN written as a zero quaternion (test_regressions.py, ..._unit_quaternions)
         for name in p.get("chains", list(plan.chains)):
             arm, chain = plan.chains[name]
             if (chain.constraint or arm.parent_empty or chain.modifier not in ("none", "cycles") or arm.play == "base"
@@ -546,10 +559,6 @@ def check_contacts(plan: Plan, report: dict, path: Path) -> None:
             ob = bpy.data.objects[arm.object_name]
             scale = ob.matrix_world.to_scale()[0]
             shapes = collider_shapes(plan, report, p, arm)
-            if arm.nla_shift and arm.play == "nla":
-                # a known bug: another object is evaluated at the action's frame, not at the later scene frame the
-                # strip plays it at (test_regressions.py, test_a_later_nla_strip_meets_a_moving_collider_...)
-                shapes = [(source, bone, shape) for source, bone, shape in shapes if source == ob]
             lo, hi = _range_of(report, arm)
             deepest, where = 0.0, None
             for frame in range(int(lo), int(hi) + 1):
@@ -736,11 +745,13 @@ def check_shot(work: Path, shot: shots.Shot, cfg: dict, which_edit: int) -> None
                     "-q")
     baked = any(chain.baked for _, chain in plan.chains.values())  # (a chain no pass takes must have keys too)
     unfit = any(_is_auto(g) for g in cfg.get("colliders", {}).values()) and "fits no capsule" in out
-    if baked or unfit:
+    retimed = _meets_others_retimed(plan, cfg)
+    if baked or unfit or retimed:
         # a pass would write a baked channel (samples, no keys), or a fitted group got no capsule (the skin too
-        # close to the chains for their hit_radius, say at Unit Scale 0.01): refused in one line, nothing written
+        # close to the chains for their hit_radius, say at Unit Scale 0.01), or dynamics would meet another object
+        # at the action's frames where a later NLA strip plays it: refused in one line, nothing written
         assert code == 1 and len(out.strip().splitlines()) == 1, out
-        assert unfit or any(s in out for s in ("is baked", "has no keys", "no keyed bones")), out
+        assert unfit or any(s in out for s in ("is baked", "has no keys", "no keyed bones", "NLA strip")), out
         assert not (work / "out.blend").exists() and not (work / "out.json").exists()
         same(before, snapshot.open_snapshot(work / "in.blend"), "a refused apply changed its input")
         return
