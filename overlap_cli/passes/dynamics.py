@@ -1091,7 +1091,8 @@ def run_pass(spec, ctx) -> dict[str, dict]:
                 ctx, bones, rests[c].modes[:n], frames_step[sub], parent_world[sub][:, c:c + 1], rest[c:c + 1, :n],
                 basis[sub][:, c:c + 1, :n], length[c:c + 1, :n], geometry_s, per_joint["hit_radius"][c, :n],
                 result.swing[sub][:, c, :n], result.tail[sub][:, c, :n], 2.0 * SKIN * length[c, :n] * size,
-                params.subframe_tolerance * units, fix=swept,
+                params.subframe_tolerance * units, fix=swept and params.keys != "sparse",  # (a sparse fit's keys
+                # are fitted to its tolerance: a key added between them would move the curve elsewhere past it)
                 stretch_s=None if stretch_f is None else np.where(result_scaled[c, :n], result.stretch[sub][:, c, :n],
                                                                   0.0))
         _measure_between(stats, depth_s, collider_group, groups, units, frames_step[sub], bones,

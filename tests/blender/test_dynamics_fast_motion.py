@@ -208,3 +208,33 @@ def test_keys_between_frames_go_where_the_keys_play_deeper_than_the_tolerance(sp
     assert stats["max_penetration_played_subframes_m"] == pytest.approx(deepest, abs=1e-5)
     assert 0 < stats["subframe_keys"] < strict["chains"]["tail"]["subframe_keys"]
     assert loose["warnings"] == []
+
+
+def _directions(path) -> list:
+    """Each tail bone's world direction at each whole frame as Blender plays ``path``."""
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    scene, rig = bpy.context.scene, bpy.data.objects["Rig"]
+    out = []
+    for frame in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(frame)
+        out.append([(rig.matrix_world.to_3x3() @ (rig.pose.bones[b].tail - rig.pose.bones[b].head)).normalized()
+                    for b in TAIL])
+    return out
+
+
+def test_sparse_keys_are_not_added_to_between_frames_so_they_keep_their_tolerance(spin_blend, tmp_path, make_config):
+    """``keys: sparse`` fits few keys to the dense result within its tolerance; a key added between two of them
+    where the chain dips into a collider (as dense keys get) would move the curve elsewhere past that tolerance,
+    while the report still gave the fit's error (0.77 deg played against 0.2 reported, found by the generated
+    shots). Sparse keys are left as fitted: the report's error is what Blender plays against the dense keys."""
+    dense = _apply_quarters(make_config, spin_blend, tmp_path / "dense.blend", subframe_tolerance=0.0)
+    assert dense["chains"]["tail"]["subframe_keys"] > 0
+    sparse = _apply_quarters(make_config, spin_blend, tmp_path / "sparse.blend", keys="sparse", tolerance=0.2,
+                             subframe_tolerance=0.0)
+    stats = sparse["chains"]["tail"]
+    assert stats["subframe_keys"] == 0
+    worst = max(math.degrees(a.angle(b)) for fa, fb in zip(_directions(tmp_path / "dense.blend"),
+                                                          _directions(tmp_path / "sparse.blend"))
+                for a, b in zip(fa, fb))
+    assert worst <= 0.2 + 1e-3, worst
+    assert stats["sparse_max_direction_error_deg"] == pytest.approx(worst, abs=1e-3)
