@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import bpy
 
 from . import compat
@@ -32,25 +34,28 @@ def strips_of(obj, action) -> list[tuple[object, object]]:
 def follow(obj, action, before: tuple[float, float], after: tuple[float, float]) -> tuple[list[dict], list[str]]:
     """Widen each strip of ``obj`` playing ``action`` from the keys' range ``before`` to ``after`` (frames).
 
-    A strip that played all of ``before`` is widened so it plays all of ``after``
+    A strip that played all of ``before`` is widened so it plays all of ``after``, to whole frames
     (its start moved back with it, so every key keeps its time in the scene); a
     strip the animator clipped inside ``before`` is left as it is. Either way a
     processed frame that still does not play is a warning naming the strip.
     Returns what changed (for the backup: ``restore``) and the warnings.
     """
     changes, warnings = [], []
+    # Widened to whole frames: a strip starting at a fraction maps scene to action time in float32 a hair early
+    # (scene frame 8 played the action at 7.9999995), so a stepped or constant curve played its previous step.
+    wide = (math.floor(after[0] + EPS), math.ceil(after[1] - EPS))
     for track, strip in strips_of(obj, action):
         old = {"object": obj.name, "track": track.name, "strip": strip.name,
                "action_frame_start": strip.action_frame_start, "action_frame_end": strip.action_frame_end,
                "frame_start": strip.frame_start, "frame_end": strip.frame_end}
         where = f"NLA strip {strip.name!r} (track {track.name!r} of {obj.name!r})"
         if strip.action_frame_end >= before[1] - EPS and after[1] > strip.action_frame_end + EPS:
-            strip.action_frame_end = after[1]
+            strip.action_frame_end = wide[1]
         if strip.action_frame_start <= before[0] + EPS and after[0] < strip.action_frame_start - EPS:
-            shift = (strip.action_frame_start - after[0]) * strip.scale
+            shift = (strip.action_frame_start - wide[0]) * strip.scale
             start = strip.frame_start - shift
             strip.frame_start_ui = start  # moves the strip back, keeping its length ...
-            strip.action_frame_start = after[0]  # ... then lengthens it at the front: its end stays
+            strip.action_frame_start = wide[0]  # ... then lengthens it at the front: its end stays
         if any(abs(getattr(strip, k) - v) > EPS for k, v in old.items() if isinstance(v, float)):
             changes.append(old)
         plays = (strip.action_frame_start - EPS, strip.action_frame_end + EPS)

@@ -240,12 +240,15 @@ def check_changes(plan: Plan, report: dict, before: dict, after: dict) -> None:
 
 def check_quaternions(plan: Plan, report: dict, after: dict) -> None:
     """Dynamics writes rotations: a quaternion bone's four written curves (dense: a key at the same frames) make a
-    unit quaternion at every key, within float32's rounding."""
+    unit quaternion at every key, within float32's rounding (where no other pass changes the chain: offset, msd
+    and overshoot treat each channel on its own)."""
     for p in plan.cfg["pipeline"]:
         if p["pass"] != "dynamics" or effective(p).get("keys", "dense") != "dense":
             continue
         for name in p.get("chains", list(plan.chains)):
             arm, chain = plan.chains[name]
+            if len(plan.passes[name]) > 1:
+                continue
             new = curves_of(after, arm.action)
             for bone, mode in zip(chain.bones, chain.modes):
                 path = f'pose.bones["{bone}"].rotation_quaternion'

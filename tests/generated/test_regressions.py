@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import bpy
 import yaml
 from click.testing import CliRunner
@@ -184,3 +186,33 @@ def _fcurves_of(thing) -> list:
         return list(action.fcurves)
     return [fc for layer in action.layers for strip in layer.strips for bag in strip.channelbags
             if slot is None or bag.slot == slot for fc in bag.fcurves]
+
+
+def test_a_strip_widened_for_earlier_keys_plays_a_stepped_curve_on_its_frames(tmp_path):
+    """offset with a fractional negative delay moves a chain's keys to start between frames; the NLA strip that
+    plays the action was widened to that fractional start, and Blender maps scene to action time in float32 a hair
+    early there (scene frame 8 played the action at 7.9999995), so a STEPPED curve played its previous step at
+    every step frame (0.17 rad off; found on 4.5 by the generated shots). The strip is widened to whole frames."""
+    bones = ["Rig.c0.000", "Rig.c0.001", "Rig.c0.002"]
+    channels = {b: [_channel("rotation_euler", 2, [1.0, 5.0, 9.0, 13.0], [0.9, 0.1, -0.4, 0.3])] for b in bones}
+    chain = Chain("tail", bones, ["XYZ", "XYZ", "XYZ"], True, channels, modifier="stepped")
+    build(Shot([Armature("Rig", "Walk", [chain], [], object_name="Rig", play="nla")], end=14), tmp_path / "in.blend")
+    config = tmp_path / "tail.yaml"
+    config.write_text(yaml.safe_dump({
+        "version": 1, "action": "Walk", "chains": {"tail": bones},
+        "pipeline": [{"pass": "offset", "base_delay": -2.5356, "falloff": "linear"}]}))
+    result = CliRunner().invoke(cli, ["apply", str(config), "-i", str(tmp_path / "in.blend"), "-o",
+                                      str(tmp_path / "out.blend"), "-q"])
+    assert result.exit_code == 0, result.output
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"), load_ui=False)
+    rig = bpy.data.objects["Rig"]
+    curves = [fc for fc in _fcurves_of(bpy.data.actions["Walk"]) if fc.data_path.endswith("rotation_euler")]
+    first = min(fc.range()[0] for fc in curves)
+    assert first != int(first)  # (the keys do start between frames)
+    strip = rig.animation_data.nla_tracks[0].strips[0]
+    for frame in range(math.ceil(strip.frame_start), math.floor(strip.frame_end) + 1):
+        bpy.context.scene.frame_set(frame)
+        for fc in curves:
+            bone = fc.data_path.split('"')[1]
+            played = rig.pose.bones[bone].rotation_euler[fc.array_index]
+            assert abs(played - fc.evaluate(frame)) < 1e-5, (frame, fc.data_path, played, fc.evaluate(frame))
