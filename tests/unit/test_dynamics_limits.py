@@ -8,50 +8,25 @@ import math
 
 import numpy as np
 import pytest
+from swinging_bone import DT, STEPS, swing, swing_by_hand
 
 from overlap_cli.config import load_config
 from overlap_cli.errors import ConfigError
 from overlap_cli.model import Sphere
 from overlap_cli.passes.dynamics import simulate
 
-STEPS = 240
-DT = 1.0 / 60.0
-STIFFNESS, DRAG, GRAVITY = 0.5, 0.1, 6.0
-
 
 def simulated(joints: int = 1, **limits):
-    """1 m bones from the origin along +X (their animated direction) under a still parent, gravity pulling them
-    down (-Z): the tails ``(S, N, 3)`` (one joint: ``(S, 3)``); ``limits`` per joint (angle_limit in radians)."""
-    rest = np.tile(np.eye(4), (1, joints, 1, 1))
-    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]  # bone +Y -> world +X
-    rest[0, 1:, 1, 3] = 1.0
-    parent = np.tile(np.eye(4), (STEPS, 1, 1, 1))
-    basis = np.tile(np.eye(4), (STEPS, 1, joints, 1, 1))
+    """The swinging bones' tails ``(S, N, 3)`` (one joint: ``(S, 3)``); ``limits`` per joint (angle_limit in
+    radians)."""
     one = np.ones((1, joints))
-    given = {name: value * one for name, value in limits.items()}
-    tails = simulate(parent, rest, basis, one, STIFFNESS * one, DRAG * one, GRAVITY * one, 0.0 * one, (0, 0, -1),
-                    np.zeros((STEPS, 3)), DT, [], np.zeros((STEPS, 0, 4, 4)), np.zeros(0, dtype=int),
-                    np.ones((1, 0), dtype=bool), **given).tail[:, 0]
+    tails = swing(joints, **{name: value * one for name, value in limits.items()}).tail[:, 0]
     return tails[:, 0] if joints == 1 else tails
 
 
 def by_hand(angle_limit: float = math.pi, stretch: float = 0.0, pin: float = 0.0) -> np.ndarray:
-    """The same joint integrated in its plane (x, z) with plain floats: Verlet, then the length (rigid, or
-    stretch's share of the change kept, within 1 .. 1 + stretch), the angle from +X clamped to the limit, then
-    scaled by 1 - pin."""
-    tail, prev = (1.0, 0.0), (1.0, 0.0)
-    out = [tail]
-    for _ in range(STEPS - 1):
-        x = tail[0] + (tail[0] - prev[0]) * (1 - DRAG) + STIFFNESS * DT
-        z = tail[1] + (tail[1] - prev[1]) * (1 - DRAG) - GRAVITY * DT
-        r = math.hypot(x, z)
-        length = min(max(1.0 + stretch * (r - 1.0), 1.0), 1.0 + stretch)
-        angle = math.atan2(z, x)
-        angle = max(-angle_limit, min(angle_limit, angle))
-        angle *= 1.0 - pin
-        prev, tail = tail, (length * math.cos(angle), length * math.sin(angle))
-        out.append(tail)
-    return np.array([(x, 0.0, z) for x, z in out])
+    """The first joint integrated by hand, its pin the same at every step."""
+    return swing_by_hand(np.full(STEPS, pin), angle_limit, stretch)
 
 
 def test_free_the_joint_hangs_far_below_its_animated_direction():

@@ -12,14 +12,11 @@ import math
 
 import numpy as np
 import pytest
+from swinging_bone import DT, STEPS, swing, swing_by_hand
 
 from overlap_cli.config import load_config
 from overlap_cli.errors import ConfigError
 from overlap_cli.passes.dynamics import frame_pin_weights, pin_intervals, simulate
-
-STEPS = 240
-DT = 1.0 / 60.0
-STIFFNESS, DRAG, GRAVITY = 0.5, 0.1, 6.0
 
 
 def smoothstep_by_hand(frame: float, pinned: list[tuple[int, int]], fade: float) -> float:
@@ -51,39 +48,12 @@ def test_a_loop_pins_across_its_seam():
     assert frame_pin_weights([1.0, 2.0], intervals, 2.0).tolist() == [0.0, 0.0]
 
 
-def _one_joint(pin_per_step=None, stretch=None, joints=1):
-    """1 m bones along +X (their animated direction) under a still parent, gravity pulling down (-Z)."""
-    rest = np.tile(np.eye(4), (1, joints, 1, 1))
-    rest[0, 0, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1.0]]  # bone +Y -> world +X
-    rest[0, 1:, 1, 3] = 1.0
-    parent = np.tile(np.eye(4), (STEPS, 1, 1, 1))
-    basis = np.tile(np.eye(4), (STEPS, 1, joints, 1, 1))
-    one = np.ones((1, joints))
-    given = {}
-    if pin_per_step is not None:
-        given["pin"] = np.broadcast_to(np.asarray(pin_per_step, float)[:, None, None], (STEPS, 1, joints))
+def _one_joint(pin_per_step, stretch=None):
+    """The swinging bone pinned by ``pin_per_step (S,)``, with ``stretch`` (None: rigid)."""
+    given = {"pin": np.broadcast_to(np.asarray(pin_per_step, float)[:, None, None], (STEPS, 1, 1))}
     if stretch is not None:
-        given["stretch"] = stretch * one
-    return simulate(parent, rest, basis, one, STIFFNESS * one, DRAG * one, GRAVITY * one, 0.0 * one, (0, 0, -1),
-                    np.zeros((STEPS, 3)), DT, [], np.zeros((STEPS, 0, 4, 4)), np.zeros(0, dtype=int),
-                    np.ones((1, 0), dtype=bool), **given)
-
-
-def by_hand(pins, stretch: float = 0.0) -> np.ndarray:
-    """The joint in its plane (x, z) with plain floats: Verlet, the length (stretch's share of the change kept,
-    within 1 .. 1 + stretch), then the step's pin scaling the angle from +X and the lengthening."""
-    tail, prev = (1.0, 0.0), (1.0, 0.0)
-    out = [tail]
-    for pin in pins[1:]:
-        x = tail[0] + (tail[0] - prev[0]) * (1 - DRAG) + STIFFNESS * DT
-        z = tail[1] + (tail[1] - prev[1]) * (1 - DRAG) - GRAVITY * DT
-        r = math.hypot(x, z)
-        length = min(max(1.0 + stretch * (r - 1.0), 1.0), 1.0 + stretch)
-        length = 1.0 + (1.0 - pin) * (length - 1.0)
-        angle = math.atan2(z, x) * (1.0 - pin)
-        prev, tail = tail, (length * math.cos(angle), length * math.sin(angle))
-        out.append(tail)
-    return np.array([(x, 0.0, z) for x, z in out])
+        given["stretch"] = np.full((1, 1), stretch)
+    return swing(1, **given)
 
 
 @pytest.mark.parametrize("stretch", [0.0, 0.4])
@@ -92,11 +62,11 @@ def test_a_pin_weight_per_step_holds_the_joint_where_it_is_one_and_eases_it_free
     weight = frame_pin_weights(frames, pin_intervals(["3-4", 7]), 2.0)
     result = _one_joint(weight, stretch=stretch if stretch else None)
     tails = result.tail[:, 0, 0]
-    assert np.allclose(tails, by_hand(weight, stretch), rtol=0, atol=1e-12)
+    assert np.allclose(tails, swing_by_hand(weight, stretch=stretch), rtol=0, atol=1e-12)
     pinned = weight == 1.0
     assert pinned.sum() >= 3
     assert np.allclose(tails[pinned], [1.0, 0.0, 0.0], rtol=0, atol=1e-15)  # the animated pose, rest length
-    free = by_hand(np.zeros(STEPS), stretch)
+    free = swing_by_hand(stretch=stretch)
     assert np.abs(tails[frames > 12] - free[frames > 12]).max() > 0.01  # the pins shaped what followed
     if stretch:
         assert np.allclose(result.stretch[pinned, 0, 0], 1.0, rtol=0, atol=1e-15)
